@@ -1,4 +1,4 @@
-//! Estimation on the paper's real Franka logs (../shared/data): Table II's V
+//! Estimation on the paper's real Franka logs (`data/` in the repository): Table II's V
 //! ratios, the per-condition ω_n, the analytical Table I rows, and typed errors
 //! for bad logs. The logs are parsed once per test binary (OnceLock).
 
@@ -11,24 +11,16 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-fn data_dir() -> PathBuf {
-    let d = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data"));
-    assert!(
-        d.join("setup_descr_pend_fixed.urdf").is_file(),
-        "shared test data not found at {}: these tests need ../shared/data beside the project \
-         checkout (Franka logs and the authors' URDF)",
-        d.display()
-    );
-    d
-}
+#[path = "common/data.rs"]
+mod data;
 
-/// Decompressed CSV text of a shared log.
+/// Decompressed CSV text of a log.
 fn csv_text(rel: &str) -> String {
-    let bytes = std::fs::read(data_dir().join(rel)).expect("read shared log");
+    let bytes = std::fs::read(data::logs_dir().join(rel)).expect("read log");
     let mut s = String::new();
     flate2::read::GzDecoder::new(&bytes[..])
         .read_to_string(&mut s)
-        .expect("gunzip shared log");
+        .expect("gunzip log");
     s
 }
 
@@ -36,7 +28,7 @@ const PARAM_LOG: &str = "param_estimation_ICRA/ocp_Z_15cm_0.42s_1.csv.gz";
 
 #[test]
 fn reads_a_log() {
-    let log = read_log(data_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
+    let log = read_log(data::logs_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
     assert_eq!(log.dof(), 7);
     assert_eq!(log.rows, 10_622); // 10 623 data rows minus the dropped first one
     assert_eq!(log.missing_samples, 50);
@@ -58,7 +50,7 @@ fn reads_a_log() {
     }
     // Keeping the first row and not resampling: one more row, no filled samples.
     let raw = read_log(
-        data_dir().join(PARAM_LOG),
+        data::logs_dir().join(PARAM_LOG),
         &LogOptions {
             drop_first_row: false,
             resampling: Resampling::None,
@@ -83,9 +75,9 @@ fn resampling_interpolates_across_gaps() {
         .skip(2)
         .map(|l| l.split(',').next().unwrap().trim().parse().unwrap())
         .collect();
-    let log = read_log(data_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
+    let log = read_log(data::logs_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
     let raw = read_log(
-        data_dir().join(PARAM_LOG),
+        data::logs_dir().join(PARAM_LOG),
         &LogOptions {
             resampling: Resampling::None,
             ..Default::default()
@@ -124,7 +116,7 @@ fn expect_err(text: &str) -> EstimationError {
 
 #[test]
 fn truncated_gzip_is_an_error_with_line() {
-    let bytes = std::fs::read(data_dir().join(PARAM_LOG)).unwrap();
+    let bytes = std::fs::read(data::logs_dir().join(PARAM_LOG)).unwrap();
     let cut = &bytes[..bytes.len() / 2];
     match parse_log_bytes(cut, "cut.csv.gz", &LogOptions::default()) {
         Err(EstimationError::Truncated { line, .. }) => assert!(line > 1000, "line {line}"),
@@ -268,17 +260,13 @@ struct Data {
 }
 
 fn chain() -> Chain {
-    Chain::from_urdf_file(
-        data_dir().join("setup_descr_pend_fixed.urdf"),
-        "panda_link0",
-        "pendulum_rod",
-    )
-    .expect("load the authors' URDF")
+    Chain::from_urdf_file(data::authors_urdf(), "panda_link0", "pendulum_rod")
+        .expect("load the authors' URDF")
 }
 
 fn logs_in(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .expect("list shared logs")
+        .expect("list logs")
         .map(|e| e.unwrap().path())
         .filter(|p| p.to_string_lossy().ends_with(".csv.gz"))
         .collect();
@@ -302,11 +290,12 @@ fn data() -> &'static Data {
             let log = read_log(p, &LogOptions::default()).unwrap();
             (stem(p), estimate_wrenches(&chain, &log).unwrap())
         };
-        let param: Vec<(String, Wrenches)> = logs_in(&data_dir().join("param_estimation_ICRA"))
-            .par_iter()
-            .map(load)
-            .collect();
-        let vibration = logs_in(&data_dir().join("vibration_suppression_ICRA"))
+        let param: Vec<(String, Wrenches)> =
+            logs_in(&data::logs_dir().join("param_estimation_ICRA"))
+                .par_iter()
+                .map(load)
+                .collect();
+        let vibration = logs_in(&data::logs_dir().join("vibration_suppression_ICRA"))
             .par_iter()
             .map(load)
             .collect();
@@ -409,7 +398,7 @@ fn per_condition_natural_frequency() {
 #[test]
 fn wrench_is_the_least_squares_solution_and_rotates_into_the_beam_frame() {
     let chain = chain();
-    let log = read_log(data_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
+    let log = read_log(data::logs_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
     let w = estimate_wrenches(&chain, &log).unwrap();
     let mut fk = beam_handling::kinematics::FrameKinematics::new(7);
     for k in [0, 300, 5000] {
@@ -536,7 +525,7 @@ fn replay_explains_the_ring_down_up_to_the_observer_lag() {
         ("vibration_suppression_ICRA/aOCP_T1_0.44s.csv.gz", 19.06),
         ("param_estimation_ICRA/ocp_Z_15cm_0.42s_1.csv.gz", 18.37),
     ] {
-        let log = read_log(data_dir().join(rel), &LogOptions::default()).unwrap();
+        let log = read_log(data::logs_dir().join(rel), &LogOptions::default()).unwrap();
         let r = replay(
             &chain,
             &log,
@@ -579,7 +568,7 @@ fn replay_explains_the_ring_down_up_to_the_observer_lag() {
         assert!(mass > 0.08 && mass < 0.25, "lumped mass {mass}");
     }
     // Bad input is an error.
-    let log = read_log(data_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
+    let log = read_log(data::logs_dir().join(PARAM_LOG), &LogOptions::default()).unwrap();
     let p = BeamParams::estimated();
     let window = ReplayOptions {
         window: Some((5.0, 50.0)),

@@ -10,25 +10,13 @@ use beam_handling::kinematics::{
 use nalgebra::{Matrix3, Matrix3xX, Vector3};
 use serde_json::Value;
 
-const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared");
-const PANDA_URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/panda_beam.urdf");
+#[path = "common/data.rs"]
+mod data;
+
 const FRAMES: [&str; 2] = ["pendulum_rod", "panda_link8"];
 
-fn shared(rel: &str) -> String {
-    let path = format!("{SHARED}/{rel}");
-    assert!(
-        std::path::Path::new(&path).exists(),
-        "shared data file {path} is missing: these tests need /work/shared (../shared from the crate root)"
-    );
-    path
-}
-
-fn authors_urdf() -> String {
-    shared("data/setup_descr_pend_fixed.urdf")
-}
-
 fn reference() -> Value {
-    let text = std::fs::read_to_string(shared("data/panda_beam_kinematics.json")).unwrap();
+    let text = std::fs::read_to_string(data::pinocchio_kinematics()).unwrap();
     serde_json::from_str(&text).unwrap()
 }
 
@@ -77,7 +65,7 @@ fn pinocchio_reference_all_cases_both_frames() {
         "djacobian",
     ];
     for frame in FRAMES {
-        let chain = Chain::from_urdf_file(authors_urdf(), "panda_link0", frame).unwrap();
+        let chain = Chain::from_urdf_file(data::authors_urdf(), "panda_link0", frame).unwrap();
         assert_eq!(chain.dof(), 7);
         let mut out = FrameKinematics::new(7);
         let mut worst = [0.0_f64; 7];
@@ -516,7 +504,7 @@ fn derivatives_match_finite_differences_panda() {
     let reference = reference();
     let cases = reference["cases"].as_array().unwrap();
     for frame in FRAMES {
-        let chain = Chain::from_urdf_file(authors_urdf(), "panda_link0", frame).unwrap();
+        let chain = Chain::from_urdf_file(data::authors_urdf(), "panda_link0", frame).unwrap();
         for case in cases.iter().take(6) {
             let (q, dq, ddq) = (
                 vec_of(&case["q"]),
@@ -526,7 +514,7 @@ fn derivatives_match_finite_differences_panda() {
             check_all_derivatives(&chain, &q, &dq, &ddq, &format!("{frame} {}", case["name"]));
         }
     }
-    let beam = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let beam = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let mut rng = Rng(3);
     let (q, dq, ddq) = rng.state(7);
     check_all_derivatives(&beam, &q, &dq, &ddq, "panda_beam.urdf");
@@ -577,8 +565,8 @@ const POS_BOUND: f64 = 2.74154 * DELTA * 1.001;
 
 #[test]
 fn panda_beam_urdf_differs_from_authors_only_by_their_rounded_half_pi() {
-    let ours = std::fs::read_to_string(PANDA_URDF).unwrap();
-    let authors = std::fs::read_to_string(authors_urdf()).unwrap();
+    let ours = std::fs::read_to_string(data::panda_urdf()).unwrap();
+    let authors = std::fs::read_to_string(data::authors_urdf()).unwrap();
     // With the authors' rounding undone, the two URDFs agree to rounding error.
     let authors_exact = authors
         .replace("1.57075", "1.5707963267948966")
@@ -633,7 +621,7 @@ fn panda_beam_urdf_differs_from_authors_only_by_their_rounded_half_pi() {
 
 #[test]
 fn panda_beam_urdf_limits_and_named_orientations() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let names: Vec<String> = (1..=7).map(|i| format!("panda_joint{i}")).collect();
     assert_eq!(chain.joint_names(), names.as_slice());
     let from_urdf = chain.urdf_limits();
@@ -702,7 +690,7 @@ fn orientation_error_values() {
 
 #[test]
 fn orientation_error_jacobian_matches_finite_differences() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let mut rng = Rng(13);
     let mut out = FrameKinematics::new(7);
     // A wrong-width buffer is resized.
@@ -936,7 +924,7 @@ fn loading_errors() {
 
 #[test]
 fn evaluation_errors() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let z = [0.0; 7];
     let mut out = FrameKinematics::new(7);
     let mut der = FrameDerivatives::new(7);

@@ -24,6 +24,8 @@ fn allocations() -> usize {
 
 #[path = "model/common.rs"]
 mod common;
+#[path = "common/data.rs"]
+mod data;
 #[path = "model/oscillation.rs"]
 mod oscillation;
 #[path = "model/pendulum.rs"]

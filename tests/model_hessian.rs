@@ -11,6 +11,10 @@ use beam_handling::model::{
 };
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::path::{Path, PathBuf};
+
+#[path = "common/data.rs"]
+mod data;
 
 // Counts allocations per thread so that tests running in parallel do not interfere.
 struct Counting;
@@ -317,31 +321,24 @@ fn hessian_matches_finite_differences_on_synthetic_chains() {
 // ---------------------------------------------------------------------------
 // The setup model on the Panda URDFs.
 
-const PANDA_URDF: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/panda_beam.urdf");
-const AUTHORS_URDF: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/setup_descr_pend_fixed.urdf"
-);
-
 /// (label, URDF path, beam frame).
-const ROBOTS: [(&str, &str, &str); 2] = [
-    ("panda_beam.urdf", PANDA_URDF, "beam"),
-    ("authors' URDF", AUTHORS_URDF, "pendulum_rod"),
-];
+fn robots() -> [(&'static str, PathBuf, &'static str); 2] {
+    [
+        ("panda_beam.urdf", data::panda_urdf(), "beam"),
+        ("authors' URDF", data::authors_urdf(), "pendulum_rod"),
+    ]
+}
 
-fn chain(path: &str, frame: &str) -> Chain {
-    assert!(
-        std::path::Path::new(path).exists(),
-        "{path} is missing: the Hessian tests need the crate's robots/ and /work/shared (../shared from the crate root)"
-    );
-    Chain::from_urdf_file(path, "panda_link0", frame).unwrap_or_else(|e| panic!("{path}: {e}"))
+fn chain(path: &Path, frame: &str) -> Chain {
+    Chain::from_urdf_file(path, "panda_link0", frame)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 fn models() -> Vec<(String, SetupModel)> {
     let mut out = Vec::new();
-    for (label, path, frame) in ROBOTS {
+    for (label, path, frame) in robots() {
         for acc in ACCELERATIONS {
-            let model = SetupModel::new(chain(path, frame), pendulum(acc)).unwrap();
+            let model = SetupModel::new(chain(&path, frame), pendulum(acc)).unwrap();
             out.push((format!("{label} / {frame} / {acc:?}"), model));
         }
     }

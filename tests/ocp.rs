@@ -1,5 +1,5 @@
 //! The OCP (11) and the aOCP against independent CasADi + Ipopt optima
-//! (`../shared/reference`), the paper's nine tasks, and bad tasks.
+//! (`tests/data/`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
 use beam_handling::kinematics::{Chain, FrameKinematics, Limits};
@@ -9,25 +9,14 @@ use beam_handling::ocp::{
     TargetOrientation, Task,
 };
 use nalgebra::{DMatrix, Vector3};
-use std::path::PathBuf;
 
-fn shared() -> PathBuf {
-    let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared"));
-    assert!(
-        p.join("reference").is_dir(),
-        "../shared/reference is missing: tests need the shared data beside the checkout"
-    );
-    p
-}
+#[path = "common/data.rs"]
+mod data;
 
 /// A planner on the authors' URDF (frame `pendulum_rod`) with its position limits, as the reference used.
 fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Planner {
-    let chain = Chain::from_urdf_file(
-        shared().join("data/setup_descr_pend_fixed.urdf"),
-        "panda_link0",
-        "pendulum_rod",
-    )
-    .expect("authors' URDF loads");
+    let chain = Chain::from_urdf_file(data::authors_urdf(), "panda_link0", "pendulum_rod")
+        .expect("authors' URDF loads");
     let panda = Limits::panda();
     let limits = chain
         .urdf_limits()
@@ -47,7 +36,7 @@ fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Plan
 
 /// Reference CSV → (objective from the README, states N+1 × nx, controls N × n).
 fn reference(file: &str) -> (DMatrix<f64>, DMatrix<f64>) {
-    let mut rdr = csv::Reader::from_path(shared().join("reference").join(file)).unwrap();
+    let mut rdr = csv::Reader::from_path(data::reference(file)).unwrap();
     let header = rdr.headers().unwrap().clone();
     let rows: Vec<Vec<f64>> = rdr
         .records()

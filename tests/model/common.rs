@@ -1,18 +1,6 @@
-//! Helpers shared by the model tests: data paths, a small RNG, reference poses.
+//! Helpers shared by the model tests: a small RNG, reference poses, the setup model.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use std::path::PathBuf;
-
-/// The shared data directory; panics with a clear message if it is missing.
-pub fn shared_dir() -> PathBuf {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared"));
-    assert!(
-        dir.join("data").is_dir(),
-        "shared data not found at {}: the model tests need /work/shared (../shared from the crate root)",
-        dir.display()
-    );
-    dir
-}
 
 /// xorshift64*: deterministic test inputs without a dependency.
 pub struct Rng(u64);
@@ -63,7 +51,7 @@ pub fn start_pose(orientation: usize) -> [f64; 7] {
 
 /// R_b of `pendulum_rod` at q_O1..q_O3 from the Pinocchio reference file.
 pub fn reference_rotation(orientation: usize) -> Matrix3<f64> {
-    let path = shared_dir().join("data/panda_beam_kinematics.json");
+    let path = crate::data::pinocchio_kinematics();
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let json: serde_json::Value = serde_json::from_str(&text).expect("reference JSON parses");
@@ -98,7 +86,7 @@ pub fn setup_model(
     variant: beam_handling::model::BeamAcceleration,
 ) -> beam_handling::model::SetupModel {
     use beam_handling::model::{Pendulum, SetupModel};
-    let urdf = shared_dir().join("data/setup_descr_pend_fixed.urdf");
+    let urdf = crate::data::authors_urdf();
     let chain =
         beam_handling::kinematics::Chain::from_urdf_file(&urdf, "panda_link0", "pendulum_rod")
             .expect("authors' URDF loads");

@@ -1,7 +1,8 @@
 //! Free oscillation of the beam at the paper's start poses (issue item 7), and
 //! the reference T1 plans executed on the model.
 
-use super::common::{setup_model, shared_dir, start_pose};
+use super::common::{setup_model, start_pose};
+use crate::data;
 use approx::assert_relative_eq;
 use beam_handling::integrator::Rk4;
 use beam_handling::model::{BeamAcceleration, BeamParams, Dynamics};
@@ -64,7 +65,7 @@ struct Plan {
 }
 
 fn read_plan(name: &str) -> Plan {
-    let path = shared_dir().join("reference").join(name);
+    let path = data::reference(name);
     let mut reader = csv::Reader::from_path(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let rows: Vec<Vec<f64>> = reader

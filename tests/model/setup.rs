@@ -2,7 +2,8 @@
 //! wiring against Pinocchio's reference kinematics, Jacobians vs central FD,
 //! sparsity pattern, RK4 sensitivities, no allocation.
 
-use super::common::{Rng, setup_model, shared_dir, start_pose};
+use super::common::{Rng, setup_model, start_pose};
+use crate::data;
 use approx::assert_relative_eq;
 use beam_handling::integrator::Rk4;
 use beam_handling::kinematics::Chain;
@@ -29,7 +30,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn theta_ddot_uses_the_reference_frame_motion() {
     // θ̈ of the setup model = eq. (6) fed with Pinocchio's frame data, for both variants.
-    let path = shared_dir().join("data/panda_beam_kinematics.json");
+    let path = data::pinocchio_kinematics();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let mut rng = Rng::new(3);
@@ -276,7 +277,7 @@ fn non_finite_state_gives_nan_not_panic() {
 
 #[test]
 fn construction_and_equilibrium_validate_input() {
-    let urdf = shared_dir().join("data/setup_descr_pend_fixed.urdf");
+    let urdf = data::authors_urdf();
     let pend = Pendulum::new(BeamParams::estimated(), BeamAcceleration::Classical).unwrap();
     // A chain with only fixed joints has no dof.
     let fixed = Chain::from_urdf_file(&urdf, "panda_link8", "pendulum_rod").unwrap();
