@@ -229,6 +229,50 @@ fn structural_errors() {
 }
 
 #[test]
+fn column_less_and_non_text_logs() {
+    // Blank lines only: no header.
+    assert!(matches!(
+        expect_err("\n  \n\t\n"),
+        EstimationError::Empty { .. }
+    ));
+    // A header without the channel columns, and one without any separator.
+    assert!(matches!(
+        expect_err("duration\n1\n2\n3\n4\n5\n"),
+        EstimationError::MissingColumn { column, .. } if column == "q[0]"
+    ));
+    assert!(matches!(
+        expect_err("no columns here\n1\n"),
+        EstimationError::MissingColumn { column, .. } if column == "duration"
+    ));
+    // A cell that is not text names its line and column.
+    let text = csv_text(PARAM_LOG);
+    let mut bytes = with_cell(&text, 42, 5, "XX").into_bytes();
+    let at = bytes.windows(2).position(|w| w == b"XX").unwrap();
+    bytes[at] = 0xff;
+    match parse_log_bytes(&bytes, "bin.csv", &LogOptions::default()) {
+        Err(EstimationError::BadCell { line, column, .. }) => {
+            assert_eq!((line, column.as_str()), (42, "q[4]"))
+        }
+        other => panic!("expected BadCell, got {other:?}"),
+    }
+    let header = [
+        &b"duration, q[0]\xff\n"[..],
+        &text.as_bytes()[text.find('\n').unwrap()..],
+    ]
+    .concat();
+    assert!(matches!(
+        parse_log_bytes(&header, "bin.csv", &LogOptions::default()),
+        Err(EstimationError::BadCell { line: 1, column, .. }) if column == "#2"
+    ));
+    // The message names the file, the line and the column.
+    let e = expect_err(&with_cell(&text, 100, 16, "abc"));
+    let msg = e.to_string();
+    for part in ["test.csv", "line 100", "tau_ext_hat_filtered[1]", "'abc'"] {
+        assert!(msg.contains(part), "{msg}");
+    }
+}
+
+#[test]
 fn analytical_table_i_rows() {
     let beam = EulerBernoulliBeam::rectangular(0.52, 0.08, 1e-3, 190e9, 7870.0).unwrap();
     assert_abs_diff_eq!(beam.mass_per_length, 0.6296, epsilon = 1e-12);

@@ -9,7 +9,6 @@
 //! is the number of consecutive `q[i]` columns from `q[0]`.
 
 use super::EstimationError;
-use super::number::parse_f64;
 use super::spline::SplineKnots;
 use flate2::read::MultiGzDecoder;
 use nalgebra::DMatrix;
@@ -194,8 +193,8 @@ struct Columns {
     channels: Vec<usize>,
 }
 
-fn find_columns(header: &str, name: &str) -> Result<Columns, EstimationError> {
-    let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+fn find_columns(header: &csv::StringRecord, name: &str) -> Result<Columns, EstimationError> {
+    let names: Vec<String> = header.iter().map(str::to_string).collect();
     for (i, a) in names.iter().enumerate() {
         if !a.is_empty() && names[..i].contains(a) {
             return Err(EstimationError::DuplicateColumn {
@@ -234,91 +233,103 @@ fn find_columns(header: &str, name: &str) -> Result<Columns, EstimationError> {
     })
 }
 
-fn parse_raw(text: &[u8], name: &str, drop_first: bool) -> Result<RawLog, EstimationError> {
-    // UTF-8 is checked once up front (fast), so lines can be split with the
-    // standard library's memchr-based search.
-    let text = std::str::from_utf8(text).map_err(|e| EstimationError::BadCell {
-        path: name.to_string(),
-        line: text[..e.valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1,
-        column: "?".into(),
-        cell: "<invalid UTF-8>".into(),
-        expected: "UTF-8 text",
-    })?;
-    let mut lines = text.split('\n').enumerate();
-    let header = loop {
-        match lines.next() {
-            Some((_, l)) if l.trim().is_empty() => continue,
-            Some((_, l)) => break l,
-            None => {
-                return Err(EstimationError::Empty {
+/// Read the next non-blank record into `record`; false at the end of the text.
+/// The reader already skips empty lines; a line of blanks is one blank cell.
+fn next_record(
+    reader: &mut csv::Reader<&[u8]>,
+    record: &mut csv::ByteRecord,
+    name: &str,
+) -> Result<bool, EstimationError> {
+    loop {
+        match reader.read_byte_record(record) {
+            Ok(false) => return Ok(false),
+            Ok(true) if record.len() == 1 && record[0].trim_ascii().is_empty() => continue,
+            Ok(true) => return Ok(true),
+            // A reader over memory has no I/O to fail; keep its words if it does.
+            Err(e) => {
+                return Err(EstimationError::Io {
                     path: name.to_string(),
+                    source: e.into(),
                 });
             }
         }
-    };
-    let cols = find_columns(header, name)?;
+    }
+}
+
+/// The header record as trimmed text.
+fn header_names(
+    record: &csv::ByteRecord,
+    name: &str,
+) -> Result<csv::StringRecord, EstimationError> {
+    let line = record.position().map_or(1, |p| p.line() as usize);
+    let mut header = csv::StringRecord::from_byte_record(record.clone()).map_err(|e| {
+        let field = e.utf8_error().field();
+        EstimationError::BadCell {
+            path: name.to_string(),
+            line,
+            column: format!("#{}", field + 1),
+            cell: shorten(&record[field]),
+            expected: "a UTF-8 column name",
+        }
+    })?;
+    // The logger writes most names with a leading blank.
+    header.trim();
+    Ok(header)
+}
+
+fn parse_raw(text: &[u8], name: &str, drop_first: bool) -> Result<RawLog, EstimationError> {
+    // Rows of any length are returned so that a cut-off row is reported with its
+    // line and cell count rather than as the reader's generic error. The header is
+    // read as a record too, so that blank lines before it are skipped.
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text);
+    // One byte record, reused for every row: no allocation per row or cell, and
+    // only the cells used are checked as text (by the number parser).
+    let mut record = csv::ByteRecord::new();
+    if !next_record(&mut reader, &mut record, name)? {
+        return Err(EstimationError::Empty {
+            path: name.to_string(),
+        });
+    }
+    let cols = find_columns(&header_names(&record, name)?, name)?;
     let width = cols.names.len();
     let nch = cols.channels.len();
     // Row-major staging: one pass over the text, transposed at the end.
     let mut values: Vec<f64> = Vec::with_capacity(nch * (text.len() / 200 + 1));
     let mut stamps: Vec<i64> = Vec::with_capacity(text.len() / 200 + 1);
-    // Map from cell position to channel slot (usize::MAX: unused column).
-    let mut slot = vec![usize::MAX; width];
-    for (k, &c) in cols.channels.iter().enumerate() {
-        slot[c] = k;
-    }
     let mut row = vec![0.0; nch];
     let mut skipped_first = !drop_first;
     let mut prev: Option<i64> = None;
-    for (idx, line) in lines {
-        let lineno = idx + 1;
-        let line = line.as_bytes();
-        if line.trim_ascii().is_empty() {
-            continue;
+    while next_record(&mut reader, &mut record, name)? {
+        let line = record.position().map_or(0, |p| p.line() as usize);
+        if record.len() != width {
+            return Err(EstimationError::WrongCellCount {
+                path: name.to_string(),
+                line,
+                expected: width,
+                got: record.len(),
+            });
         }
-        let wrong_count = || EstimationError::WrongCellCount {
+        let bad = |pos: usize, cell: &[u8], expected| EstimationError::BadCell {
             path: name.to_string(),
-            line: lineno,
-            expected: width,
-            got: line.iter().filter(|&&b| b == b',').count() + 1,
+            line,
+            column: cols.names[pos].clone(),
+            cell: shorten(cell),
+            expected,
         };
-        let mut stamp = 0i64;
-        let mut cells = 0;
-        for (pos, cell) in line.split(|&b| b == b',').enumerate() {
-            cells += 1;
-            if pos >= width {
-                return Err(wrong_count());
+        let cell = record[cols.duration].trim_ascii();
+        let stamp: i64 =
+            parse(cell).ok_or_else(|| bad(cols.duration, cell, "an integer time stamp in ms"))?;
+        for (k, &pos) in cols.channels.iter().enumerate() {
+            let cell = record[pos].trim_ascii();
+            // str::parse is exactly rounded.
+            let v: f64 = parse(cell).ok_or_else(|| bad(pos, cell, "a number"))?;
+            if !v.is_finite() {
+                return Err(bad(pos, cell, "a finite number"));
             }
-            // A cut-off row is reported as such, not as a bad last cell.
-            let bad = |expected| {
-                if line.iter().filter(|&&b| b == b',').count() + 1 != width {
-                    return wrong_count();
-                }
-                EstimationError::BadCell {
-                    path: name.to_string(),
-                    line: lineno,
-                    column: cols.names[pos].clone(),
-                    cell: shorten(cell),
-                    expected,
-                }
-            };
-            let cell = cell.trim_ascii();
-            if pos == cols.duration {
-                stamp = parse_i64(cell).ok_or_else(|| bad("an integer time stamp in ms"))?;
-            } else if slot[pos] != usize::MAX {
-                let v = parse_f64(cell).ok_or_else(|| bad("a number"))?;
-                if !v.is_finite() {
-                    return Err(bad("a finite number"));
-                }
-                row[slot[pos]] = v;
-            }
-        }
-        if cells != width {
-            return Err(wrong_count());
+            row[k] = v;
         }
         if !skipped_first {
             skipped_first = true;
@@ -329,7 +340,7 @@ fn parse_raw(text: &[u8], name: &str, drop_first: bool) -> Result<RawLog, Estima
         {
             return Err(EstimationError::NonMonotonicTime {
                 path: name.to_string(),
-                line: lineno,
+                line,
                 previous: p,
                 current: stamp,
             });
@@ -356,9 +367,9 @@ fn parse_raw(text: &[u8], name: &str, drop_first: bool) -> Result<RawLog, Estima
     })
 }
 
-/// Parse an integer cell (optional sign, ASCII digits).
-fn parse_i64(b: &[u8]) -> Option<i64> {
-    std::str::from_utf8(b).ok()?.parse().ok()
+/// A cell as a number via `str::parse` (`None` if it is not text or not a number).
+fn parse<T: std::str::FromStr>(cell: &[u8]) -> Option<T> {
+    std::str::from_utf8(cell).ok()?.parse().ok()
 }
 
 /// A cell's text for an error message, cut to a readable length.

@@ -20,7 +20,6 @@ mod error;
 mod euler_bernoulli;
 mod log;
 mod metric;
-mod number;
 mod replay;
 mod spline;
 mod wrench;
