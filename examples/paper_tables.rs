@@ -3,10 +3,11 @@
 //! processing details.
 //!
 //! ```text
-//! cargo run --release --example paper_tables -- --data ../shared/data
+//! cargo run --release --example paper_tables [-- --data DIR]
 //! ```
-//! `--data` is the folder with `param_estimation_ICRA/`,
-//! `vibration_suppression_ICRA/` and `setup_descr_pend_fixed.urdf`.
+//! `--data` is the folder with `param_estimation_ICRA/` and
+//! `vibration_suppression_ICRA/` (default: the repository's `data/`); the
+//! authors' URDF is taken from it or its parent, else from `robots/`.
 
 mod common;
 
@@ -78,7 +79,7 @@ const TABLE_II: [(&str, [Cell; 3]); 5] = [
     ),
 ];
 
-const USAGE: &str = "usage: paper_tables --data DIR";
+const USAGE: &str = "usage: paper_tables [--data DIR]";
 
 fn main() -> std::process::ExitCode {
     common::report(run())
@@ -98,8 +99,8 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             _ => return Err(arg.unexpected().into()),
         }
     }
-    let data = data.ok_or(format!("missing --data DIR; {USAGE}"))?;
-    let chain = common::beam_chain(&data.join(common::AUTHORS_URDF))?;
+    let data = data.unwrap_or_else(|| PathBuf::from(common::REPO_DATA));
+    let chain = common::beam_chain(&common::authors_urdf_near(&data)?)?;
     let t = std::time::Instant::now();
     table_i(&chain, &data)?;
     table_ii(&chain, &data)?;
