@@ -5,9 +5,9 @@
 use approx::assert_abs_diff_eq;
 use beam_handling::kinematics::{
     Chain, FrameDerivatives, FrameKinematics, JointType, KinematicsError, Limits,
-    orientation_error, orientation_error_jacobian,
+    damped_least_squares, inverse_kinematics, orientation_error, orientation_error_jacobian,
 };
-use nalgebra::{Matrix3, Matrix3xX, Vector3};
+use nalgebra::{Matrix3, Matrix3xX, Vector3, Vector6};
 use serde_json::Value;
 
 const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared");
@@ -731,6 +731,217 @@ fn orientation_error_jacobian_matches_finite_differences() {
             );
         }
     }
+}
+
+// ---------------------------------------------------------------------------
+// Damped least squares and inverse kinematics.
+
+/// Jᵀ(JJᵀ + λ²I)⁻¹ x, with a general dense inverse (independent of the
+/// library's Cholesky-based evaluation).
+fn dense_dls(
+    jac: &nalgebra::DMatrix<f64>,
+    x: &nalgebra::DVector<f64>,
+    lambda: f64,
+) -> nalgebra::DVector<f64> {
+    let m = jac * jac.transpose() + nalgebra::DMatrix::identity(6, 6) * (lambda * lambda);
+    jac.transpose() * m.try_inverse().unwrap() * x
+}
+
+#[test]
+fn damped_least_squares_matches_the_closed_form() {
+    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let mut rng = Rng(29);
+    let mut out = FrameKinematics::new(7);
+    for _ in 0..5 {
+        let (q, z, _) = rng.state(7);
+        chain.pose_jacobian(&q, &mut out).unwrap();
+        let jac = nalgebra::DMatrix::from_iterator(6, 7, out.jacobian.iter().cloned());
+        let e = Vector6::from_fn(|_, _| rng.uniform(-1.0, 1.0));
+        let (ed, zd) = (
+            nalgebra::DVector::from_column_slice(e.as_slice()),
+            nalgebra::DVector::from_column_slice(&z),
+        );
+        for lambda in [0.0, 1e-3, 0.3] {
+            let mut dq = vec![0.0; 7];
+            damped_least_squares(&out.jacobian, &e, lambda, None, &mut dq).unwrap();
+            let want = dense_dls(&jac, &ed, lambda);
+            assert_close(&dq, want.as_slice(), 1e-9, &format!("J⁺_λ e, λ = {lambda}"));
+            // With a null-space vector: z + J⁺_λ(e − J z).
+            damped_least_squares(&out.jacobian, &e, lambda, Some(&z), &mut dq).unwrap();
+            let want = &zd + dense_dls(&jac, &(&ed - &jac * &zd), lambda);
+            assert_close(&dq, want.as_slice(), 1e-9, &format!("with z, λ = {lambda}"));
+            if lambda == 0.0 {
+                // Undamped: the task is met exactly and Δq − z has no
+                // null-space component (the step closest to z that meets it).
+                let dqv = nalgebra::DVector::from_column_slice(&dq);
+                let task = &jac * &dqv;
+                assert_close(task.as_slice(), e.as_slice(), 1e-10, "J Δq = e");
+                let pinv = jac.clone().pseudo_inverse(1e-12).unwrap();
+                let null = (nalgebra::DMatrix::identity(7, 7) - &pinv * &jac) * (&dqv - &zd);
+                assert!(null.norm() < 1e-10, "(I − J⁺J)(Δq − z) = {null}");
+            }
+        }
+    }
+    // Near a singularity (one row scaled to 1e-6) the undamped step blows up
+    // and the damped one stays bounded: ‖Δq‖ ≤ ‖e‖/(2λ).
+    let mut jac = out.jacobian.clone();
+    jac.row_mut(5).scale_mut(1e-6);
+    let e = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    let norm = |lambda: f64| {
+        let mut dq = vec![0.0; 7];
+        damped_least_squares(&jac, &e, lambda, None, &mut dq).unwrap();
+        dq.iter().map(|x| x * x).sum::<f64>().sqrt()
+    };
+    assert!(norm(0.0) > 1e3, "undamped ‖Δq‖ = {}", norm(0.0));
+    let lambda = 1e-2;
+    assert!(
+        norm(lambda) <= 1.0 / (2.0 * lambda) + 1e-9,
+        "‖Δq‖ = {}",
+        norm(lambda)
+    );
+}
+
+#[test]
+fn damped_least_squares_errors() {
+    let jac = nalgebra::Matrix6xX::<f64>::zeros(3);
+    let e = Vector6::repeat(1.0);
+    let mut out = vec![0.0; 3];
+    // λ = 0 with a singular J: JJᵀ cannot be factorised.
+    let err = damped_least_squares(&jac, &e, 0.0, None, &mut out).unwrap_err();
+    assert!(
+        matches!(err, KinematicsError::NotPositiveDefinite { damping } if damping == 0.0),
+        "{err}"
+    );
+    // Any λ > 0 makes it definite: the zero Jacobian gives Δq = 0 (+ z).
+    damped_least_squares(&jac, &e, 1e-3, Some(&[1.0, 2.0, 3.0]), &mut out).unwrap();
+    assert_eq!(out, vec![1.0, 2.0, 3.0]);
+    for bad in [-1e-3, f64::NAN, f64::INFINITY] {
+        let err = damped_least_squares(&jac, &e, bad, None, &mut out).unwrap_err();
+        assert!(
+            matches!(err, KinematicsError::InvalidDamping { .. }),
+            "{err}"
+        );
+    }
+    let err = damped_least_squares(&jac, &e, 1e-3, None, &mut [0.0; 2]).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            KinematicsError::WrongLength {
+                expected: 3,
+                got: 2,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = damped_least_squares(&jac, &e, 1e-3, Some(&[0.0; 4]), &mut out).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            KinematicsError::WrongLength {
+                expected: 3,
+                got: 4,
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn inverse_kinematics_reaches_forward_kinematics_poses() {
+    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let limits = Limits::panda();
+    let (lo, hi) = (&limits.position_lower, &limits.position_upper);
+    let mut rng = Rng(31);
+    let mut fk = FrameKinematics::new(7);
+    for _ in 0..5 {
+        // A pose of a configuration well inside the limits, from a start 0.2 rad away.
+        let q_true: Vec<f64> = (0..7)
+            .map(|j| {
+                let margin = 0.25 * (hi[j] - lo[j]);
+                rng.uniform(lo[j] + margin, hi[j] - margin)
+            })
+            .collect();
+        let q_start: Vec<f64> = q_true.iter().map(|q| q + rng.uniform(-0.2, 0.2)).collect();
+        chain.pose_jacobian(&q_true, &mut fk).unwrap();
+        let (p_f, r_f) = (fk.position, fk.rotation);
+        let q = inverse_kinematics(&chain, &q_start, &p_f, &r_f, lo, hi).unwrap();
+        chain.pose_jacobian(&q, &mut fk).unwrap();
+        assert!((fk.position - p_f).norm() < 1e-9);
+        assert!(orientation_error(&fk.rotation, &r_f).norm() < 1e-9);
+        assert!((0..7).all(|j| q[j] >= lo[j] && q[j] <= hi[j]));
+    }
+}
+
+#[test]
+fn inverse_kinematics_errors() {
+    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let limits = Limits::panda();
+    let (lo, hi) = (&limits.position_lower, &limits.position_upper);
+    let q0 = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8];
+    let mut fk = FrameKinematics::new(7);
+    chain.pose_jacobian(&q0, &mut fk).unwrap();
+    let (p0, r0) = (fk.position, fk.rotation);
+    // 3 m away: unreachable.
+    let far = p0 + Vector3::new(3.0, 0.0, 0.0);
+    let err = inverse_kinematics(&chain, &q0, &far, &r0, lo, hi).unwrap_err();
+    match err {
+        KinematicsError::UnreachablePose {
+            position_error,
+            orientation_error: _,
+        } => assert!(position_error > 1.0, "{position_error}"),
+        e => panic!("expected UnreachablePose, got {e}"),
+    }
+    // 10 cm away but every joint boxed to q0 ± 0.01 rad: outside the limits.
+    let lo_box: Vec<f64> = q0.iter().map(|q| q - 0.01).collect();
+    let hi_box: Vec<f64> = q0.iter().map(|q| q + 0.01).collect();
+    let near = p0 + Vector3::new(0.1, 0.0, 0.0);
+    let err = inverse_kinematics(&chain, &q0, &near, &r0, &lo_box, &hi_box).unwrap_err();
+    match err {
+        KinematicsError::OutsideJointLimits {
+            joint,
+            value,
+            lower,
+            upper,
+        } => {
+            assert_eq!((lower, upper), (lo_box[joint], hi_box[joint]));
+            assert!(
+                !(lower..=upper).contains(&value),
+                "{value} in [{lower}, {upper}]"
+            );
+        }
+        e => panic!("expected OutsideJointLimits, got {e}"),
+    }
+    // Malformed arguments.
+    let err = inverse_kinematics(&chain, &q0[..6], &p0, &r0, lo, hi).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            KinematicsError::WrongLength {
+                expected: 7,
+                got: 6,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = inverse_kinematics(&chain, &q0, &p0, &r0, &lo[..6], hi).unwrap_err();
+    assert!(matches!(err, KinematicsError::WrongLength { .. }), "{err}");
+    let mut swapped = lo.clone();
+    swapped[3] = hi[3] + 1.0;
+    let err = inverse_kinematics(&chain, &q0, &p0, &r0, &swapped, hi).unwrap_err();
+    assert!(
+        matches!(err, KinematicsError::InvalidLimits { joint: 3, .. }),
+        "{err}"
+    );
+    let mut nan_target = p0;
+    nan_target[1] = f64::NAN;
+    let err = inverse_kinematics(&chain, &q0, &nan_target, &r0, lo, hi).unwrap_err();
+    assert!(
+        matches!(err, KinematicsError::NonFiniteInput { index: 1, .. }),
+        "{err}"
+    );
 }
 
 // ---------------------------------------------------------------------------

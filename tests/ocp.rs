@@ -2,7 +2,7 @@
 //! (`../shared/reference`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
-use beam_handling::kinematics::{Chain, FrameKinematics, Limits};
+use beam_handling::kinematics::{Chain, FrameKinematics, KinematicsError, Limits};
 use beam_handling::model::BeamAcceleration;
 use beam_handling::ocp::{
     HessianMode, OcpError, OcpSettings, PaperTask, Plan, PlanModel, Planner, Target,
@@ -277,7 +277,9 @@ fn bad_tasks_give_typed_errors() {
     };
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::Unreachable { .. })
+        Err(OcpError::Kinematics(
+            KinematicsError::UnreachablePose { .. }
+        ))
     ));
     // reachable only outside the joint limits: every joint boxed to q0 ± 0.01 rad
     let q0 = PaperTask::T1.task(0.44).q0;
@@ -297,7 +299,9 @@ fn bad_tasks_give_typed_errors() {
     .unwrap();
     assert!(matches!(
         tight.plan(&PaperTask::T1.task(0.44), PlanModel::Beam),
-        Err(OcpError::OutsideJointLimits { .. })
+        Err(OcpError::Kinematics(
+            KinematicsError::OutsideJointLimits { .. }
+        ))
     ));
     // travel time far too short for the limits
     let task = PaperTask::T2.task(0.05);

@@ -92,6 +92,47 @@ pub enum KinematicsError {
     /// or a cycle).
     #[error("the URDF is not a tree: {0}; every link must have at most one parent joint")]
     NotATree(String),
+    /// No configuration reaches the target pose (inverse kinematics).
+    #[error(
+        "target pose is unreachable: the closest configuration found misses it by {position_error:.3e} m and {orientation_error:.3e} rad; move the target closer to the robot"
+    )]
+    UnreachablePose {
+        /// Remaining position error, m.
+        position_error: f64,
+        /// Remaining orientation error ‖e_O‖ (≈ sin of the residual angle), rad.
+        orientation_error: f64,
+    },
+    /// The target pose can only be reached outside the joint limits (inverse
+    /// kinematics).
+    #[error(
+        "target pose needs joint {joint} outside its limits ({value:.4} rad vs [{lower:.4}, {upper:.4}]); choose a target inside the workspace"
+    )]
+    OutsideJointLimits {
+        /// 0-based joint.
+        joint: usize,
+        /// Joint value needed, rad.
+        value: f64,
+        /// Lower limit, rad.
+        lower: f64,
+        /// Upper limit, rad.
+        upper: f64,
+    },
+    /// J Jᵀ + λ²I could not be factorised in a damped-least-squares step.
+    #[error(
+        "J Jᵀ + λ²I is not positive definite with damping λ = {damping}: the Jacobian is singular with λ = 0, or has non-finite entries; use λ > 0 and finite inputs"
+    )]
+    NotPositiveDefinite {
+        /// The damping λ used (units of J).
+        damping: f64,
+    },
+    /// The damping of a damped-least-squares step is negative or not finite.
+    #[error(
+        "damping λ = {damping} must be finite and >= 0; use a small positive value such as 1e-3"
+    )]
+    InvalidDamping {
+        /// The damping given (units of J).
+        damping: f64,
+    },
     /// Limits are inconsistent.
     #[error("invalid limits for joint {joint}: {reason}")]
     InvalidLimits {

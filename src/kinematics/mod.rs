@@ -5,10 +5,6 @@
 //! is expressed at the origin of the frame with axes parallel to the base frame,
 //! linear part first. Units: m, rad, s.
 //!
-//! CONTRACT (written before the implementation so that dependent modules can be
-//! built in parallel): the public types and signatures here are what the rest of
-//! the crate uses. Implementations may add items and private helpers.
-//!
 //! # Forward pass
 //!
 //! Base → tip, per movable joint j: the world axis z_j and a point o_j on it
@@ -48,16 +44,34 @@
 //! J_ω,j × J_ω,i for j < i and 0 otherwise; the second derivatives of ṗ, p̈, ω, ω̇
 //! follow by applying the two identities above once more to these, using the
 //! stored axes, origins and J, J̇ columns.
+//!
+//! # Orientation error, damped least squares, inverse kinematics
+//!
+//! * [`orientation_error`]: e_O(R, R_f) = ½ Σ_i r_{f,i} × r_i (paper eq. 11f),
+//!   the residual of R relative to R_f (e_O = sin θ · n for R = exp([θ n]×) R_f;
+//!   a correction towards R_f is −e_O), with ∂e_O/∂q = L J_ω,
+//!   L = ½ (tr(R_fᵀ R) I − R R_fᵀ) ([`orientation_error_jacobian`],
+//!   [`orientation_error_rate_matrix`]).
+//! * [`damped_least_squares`]: Δq = z + Jᵀ(JJᵀ + λ²I)⁻¹(e − J z) =
+//!   J⁺_λ e + (I − J⁺_λ J) z, the damped minimum-norm step for a task e with an
+//!   optional joint motion z kept in the null space of J; allocation-free.
+//! * [`inverse_kinematics`]: iterated damped-least-squares steps on
+//!   e = [p_f − p; −e_O] with q clamped to its limits, and a second, unclamped
+//!   run to tell "outside the joint limits" from "unreachable".
 
 mod chain;
+mod dls;
 mod error;
 mod forward;
+mod inverse;
 mod limits;
 mod load;
 mod orientation;
 
 pub use chain::{Chain, JointType};
+pub use dls::damped_least_squares;
 pub use error::KinematicsError;
+pub use inverse::inverse_kinematics;
 pub use limits::Limits;
 pub use orientation::{
     orientation_error, orientation_error_jacobian, orientation_error_rate_matrix,

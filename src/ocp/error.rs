@@ -39,30 +39,6 @@ pub enum OcpError {
         /// h, s.
         step: f64,
     },
-    /// No configuration reaches the target pose.
-    #[error(
-        "target pose is unreachable: the closest configuration found misses it by {position_error:.3e} m and {orientation_error:.3e} rad; move the target closer to the robot"
-    )]
-    Unreachable {
-        /// Remaining position error, m.
-        position_error: f64,
-        /// Remaining orientation error, rad.
-        orientation_error: f64,
-    },
-    /// The target can only be reached outside the joint limits.
-    #[error(
-        "target pose needs joint {joint} outside its limits ({value:.4} rad vs [{lower:.4}, {upper:.4}]); choose a target inside the workspace"
-    )]
-    OutsideJointLimits {
-        /// 0-based joint.
-        joint: usize,
-        /// Joint value needed, rad.
-        value: f64,
-        /// Lower limit, rad.
-        lower: f64,
-        /// Upper limit, rad.
-        upper: f64,
-    },
     /// Ipopt found the problem infeasible: typically the travel time is too short.
     #[error(
         "the OCP is infeasible (Ipopt: {status} after {iterations} iterations, constraint violation {violation:.2e}); the travel time {travel_time} s is probably too short for the limits: increase it"
@@ -93,7 +69,9 @@ pub enum OcpError {
         /// Wall time of the failed solve, s.
         solve_seconds: f64,
     },
-    /// Propagated kinematics error.
+    /// Propagated kinematics error; among them the target checks before a
+    /// solve: [`KinematicsError::UnreachablePose`](crate::kinematics::KinematicsError::UnreachablePose)
+    /// and [`KinematicsError::OutsideJointLimits`](crate::kinematics::KinematicsError::OutsideJointLimits).
     #[error(transparent)]
     Kinematics(#[from] crate::kinematics::KinematicsError),
     /// Propagated model error.

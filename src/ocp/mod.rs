@@ -15,7 +15,6 @@ mod hessian;
 mod layout;
 mod nlp;
 mod planner;
-mod reach;
 mod settings;
 mod task;
 
@@ -24,7 +23,6 @@ pub use guess::{JointGuess, cartesian_quintic_guess};
 pub use layout::{Layout, StateIndex};
 pub use nlp::{Objective, OcpNlp, Terminal};
 pub use planner::{Plan, PlanModel, Planner, Timings};
-pub use reach::inverse_kinematics;
 pub use settings::{
     Bounds, Derating, HessianMode, InitialGuess, OcpSettings, TerminalConstraints, Weights,
     default_ipopt_options,

@@ -5,7 +5,6 @@ use super::OcpError;
 use super::guess::{cartesian_quintic_guess, joint_quintic_guess};
 use super::layout::{Layout, StateIndex};
 use super::nlp::{Objective, OcpNlp, Terminal};
-use super::reach::inverse_kinematics;
 use super::settings::{Bounds, HessianMode, InitialGuess, OcpSettings};
 use super::task::Task;
 use crate::integrator::Rk4;
@@ -183,7 +182,14 @@ impl Planner {
                 )));
             }
         }
-        let q_final = inverse_kinematics(&self.chain, &task.q0, &target, &b.q_lower, &b.q_upper)?;
+        let q_final = crate::kinematics::inverse_kinematics(
+            &self.chain,
+            &task.q0,
+            &target.position,
+            &target.rotation,
+            &b.q_lower,
+            &b.q_upper,
+        )?;
 
         let state = StateIndex { n, beam };
         let t = &self.settings.terminal;
