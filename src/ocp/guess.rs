@@ -1,14 +1,20 @@
 //! Initial guess as in the paper: a quintic time scaling of the Cartesian pose
 //! (straight-line position, axis–angle orientation), mapped to joint accelerations
-//! with the Jacobian pseudo-inverse and J̇, and integrated at h. The arm's
-//! self-motion (null space of J) is damped: without it, on T3 the minimum-norm
-//! mapping drifts joint 7 to its limit and the guess ends at 1.2 rad/s instead of
-//! near rest, which cost Ipopt 172 instead of 74 iterations (exact Hessian).
+//! with the Jacobian pseudo-inverse and J̇, and integrated at h.
+//!
+//! At t_k, with the reference p_d, R_d and its twist and acceleration,
+//! a = [p̈_d + K_d (ṗ_d − ṗ) + K_p (p_d − p); ω̇_d + K_d (ω_d − ω) − K_p e_O(R, R_d)]
+//! − J̇ q̇ (e_O from [`orientation_error`], whose correction sign is −e_O), and
+//! u_k = z + Jᵀ(JJᵀ + λ²I)⁻¹(a − J z) with z = −k_n q̇
+//! ([`damped_least_squares`]): the arm's self-motion (null space of J) is
+//! damped. Without it the minimum-norm mapping lets a redundant arm drift in
+//! its null space (on T3 joint 7 runs into its limit and the guess ends far
+//! from rest), which makes the guess a poor start for the solver.
 
 use super::OcpError;
 use super::task::ResolvedTarget;
-use crate::kinematics::{Chain, FrameKinematics};
-use nalgebra::{DMatrix, Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use crate::kinematics::{Chain, FrameKinematics, damped_least_squares, orientation_error};
+use nalgebra::{DMatrix, Rotation3, Vector6};
 
 /// Joint positions (N+1 × n), velocities (N+1 × n) and accelerations (N × n)
 /// of the initial guess.
@@ -22,8 +28,10 @@ pub struct JointGuess {
     pub u: DMatrix<f64>,
 }
 
-/// Damping of the null-space joint velocity in the Cartesian guess, 1/s.
+/// Damping k_n of the null-space joint velocity in the Cartesian guess, 1/s.
 const NULL_SPACE_DAMPING: f64 = 20.0;
+/// Damping λ of the pseudo-inverse (units of J: m/rad and 1).
+const DLS_DAMPING: f64 = 1e-4;
 
 /// s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first two derivatives with respect to t.
 fn quintic(t: f64, tf: f64) -> (f64, f64, f64) {
@@ -32,14 +40,6 @@ fn quintic(t: f64, tf: f64) -> (f64, f64, f64) {
     let ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / tf;
     let dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (tf * tf);
     (s, ds, dds)
-}
-
-/// Siciliano's orientation error ½ Σ r_i × r_{d,i}: the rotation (base frame,
-/// small-angle) that takes R to R_d.
-fn rotation_error(r: &Matrix3<f64>, rd: &Matrix3<f64>) -> Vector3<f64> {
-    0.5 * (0..3)
-        .map(|i| r.column(i).cross(&rd.column(i)))
-        .sum::<Vector3<f64>>()
 }
 
 /// The guess for N intervals of h from rest at q0 to `target`.
@@ -69,6 +69,7 @@ pub fn cartesian_quintic_guess(
     let mut qk = q0.to_vec();
     let mut dqk = vec![0.0; n];
     let zeros = vec![0.0; n];
+    let (mut damp, mut uk) = (vec![0.0; n], vec![0.0; n]);
     for k in 0..=intervals {
         for j in 0..n {
             q[(k, j)] = qk[j];
@@ -83,7 +84,7 @@ pub fn cartesian_quintic_guess(
         let p_d = p0 + s * dp;
         let r_d = r0 * Rotation3::from_scaled_axis(s * axis_angle).into_inner();
         let e_p = p_d - kin.position;
-        let e_o = rotation_error(&kin.rotation, &r_d);
+        let e_o = -orientation_error(&kin.rotation, &r_d);
         let e_v = ds * dp - kin.linear_velocity;
         let e_w = ds * w_dir - kin.angular_velocity;
         let mut a = Vector6::zeros();
@@ -91,22 +92,12 @@ pub fn cartesian_quintic_guess(
             .copy_from(&(dds * dp + kd * e_v + kp * e_p - kin.linear_acceleration));
         a.fixed_rows_mut::<3>(3)
             .copy_from(&(dds * w_dir + kd * e_w + kp * e_o - kin.angular_acceleration));
-        // Damped pseudo-inverse: u = Jᵀ (J Jᵀ + λ² I)⁻¹ a.
-        let jac = &kin.jacobian;
-        let jjt: Matrix6<f64> = jac * jac.transpose() + Matrix6::identity() * 1e-8;
-        let ch = jjt.cholesky().ok_or_else(|| {
-            OcpError::InvalidTask(
-                "the start configuration is singular; the initial guess cannot be mapped".into(),
-            )
-        })?;
-        // Task-space part, plus damping of the self-motion: (I − J⁺J)(−k q̇), so
-        // that a redundant arm does not drift in its null space (on T3 it would
-        // otherwise run joint 7 into its limit and end far from rest).
-        let dq_vec = nalgebra::DVector::from_column_slice(&dqk);
-        let damp = -NULL_SPACE_DAMPING * &dq_vec;
-        let task_part = jac.transpose() * ch.solve(&a);
-        let null_part = &damp - jac.transpose() * ch.solve(&(jac * &damp));
-        let uk = task_part + null_part;
+        // Task-space part, plus damping of the self-motion (−k q̇ in the null
+        // space of J), so that a redundant arm does not drift in its null space.
+        for j in 0..n {
+            damp[j] = -NULL_SPACE_DAMPING * dqk[j];
+        }
+        damped_least_squares(&kin.jacobian, &a, DLS_DAMPING, Some(&damp), &mut uk)?;
         for j in 0..n {
             u[(k, j)] = uk[j];
             qk[j] += h * dqk[j] + 0.5 * h * h * uk[j];

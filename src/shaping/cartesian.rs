@@ -3,9 +3,11 @@
 
 use super::apply::{check_rest, convolve_rows};
 use super::{Shaper, ShapingError, SnappedShaper};
-use crate::kinematics::{Chain, FrameKinematics, KinematicsError, Limits, orientation_error};
+use crate::kinematics::{
+    Chain, FrameKinematics, KinematicsError, Limits, damped_least_squares, orientation_error,
+};
 use crate::trajectory::{JointTrajectory, LimitUsage, TrajectoryError};
-use nalgebra::{DMatrix, Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3, Vector6};
 
 /// Tuning of the differential IK and the feasibility bounds of
 /// [`shape_cartesian_trajectory`].
@@ -23,7 +25,7 @@ pub struct CartesianOptions {
     /// posture, 1/s (default 100; 0 gives the minimum-norm solution). With a
     /// low gain (5 /s) the self-motion is still running when the beam frame
     /// stops, and stopping it in one sample violates the jerk limits (the
-    /// paper's T2 and T3); at 100 /s it has decayed to ≤ 2e-3 rad/s.
+    /// paper's T2 and T3); the default lets it decay before the end.
     pub nullspace_gain: f64,
     /// Feasibility bound on the beam-frame position tracking error, m (default 1 mm).
     pub max_position_error: f64,
@@ -203,9 +205,10 @@ pub struct BeamTracking {
 ///
 /// At sample k the next configuration is predicted with the acceleration
 /// held, q̂ = q_k + q̇_k dt + ½q̈_{k−1}dt²; with the pose errors there,
-/// e_p = p_ref,k+1 − p(q̂) and e_O = −e_O(R(q̂), R_ref,k+1) (see
-/// [`orientation_error`]), the next joint velocity is
-/// q̇_{k+1} = z + J⁺_λ(w − J z), w = V_ref,k+1 + [K_p e_p; K_O e_O],
+/// e_p = p_ref,k+1 − p(q̂) and the orientation correction
+/// −e_O(R(q̂), R_ref,k+1) (see [`orientation_error`]), the next joint velocity
+/// is the damped-least-squares step ([`damped_least_squares`])
+/// q̇_{k+1} = z + J⁺_λ(w − J z), w = V_ref,k+1 + [K_p e_p; −K_O e_O],
 /// z = K_n (q_posture,k+1 − q̂), J⁺_λ = Jᵀ(JJᵀ + λ²I)⁻¹ at q̂ (z = 0 without
 /// `posture`). q̇ is scaled down uniformly if a joint would exceed its velocity
 /// limit; q̈_k = (q̇_{k+1} − q̇_k)/dt is held and q_{k+1} integrated exactly; the
@@ -256,7 +259,6 @@ pub fn track_beam_reference(
         )));
     }
     validate_options(options, dt)?;
-    let lam2 = options.damping * options.damping;
     let mut fk = FrameKinematics::new(n);
     let mut q_out = DMatrix::zeros(rows, n);
     let mut v_out = DMatrix::zeros(rows, n);
@@ -297,32 +299,20 @@ pub fn track_beam_reference(
                 options.nullspace_gain * (p[(k + 1, j)] - q_pred[j])
             });
         }
-        let jac = &fk.jacobian;
-        // w − J z and J Jᵀ + λ²I, without heap allocation.
-        let mut rhs = w;
-        let mut jjt = Matrix6::identity() * lam2;
-        for r in 0..6 {
-            for j in 0..n {
-                rhs[r] -= jac[(r, j)] * z[j];
-            }
-            for c in r..6 {
-                let s: f64 = (0..n).map(|j| jac[(r, j)] * jac[(c, j)]).sum();
-                jjt[(r, c)] += s;
-                if c != r {
-                    jjt[(c, r)] += s;
-                }
-            }
-        }
-        let y = jjt.cholesky().map(|ch| ch.solve(&rhs)).ok_or_else(|| {
-            ShapingError::InvalidParameter(
-                "J Jᵀ + λ²I is not positive definite; increase CartesianOptions::damping".into(),
-            )
-        })?;
-        let mut scale = 1.0_f64;
-        for j in 0..n {
-            v_next[j] = z[j] + (0..6).map(|r| jac[(r, j)] * y[r]).sum::<f64>();
-            scale = scale.max(v_next[j].abs() / limits.velocity[j]);
-        }
+        let null_space = posture.is_some().then_some(&z[..]);
+        damped_least_squares(&fk.jacobian, &w, options.damping, null_space, &mut v_next).map_err(
+            |e| match e {
+                KinematicsError::NotPositiveDefinite { .. } => ShapingError::InvalidParameter(
+                    "J Jᵀ + λ²I is not positive definite; increase CartesianOptions::damping"
+                        .into(),
+                ),
+                e => e.into(),
+            },
+        )?;
+        let scale = v_next
+            .iter()
+            .zip(&limits.velocity)
+            .fold(1.0_f64, |s, (v, limit)| s.max(v.abs() / limit));
         if scale > 1.0 {
             saturated += 1;
             v_next.iter_mut().for_each(|x| *x /= scale);
