@@ -2,10 +2,6 @@
 //! beam frame {b} (paper eq. 6), the arm as a double integrator q̈ = u (eq. 1),
 //! and their combination x = [q, θ, q̇, θ̇] (eq. 10); plus a plant with a lagging
 //! velocity loop ([`LaggedSetup`]) for model-mismatch studies.
-//!
-//! CONTRACT (written before the implementation so that dependent modules can be
-//! built in parallel): public types and signatures here are what the rest of the
-//! crate uses. Implementations may add items.
 
 mod arm;
 mod beam;
