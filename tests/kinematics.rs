@@ -737,7 +737,7 @@ fn dense_dls(
 
 #[test]
 fn damped_least_squares_matches_the_closed_form() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let mut rng = Rng(29);
     let mut out = FrameKinematics::new(7);
     for _ in 0..5 {
@@ -838,7 +838,7 @@ fn damped_least_squares_errors() {
 
 #[test]
 fn inverse_kinematics_reaches_forward_kinematics_poses() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let limits = Limits::panda();
     let (lo, hi) = (&limits.position_lower, &limits.position_upper);
     let mut rng = Rng(31);
@@ -864,7 +864,7 @@ fn inverse_kinematics_reaches_forward_kinematics_poses() {
 
 #[test]
 fn inverse_kinematics_errors() {
-    let chain = Chain::from_urdf_file(PANDA_URDF, "panda_link0", "beam").unwrap();
+    let chain = Chain::from_urdf_file(data::panda_urdf(), "panda_link0", "beam").unwrap();
     let limits = Limits::panda();
     let (lo, hi) = (&limits.position_lower, &limits.position_upper);
     let q0 = [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8];
