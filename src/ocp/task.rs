@@ -2,7 +2,7 @@
 
 use super::OcpError;
 use crate::kinematics::{Chain, FrameKinematics};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::f64::consts::PI;
 
 /// Where the beam frame {b} must be at t_f.
@@ -22,6 +22,20 @@ pub enum Target {
         /// Final orientation.
         orientation: TargetOrientation,
     },
+}
+
+impl Target {
+    /// [`Target::Absolute`] from the position of {b} in the base frame (m) and
+    /// its orientation as URDF roll-pitch-yaw (rad): R = R_z(yaw)·R_y(pitch)·R_x(roll),
+    /// i.e. roll about the base x axis first, then pitch about y, then yaw about z.
+    /// Not checked here; [`Task::validate`] rejects non-finite numbers.
+    pub fn from_position_rpy(position: [f64; 3], rpy: [f64; 3]) -> Target {
+        let [roll, pitch, yaw] = rpy;
+        Target::Absolute {
+            position: Vector3::from(position),
+            rotation: *Rotation3::from_euler_angles(roll, pitch, yaw).matrix(),
+        }
+    }
 }
 
 /// Final orientation of a [`Target::Relative`].

@@ -1,0 +1,222 @@
+//! Command-line spellings of the library's enums, and checks of the numbers
+//! the library does not check itself with flag names in the message.
+
+use crate::error::{CliError, CliResult};
+use beam_handling::evaluation::{Mismatch, ShapingSpace};
+use beam_handling::model::BeamAcceleration;
+use beam_handling::ocp::{HessianMode, InitialGuess, PaperTask};
+use beam_handling::shaping::ShaperKind;
+use clap::ValueEnum;
+
+/// One of the paper's tasks (Sec. V-C).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TaskArg {
+    /// From q_O3, Δp = [−0.2, 0, 0] m, orientation kept.
+    T1,
+    /// From q_O1, Δp = [0.2, 0, −0.2] m, orientation kept.
+    T2,
+    /// From q_O2, Δp = [0.2, 0, −0.2] m, reoriented.
+    T3,
+}
+
+impl From<TaskArg> for PaperTask {
+    fn from(t: TaskArg) -> Self {
+        match t {
+            TaskArg::T1 => PaperTask::T1,
+            TaskArg::T2 => PaperTask::T2,
+            TaskArg::T3 => PaperTask::T3,
+        }
+    }
+}
+
+/// Hessian of the Lagrangian given to Ipopt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum HessianArg {
+    /// The exact Hessian.
+    Exact,
+    /// Ipopt's L-BFGS approximation (the paper's choice).
+    LimitedMemory,
+}
+
+impl From<HessianArg> for HessianMode {
+    fn from(h: HessianArg) -> Self {
+        match h {
+            HessianArg::Exact => HessianMode::Exact,
+            HessianArg::LimitedMemory => HessianMode::LimitedMemory,
+        }
+    }
+}
+
+/// Which acceleration of the beam frame drives the pendulum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AccelerationArg {
+    /// The classical acceleration p̈_b (the paper's model).
+    Classical,
+    /// The spatial acceleration (the authors' code).
+    Spatial,
+}
+
+impl From<AccelerationArg> for BeamAcceleration {
+    fn from(a: AccelerationArg) -> Self {
+        match a {
+            AccelerationArg::Classical => BeamAcceleration::Classical,
+            AccelerationArg::Spatial => BeamAcceleration::Spatial,
+        }
+    }
+}
+
+/// The NLP's starting point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GuessArg {
+    /// Quintic time scaling of the Cartesian pose, mapped to joints (the paper's).
+    Cartesian,
+    /// Quintic in joint space to an inverse-kinematics solution of the target.
+    Joint,
+}
+
+impl From<GuessArg> for InitialGuess {
+    fn from(g: GuessArg) -> Self {
+        match g {
+            GuessArg::Cartesian => InitialGuess::CartesianQuintic,
+            GuessArg::Joint => InitialGuess::JointQuintic,
+        }
+    }
+}
+
+/// Input-shaper family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[value(rename_all = "UPPER")]
+pub enum ShaperArg {
+    /// Zero vibration, 2 impulses.
+    Zv,
+    /// Zero vibration and derivative, 3 impulses.
+    Zvd,
+    /// Zero vibration and two derivatives, 4 impulses.
+    Zvdd,
+    /// Modified ZV, 3 impulses.
+    Mzv,
+    /// Extra-insensitive, 3 impulses (takes --tolerance).
+    Ei,
+    /// Two-hump EI, 4 impulses (takes --tolerance).
+    Ei2,
+    /// Three-hump EI, 5 impulses (takes --tolerance).
+    Ei3,
+    /// Negative unity-magnitude ZV: +1, −1, +1.
+    #[value(alias = "UM-ZV")]
+    Umzv,
+    /// Negative unity-magnitude ZVD: +1, −1, +1, −1, +1.
+    #[value(alias = "UM-ZVD")]
+    Umzvd,
+    /// Negative partial-sum ZV: +1, −2, +2.
+    #[value(alias = "PS-ZV")]
+    Pszv,
+}
+
+impl From<ShaperArg> for ShaperKind {
+    fn from(s: ShaperArg) -> Self {
+        match s {
+            ShaperArg::Zv => ShaperKind::Zv,
+            ShaperArg::Zvd => ShaperKind::Zvd,
+            ShaperArg::Zvdd => ShaperKind::Zvdd,
+            ShaperArg::Mzv => ShaperKind::Mzv,
+            ShaperArg::Ei => ShaperKind::Ei,
+            ShaperArg::Ei2 => ShaperKind::Ei2,
+            ShaperArg::Ei3 => ShaperKind::Ei3,
+            ShaperArg::Umzv => ShaperKind::UmZv,
+            ShaperArg::Umzvd => ShaperKind::UmZvd,
+            ShaperArg::Pszv => ShaperKind::PsZv,
+        }
+    }
+}
+
+/// Where the shaper is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SpaceArg {
+    /// Convolve the joint trajectory.
+    Joint,
+    /// Convolve the beam-frame motion, then differential inverse kinematics.
+    Cartesian,
+}
+
+impl From<SpaceArg> for ShapingSpace {
+    fn from(s: SpaceArg) -> Self {
+        match s {
+            SpaceArg::Joint => ShapingSpace::Joint,
+            SpaceArg::Cartesian => ShapingSpace::Cartesian,
+        }
+    }
+}
+
+/// A group of plants to execute the motions on (always led by the nominal one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MismatchArg {
+    /// Nominal, ω_n ±5/10 %, ζ ×½/×2, acceleration swapped, velocity-loop lags.
+    All,
+    /// The planning model only.
+    #[value(name = "none", alias = "nominal")]
+    Nominal,
+    /// ω_n ±5 % and ±10 %.
+    Omega,
+    /// ζ ×0.5 and ×2.
+    Zeta,
+    /// The other acceleration variant.
+    Accel,
+    /// A lagging velocity loop (time constants from --lag-ms).
+    Lag,
+}
+
+impl MismatchArg {
+    /// The plants of this group; `lags_ms` are the velocity-loop time
+    /// constants in ms (empty: `default_lags`, s).
+    pub fn plants(self, lags_ms: &[f64], default_lags: &[f64]) -> CliResult<Vec<Mismatch>> {
+        let lags = if lags_ms.is_empty() {
+            default_lags.to_vec()
+        } else {
+            lags_ms.iter().map(|ms| ms * 1e-3).collect()
+        };
+        let name = match self {
+            MismatchArg::All => "all",
+            MismatchArg::Nominal => "none",
+            MismatchArg::Omega => "omega",
+            MismatchArg::Zeta => "zeta",
+            MismatchArg::Accel => "accel",
+            MismatchArg::Lag => "lag",
+        };
+        Ok(Mismatch::group(name, &lags)?)
+    }
+}
+
+/// `v` has `n` finite entries; else an error naming `what` (a flag or field).
+pub fn check_vector(what: &str, v: &[f64], n: usize, unit: &'static str) -> CliResult {
+    if v.len() != n {
+        return Err(CliError::WrongLength {
+            what: what.to_string(),
+            got: v.len(),
+            expected: n,
+            unit,
+        });
+    }
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(CliError::NonFinite {
+            what: what.to_string(),
+            index,
+            value: v[index],
+            unit,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// `x` is finite and > 0; else an error naming `what`.
+pub fn check_positive(what: &str, x: f64, unit: &'static str, example: &'static str) -> CliResult {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(CliError::NotPositive {
+            what: what.to_string(),
+            value: x,
+            unit,
+            example,
+        })
+    }
+}

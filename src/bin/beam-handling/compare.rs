@@ -1,0 +1,66 @@
+//! `compare`: the paper's Table II in simulation for one task: aOCP at t_f1,
+//! the OCP at t_f1..t_f3 (and at the ZV duration), ZV input shaping of the
+//! aOCP in Cartesian and joint space; V/V_aOCP on the planning model and
+//! under model mismatch. Prints the table and writes SVG plots.
+
+use crate::args::{HessianArg, MismatchArg, ShaperArg, TaskArg};
+use crate::error::CliResult;
+use beam_handling::evaluation::{CompareOptions, DEFAULT_LAGS, compare};
+use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
+use clap::Args;
+use std::path::PathBuf;
+
+/// Options of `compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The paper's task.
+    #[arg(long, value_enum, ignore_case = true, default_value_t = TaskArg::T1)]
+    task: TaskArg,
+    /// Plants to execute the motions on.
+    #[arg(long, value_enum, default_value_t = MismatchArg::All)]
+    mismatch: MismatchArg,
+    /// Velocity-loop time constants of the lag plants, ms [default: 5,10,20].
+    #[arg(long, value_name = "MS,...", value_delimiter = ',')]
+    lag_ms: Vec<f64>,
+    /// Hessian of the Lagrangian.
+    #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
+    hessian: HessianArg,
+    /// Shaper family of the input-shaping baseline.
+    #[arg(long, value_enum, ignore_case = true, default_value_t = ShaperArg::Zv)]
+    shaper: ShaperArg,
+    /// Write the SVG plots here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+/// Run `compare`.
+pub fn run(a: &CompareArgs) -> CliResult {
+    let planner = Planner::panda(OcpSettings {
+        hessian: a.hessian.into(),
+        ..OcpSettings::default()
+    })?;
+    let paper = PaperTask::from(a.task);
+    let task = paper.task(paper.travel_times()[0]);
+    let mut options = CompareOptions::paper(paper);
+    options.mismatches = a.mismatch.plants(&a.lag_ms, &DEFAULT_LAGS)?;
+    options.shaper = a.shaper.into();
+    let c = compare(&planner, &task, &options)?;
+    print!("{}", c.table());
+    println!(
+        "\n(* the paper's shaping space for {}; ! infeasible)\ntime: plan {:.2} s (parallel solves, Ipopt serialised), shape {:.2} s, \
+         simulate {:.2} s ({} plants × {} motions), total {:.2} s",
+        c.task,
+        c.timings.plan,
+        c.timings.shape,
+        c.timings.simulate,
+        c.mismatches.len(),
+        c.entries.len(),
+        c.timings.total
+    );
+    if let Some(dir) = &a.out {
+        for f in c.write_plots(dir, &planner.settings().limits)? {
+            println!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}

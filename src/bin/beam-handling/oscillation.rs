@@ -1,0 +1,82 @@
+//! `oscillation`: free oscillation of the beam with the arm at rest at a
+//! configuration q. Prints one JSON object `{"theta_eq": rad,
+//! "omega_linearized": rad/s, "period_simulated": s}`: the simulation starts at
+//! θ* + A, runs T seconds at 1 kHz, and measures the mean damped period.
+
+use crate::args::{check_positive, check_vector};
+use crate::chains;
+use crate::error::CliResult;
+use beam_handling::model::{BeamAcceleration, BeamParams, Pendulum, SetupModel};
+use beam_handling::simulation::{SimulationOptions, free_oscillation, simulate};
+use clap::Args;
+use nalgebra::DMatrix;
+use std::path::PathBuf;
+
+/// Options of `oscillation`.
+#[derive(Debug, Args)]
+pub struct OscillationArgs {
+    /// Joint positions q1,...,qn of the arm at rest, rad.
+    #[arg(
+        long,
+        value_name = "Q",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
+    q: Vec<f64>,
+    /// URDF file [default: the bundled robots/panda_beam.urdf].
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+    /// Base link.
+    #[arg(long, value_name = "NAME", default_value = "panda_link0")]
+    base: String,
+    /// Beam frame {b}.
+    #[arg(long, value_name = "NAME", default_value = "beam")]
+    frame: String,
+    /// Beam natural frequency ω_n, rad/s [default: the paper's estimate].
+    #[arg(long, value_name = "RAD/S")]
+    omega_n: Option<f64>,
+    /// Beam damping ratio ζ [default: the paper's estimate].
+    #[arg(long, value_name = "Z")]
+    zeta: Option<f64>,
+    /// Pendulum length l, m [default: the paper's estimate].
+    #[arg(long, value_name = "M")]
+    length: Option<f64>,
+    /// Initial deflection from the equilibrium θ*, rad.
+    #[arg(long, value_name = "RAD", default_value_t = 0.01)]
+    amplitude: f64,
+    /// Simulated time, s.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    duration: f64,
+}
+
+/// Run `oscillation`.
+pub fn run(a: &OscillationArgs) -> CliResult {
+    check_positive("--amplitude", a.amplitude, "rad", "--amplitude 0.01")?;
+    check_positive("--duration", a.duration, "s", "--duration 10")?;
+    let chain = chains::chain(a.urdf.as_deref(), &a.base, &a.frame)?;
+    check_vector("--q", &a.q, chain.dof(), "rad")?;
+    let mut params = BeamParams::estimated();
+    params.omega_n = a.omega_n.unwrap_or(params.omega_n);
+    params.zeta = a.zeta.unwrap_or(params.zeta);
+    params.length = a.length.unwrap_or(params.length);
+    let pendulum = Pendulum::new(params, BeamAcceleration::Classical)?;
+    let model = SetupModel::new(chain, pendulum)?;
+    let mut x0 = model.rest_state(&a.q)?;
+    let theta_eq = x0[model.theta_index()];
+    x0[model.theta_index()] += a.amplitude;
+    let omega = model.linearized_frequency_at(&a.q)?;
+    let options = SimulationOptions {
+        dt: 1e-3,
+        settle_time: a.duration,
+    };
+    let sim = simulate(&model, &x0, &DMatrix::zeros(0, a.q.len()), 1e-3, &options)?;
+    let osc = free_oscillation(&sim.state_series(model.theta_index()), sim.dt, theta_eq)?;
+    let v = serde_json::json!({
+        "theta_eq": theta_eq,
+        "omega_linearized": omega,
+        "period_simulated": osc.period,
+    });
+    println!("{v}");
+    Ok(())
+}

@@ -1,0 +1,295 @@
+//! `plan`: one OCP (11) or aOCP solve for a paper task or a user's task.
+//!
+//! A user's task starts at rest at q0 and ends at rest with the beam frame {b}
+//! at an absolute pose in the base frame: position (m) and URDF roll-pitch-yaw
+//! (rad), R = R_z(yaw)·R_y(pitch)·R_x(roll); from flags or from a JSON file
+//! `{"q0": [...], "target_position": [x, y, z], "target_rpy": [r, p, y], "travel_time": s}`.
+
+use crate::args::{AccelerationArg, GuessArg, HessianArg, TaskArg, check_positive, check_vector};
+use crate::chains;
+use crate::error::{CliError, CliResult};
+use beam_handling::kinematics::Limits;
+use beam_handling::ocp::{OcpSettings, PaperTask, Plan, PlanModel, Planner, Target, Task};
+use clap::Args;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Options of `plan`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// One of the paper's tasks [default: T1 unless --q0 or --task-file is given].
+    #[arg(long, value_enum, ignore_case = true, conflicts_with_all = ["q0", "task_file"])]
+    task: Option<TaskArg>,
+    /// Travel time t_f, s, a multiple of h = 0.01 s [default: the paper task's
+    /// t_f1; required for --q0; overrides the task file's].
+    #[arg(long, value_name = "S")]
+    travel_time: Option<f64>,
+    /// Your own task: start configuration q1,...,qn (rad), at rest.
+    #[arg(long, value_name = "Q", value_delimiter = ',', allow_hyphen_values = true,
+          requires_all = ["target_position", "target_rpy"], conflicts_with = "task_file")]
+    q0: Option<Vec<f64>>,
+    /// Your own task: final beam-frame position x,y,z in the base frame, m.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        requires = "q0"
+    )]
+    target_position: Option<Vec<f64>>,
+    /// Your own task: final beam-frame orientation roll,pitch,yaw (URDF
+    /// convention R = R_z(yaw)·R_y(pitch)·R_x(roll)), rad.
+    #[arg(
+        long,
+        value_name = "R,P,Y",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        requires = "q0"
+    )]
+    target_rpy: Option<Vec<f64>>,
+    /// Your own task from a JSON file with "q0", "target_position", "target_rpy"
+    /// and "travel_time" (rad, m, rad, s).
+    #[arg(long, value_name = "FILE")]
+    task_file: Option<PathBuf>,
+    /// Plan for the rigid arm (the baseline aOCP) instead of arm + beam.
+    #[arg(long)]
+    arm_only: bool,
+    /// Hessian of the Lagrangian.
+    #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
+    hessian: HessianArg,
+    /// Acceleration of the beam frame that drives the pendulum.
+    #[arg(long, value_enum, default_value_t = AccelerationArg::Classical)]
+    acceleration: AccelerationArg,
+    /// NLP starting point.
+    #[arg(long, value_enum, default_value_t = GuessArg::Cartesian)]
+    guess: GuessArg,
+    /// Your own robot: URDF file (with --frame; position and velocity limits
+    /// from the URDF, acceleration and jerk limits the Panda's).
+    #[arg(long, value_name = "PATH", requires = "frame")]
+    urdf: Option<PathBuf>,
+    /// Base link of --urdf.
+    #[arg(long, value_name = "NAME", default_value = "panda_link0")]
+    base: String,
+    /// Beam frame {b} of --urdf.
+    #[arg(long, value_name = "NAME", requires = "urdf")]
+    frame: Option<String>,
+    /// Write velocity_reference_1khz.csv, trajectory_1khz.csv and solution.csv
+    /// here (only if the 1 kHz trajectory passes every limit).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    json: bool,
+    /// Ipopt's print level.
+    #[arg(long, value_name = "0..12", default_value_t = 0,
+          value_parser = clap::value_parser!(u8).range(0..=12))]
+    print_level: u8,
+}
+
+/// A user's task file (see the module documentation).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TaskFile {
+    q0: Vec<f64>,
+    target_position: Vec<f64>,
+    target_rpy: Vec<f64>,
+    travel_time: Option<f64>,
+}
+
+/// Run `plan`.
+pub fn run(a: &PlanArgs) -> CliResult {
+    let planner = planner(a)?;
+    let task = task(a, planner.chain().dof())?;
+    let plan = planner.plan(&task, model(a))?;
+    if let Some(dir) = &a.out {
+        write_files(&plan, &planner.settings().limits, dir)?;
+    }
+    if a.json {
+        println!("{}", json(&plan));
+    } else {
+        print_summary(a, &plan, task.travel_time);
+    }
+    Ok(())
+}
+
+fn model(a: &PlanArgs) -> PlanModel {
+    if a.arm_only {
+        PlanModel::RigidArm
+    } else {
+        PlanModel::Beam
+    }
+}
+
+/// The planner of the options: the Panda, or --urdf with the Panda's
+/// acceleration and jerk limits.
+fn planner(a: &PlanArgs) -> CliResult<Planner> {
+    let mut settings = OcpSettings {
+        hessian: a.hessian.into(),
+        acceleration: a.acceleration.into(),
+        initial_guess: a.guess.into(),
+        ..OcpSettings::default()
+    };
+    settings.ipopt.print_level = a.print_level;
+    Ok(match (&a.urdf, &a.frame) {
+        (Some(path), Some(frame)) => {
+            let chain = chains::chain(Some(path), &a.base, frame)?;
+            let panda = Limits::panda();
+            settings.limits = chain
+                .urdf_limits()
+                .with_acceleration_and_jerk(panda.acceleration, panda.jerk)?;
+            Planner::new(chain, settings)?
+        }
+        _ => Planner::panda(settings)?,
+    })
+}
+
+/// The task of the options, checked against a robot of `dof` joints.
+fn task(a: &PlanArgs, dof: usize) -> CliResult<Task> {
+    if let Some(t) = a.travel_time {
+        check_positive("--travel-time", t, "s", "--travel-time 0.44")?;
+    }
+    if let (Some(q0), Some(p), Some(rpy)) = (&a.q0, &a.target_position, &a.target_rpy) {
+        let travel_time = a.travel_time.ok_or(CliError::MissingTravelTime)?;
+        let names = ["--q0", "--target-position", "--target-rpy"].map(String::from);
+        return custom_task("custom", names, q0, p, rpy, travel_time, dof);
+    }
+    if let Some(path) = &a.task_file {
+        let f = read_task_file(path)?;
+        let field = |name: &str| format!("\"{name}\" in {}", path.display());
+        let travel_time = match (a.travel_time, f.travel_time) {
+            (Some(t), _) => t,
+            (None, Some(t)) => {
+                check_positive(&field("travel_time"), t, "s", "0.44")?;
+                t
+            }
+            (None, None) => return Err(CliError::MissingTravelTime),
+        };
+        let name = path
+            .file_stem()
+            .map_or("custom".into(), |s| s.to_string_lossy().into_owned());
+        let names = ["q0", "target_position", "target_rpy"].map(field);
+        return custom_task(
+            &name,
+            names,
+            &f.q0,
+            &f.target_position,
+            &f.target_rpy,
+            travel_time,
+            dof,
+        );
+    }
+    let paper = PaperTask::from(a.task.unwrap_or(TaskArg::T1));
+    Ok(paper.task(a.travel_time.unwrap_or(paper.travel_times()[0])))
+}
+
+fn read_task_file(path: &Path) -> CliResult<TaskFile> {
+    let text = std::fs::read_to_string(path).map_err(|source| CliError::TaskFile {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| CliError::TaskJson {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A task to an absolute beam-frame pose; `names` name q0, the position and
+/// the roll-pitch-yaw in error messages.
+fn custom_task(
+    name: &str,
+    names: [String; 3],
+    q0: &[f64],
+    position: &[f64],
+    rpy: &[f64],
+    travel_time: f64,
+    dof: usize,
+) -> CliResult<Task> {
+    let [q0_name, position_name, rpy_name] = names;
+    check_vector(&q0_name, q0, dof, "rad")?;
+    check_vector(&position_name, position, 3, "m")?;
+    check_vector(&rpy_name, rpy, 3, "rad")?;
+    Ok(Task {
+        name: name.to_string(),
+        q0: q0.to_vec(),
+        target: Target::from_position_rpy(
+            [position[0], position[1], position[2]],
+            [rpy[0], rpy[1], rpy[2]],
+        ),
+        travel_time,
+    })
+}
+
+fn write_files(plan: &Plan, limits: &Limits, dir: &Path) -> CliResult {
+    std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
+        action: "create",
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    plan.trajectory
+        .write_velocity_csv(dir.join("velocity_reference_1khz.csv"), limits)?;
+    plan.trajectory
+        .write_state_csv(dir.join("trajectory_1khz.csv"), limits)?;
+    plan.write_solution_csv(dir.join("solution.csv"))?;
+    Ok(())
+}
+
+fn json(plan: &Plan) -> serde_json::Value {
+    serde_json::json!({
+        "status": plan.status.ipopt_name(),
+        "iterations": plan.iterations,
+        "build_seconds": plan.timings.build,
+        "solve_seconds": plan.timings.solve,
+        "total_seconds": plan.timings.total,
+        "objective": plan.objective,
+        "max_constraint_violation": plan.max_constraint_violation,
+        "theta_tf": plan.theta_tf,
+        "residual_vibration": plan.residual.integral_abs,
+    })
+}
+
+fn print_summary(a: &PlanArgs, p: &Plan, travel_time: f64) {
+    let kind = if a.arm_only {
+        "aOCP (rigid arm)"
+    } else {
+        "OCP (11) (arm + beam)"
+    };
+    println!(
+        "{} {} t_f = {:.2} s, N = {}",
+        p.task,
+        kind,
+        travel_time,
+        p.controls.nrows()
+    );
+    println!(
+        "  status             {} in {} iterations",
+        p.status.ipopt_name(),
+        p.iterations
+    );
+    println!(
+        "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms), evaluate {:.1} ms, total {:.1} ms",
+        1e3 * p.timings.build,
+        1e3 * p.timings.solve,
+        1e3 * p.timings.callbacks,
+        1e3 * p.timings.evaluate,
+        1e3 * p.timings.total
+    );
+    println!("  objective          {:.9}", p.objective);
+    println!("  max violation      {:.2e}", p.max_constraint_violation);
+    println!(
+        "  residual vibration ∫|θ−θ*| over 5 s = {:.3e} rad·s, peak {:.3e} rad (θ* = {:.6} rad, θ(t_f) = {:.6} rad)",
+        p.residual.integral_abs, p.residual.peak_abs, p.residual.theta_eq, p.theta_tf
+    );
+    println!("  limit use per joint (max |value| / hardware limit, %):");
+    println!("    joint   position  velocity  accel.    jerk");
+    let u = &p.limit_usage;
+    for j in 0..u.velocity.len() {
+        println!(
+            "    {:>5}   {:>7.1}   {:>7.1}   {:>7.1}   {:>7.1}",
+            j + 1,
+            100.0 * u.position[j],
+            100.0 * u.velocity[j],
+            100.0 * u.acceleration[j],
+            100.0 * u.jerk[j]
+        );
+    }
+}

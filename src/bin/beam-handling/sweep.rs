@@ -1,0 +1,186 @@
+//! `sweep`: travel-time sweep for one task: OCP, aOCP and ZV/ZVD/EI shaping
+//! of the aOCP over a grid of t_f, residual vibration on the nominal plant
+//! and under mismatch, the shortest feasible t_f (bisection on N), timings
+//! and the parallel speed-up; writes the trade-off SVG.
+//!
+//! The speed-up is measured by running the same sweep once on one thread and
+//! once on `--threads` (default: one per core); `--no-speedup` skips the
+//! one-thread run.
+
+use crate::args::{HessianArg, MismatchArg, SpaceArg, TaskArg};
+use crate::error::{CliError, CliResult};
+use beam_handling::evaluation::{
+    ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_time, model_name, plot_tradeoff,
+    sweep, travel_time_grid,
+};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use clap::Args;
+use std::path::PathBuf;
+
+/// Options of `sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The paper's task.
+    #[arg(long, value_enum, ignore_case = true, default_value_t = TaskArg::T1)]
+    task: TaskArg,
+    /// First travel time of the grid, s [default: t_f1 − 0.14 s].
+    #[arg(long, value_name = "S")]
+    from: Option<f64>,
+    /// Last travel time of the grid, s [default: t_f3 + 0.14 s].
+    #[arg(long, value_name = "S")]
+    to: Option<f64>,
+    /// Grid step, s.
+    #[arg(long, value_name = "S", default_value_t = 0.02)]
+    step: f64,
+    /// Plants to execute the motions on [default: the sweep's own choice].
+    #[arg(long, value_enum)]
+    mismatch: Option<MismatchArg>,
+    /// Velocity-loop time constants of the lag plants, ms [default: 10].
+    #[arg(long, value_name = "MS,...", value_delimiter = ',')]
+    lag_ms: Vec<f64>,
+    /// Where the shapers are applied [default: the paper's choice for the task].
+    #[arg(long, value_enum)]
+    space: Option<SpaceArg>,
+    /// Hessian of the Lagrangian.
+    #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
+    hessian: HessianArg,
+    /// Worker threads (0: one per core).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    threads: usize,
+    /// Skip the one-thread run that measures the parallel speed-up.
+    #[arg(long)]
+    no_speedup: bool,
+    /// Write the trade-off SVG here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+/// The grid bracket for bisection: the largest infeasible N below the first
+/// feasible one, or a guess if the grid has none.
+fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
+    let feasible = |p: &SweepPoint| match model {
+        PlanModel::Beam => p.ocp.is_feasible(),
+        PlanModel::RigidArm => p.aocp.is_feasible(),
+    };
+    let first = s.points.iter().position(feasible)?;
+    let upper = s.points[first].intervals;
+    let lower = if first > 0 {
+        s.points[first - 1].intervals
+    } else {
+        (upper * 3 / 4).max(3)
+    };
+    (lower < upper).then_some((lower, upper))
+}
+
+/// Run `sweep`.
+pub fn run(a: &SweepArgs) -> CliResult {
+    let planner = Planner::panda(OcpSettings {
+        hessian: a.hessian.into(),
+        ..OcpSettings::default()
+    })?;
+    let paper = PaperTask::from(a.task);
+    let [t1, _, t3] = paper.travel_times();
+    let from = a.from.unwrap_or((t1 - 0.14).max(0.05));
+    let to = a.to.unwrap_or(t3 + 0.14);
+    let h = planner.settings().step;
+    let task = paper.task(t1);
+    let grid = travel_time_grid(from, to, a.step, h)?;
+    let space = a
+        .space
+        .map_or(ShapingSpace::paper_choice(paper), ShapingSpace::from);
+    let mut options = SweepOptions::new(grid, space);
+    if let Some(m) = a.mismatch {
+        options.mismatches = m.plants(&a.lag_ms, &[0.01])?;
+    }
+    options.threads = a.threads;
+    let parallel = sweep(&planner, &task, &options)?;
+    print!("{}", parallel.table());
+    println!("\n(! infeasible but simulated; — no motion)");
+
+    println!("\nshortest feasible t_f (bisection on N, h = {h} s):");
+    for model in [PlanModel::Beam, PlanModel::RigidArm] {
+        match bracket(&parallel, model) {
+            None => println!(
+                "  {:<4}: no feasible point on the grid (or at its first point only with N = 3); widen --from/--to",
+                model_name(model)
+            ),
+            Some((lo, hi)) => {
+                let m = minimum_travel_time(&planner, &task, model, lo, hi)?;
+                println!(
+                    "  {:<4}: t_f = {:.2} s (N = {}; N − 1 {}), {} solves in {:.2} s: {:?}",
+                    model_name(model),
+                    m.travel_time,
+                    m.intervals,
+                    if m.infeasible_below.is_some() {
+                        "infeasible"
+                    } else {
+                        "not tried: N = 3"
+                    },
+                    m.evaluations.len(),
+                    m.seconds,
+                    m.evaluations
+                );
+            }
+        }
+    }
+
+    println!(
+        "\ntimings: {} grid points × (OCP + aOCP + {} shapers) on {} plants",
+        parallel.points.len(),
+        parallel.shapers.len(),
+        parallel.mismatches.len()
+    );
+    println!(
+        "  {} threads: wall {:.2} s; Σ Planner::plan {:.2} s (incl. lock waits); \
+         Ipopt with the lock held (feasible solves only) {:.2} s",
+        parallel.threads,
+        parallel.wall_seconds,
+        parallel.plan_seconds(),
+        parallel.locked_seconds()
+    );
+    if !a.no_speedup && parallel.threads > 1 {
+        let serial = sweep(
+            &planner,
+            &task,
+            &SweepOptions {
+                threads: 1,
+                ..options.clone()
+            },
+        )?;
+        let serial_part = serial.plan_seconds();
+        println!(
+            "  1 thread : wall {:.2} s; Σ Planner::plan {:.2} s ({:.0} % of the wall time: the \
+             part Ipopt's lock keeps serial); Ipopt with the lock held (feasible solves) {:.2} s",
+            serial.wall_seconds,
+            serial_part,
+            100.0 * serial_part / serial.wall_seconds,
+            serial.locked_seconds()
+        );
+        let bound = serial.wall_seconds
+            / serial_part
+                .max(serial.wall_seconds / parallel.threads as f64)
+                .max(1e-9);
+        println!(
+            "  parallel speed-up {:.2}× on {} threads (Amdahl bound with the lock: {:.2}×); \
+             results bit-identical: {}",
+            serial.wall_seconds / parallel.wall_seconds,
+            parallel.threads,
+            bound,
+            serial.same_results(&parallel)
+        );
+    }
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
+            action: "create",
+            path: dir.clone(),
+            source,
+        })?;
+        let file = dir.join(format!(
+            "{}_tradeoff.svg",
+            parallel.task.to_ascii_lowercase()
+        ));
+        plot_tradeoff(&file, &parallel)?;
+        println!("wrote {}", file.display());
+    }
+    Ok(())
+}
