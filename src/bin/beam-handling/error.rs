@@ -54,7 +54,7 @@ pub enum CliError {
     )]
     MissingTravelTime,
     /// The task file could not be read.
-    #[error("cannot read the task file {}; pass --task-file with the path of an existing JSON file", path.display())]
+    #[error("cannot read the task file {}: {source}; pass --task-file with the path of an existing JSON file", path.display())]
     TaskFile {
         /// The path given.
         path: PathBuf,
@@ -73,7 +73,7 @@ pub enum CliError {
         source: serde_json::Error,
     },
     /// A file or folder could not be created, listed or written.
-    #[error("cannot {action} {}; check the path and its permissions", path.display())]
+    #[error("cannot {action} {}: {source}; check the path and its permissions", path.display())]
     Io {
         /// What was tried: "create", "list", …
         action: &'static str,

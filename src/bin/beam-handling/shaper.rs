@@ -13,7 +13,7 @@ use clap::Args;
 #[derive(Debug, Args)]
 pub struct ShaperArgs {
     /// Shaper family.
-    #[arg(long = "type", value_enum, ignore_case = true)]
+    #[arg(long = "type", value_name = "TYPE", value_enum, ignore_case = true)]
     kind: ShaperArg,
     /// Design natural frequency ω_n, rad/s.
     #[arg(long, value_name = "RAD/S")]
