@@ -220,3 +220,52 @@ pub fn check_positive(what: &str, x: f64, unit: &'static str, example: &'static 
         })
     }
 }
+
+/// A frame of a robot: `--urdf`, `--base`, `--frame` (for `kinematics` and
+/// `oscillation`).
+#[derive(Debug, clap::Args)]
+pub struct FrameArgs {
+    /// URDF file [default: the bundled robots/panda_beam.urdf].
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<std::path::PathBuf>,
+    /// Base link.
+    #[arg(long, value_name = "LINK", default_value = "panda_link0")]
+    base: String,
+    /// The frame (for `oscillation`: the beam frame {b}).
+    #[arg(long, value_name = "LINK", default_value = "beam")]
+    frame: String,
+}
+
+impl FrameArgs {
+    /// The chain from the base to the frame.
+    pub fn chain(&self) -> CliResult<beam_handling::kinematics::Chain> {
+        crate::chains::chain(self.urdf.as_deref(), &self.base, &self.frame)
+    }
+}
+
+/// The beam's parameters: `--omega-n`, `--zeta`, `--length`, each defaulting
+/// to the paper's estimate.
+#[derive(Debug, clap::Args)]
+pub struct BeamArgs {
+    /// Beam natural frequency ω_n, rad/s [default: the paper's estimate].
+    #[arg(long, value_name = "RAD/S")]
+    omega_n: Option<f64>,
+    /// Beam damping ratio ζ [default: the paper's estimate].
+    #[arg(long, value_name = "Z")]
+    zeta: Option<f64>,
+    /// Pendulum length l, m [default: the paper's estimate].
+    #[arg(long, value_name = "M")]
+    length: Option<f64>,
+}
+
+impl BeamArgs {
+    /// The checked parameters.
+    pub fn params(&self) -> CliResult<beam_handling::model::BeamParams> {
+        let d = beam_handling::model::BeamParams::estimated();
+        Ok(beam_handling::model::BeamParams::new(
+            self.omega_n.unwrap_or(d.omega_n),
+            self.zeta.unwrap_or(d.zeta),
+            self.length.unwrap_or(d.length),
+        )?)
+    }
+}

@@ -5,26 +5,17 @@
 //! LOCAL_WORLD_ALIGNED (base-frame axes at the frame's origin), linear part
 //! first, m / rad / s.
 
-use crate::args::check_vector;
-use crate::chains;
+use crate::args::{FrameArgs, check_vector};
 use crate::error::CliResult;
 use beam_handling::kinematics::FrameKinematics;
 use clap::Args;
 use nalgebra::{Matrix6xX, Vector3};
-use std::path::PathBuf;
 
 /// Options of `kinematics`.
 #[derive(Debug, Args)]
 pub struct KinematicsArgs {
-    /// URDF file [default: the bundled robots/panda_beam.urdf].
-    #[arg(long, value_name = "PATH")]
-    urdf: Option<PathBuf>,
-    /// Base link.
-    #[arg(long, value_name = "LINK", default_value = "panda_link0")]
-    base: String,
-    /// The frame.
-    #[arg(long, value_name = "LINK", default_value = "beam")]
-    frame: String,
+    #[command(flatten)]
+    robot: FrameArgs,
     /// Joint positions q1,...,qn, rad (m for prismatic joints).
     #[arg(
         long,
@@ -62,7 +53,7 @@ fn cat(a: &Vector3<f64>, b: &Vector3<f64>) -> Vec<f64> {
 
 /// Run `kinematics`.
 pub fn run(a: &KinematicsArgs) -> CliResult {
-    let chain = chains::chain(a.urdf.as_deref(), &a.base, &a.frame)?;
+    let chain = a.robot.chain()?;
     let n = chain.dof();
     let zeros = vec![0.0; n];
     let dq = a.dq.as_deref().unwrap_or(&zeros);

@@ -3,14 +3,12 @@
 //! "omega_linearized": rad/s, "period_simulated": s}`: the simulation starts at
 //! θ* + A, runs T seconds at 1 kHz, and measures the mean damped period.
 
-use crate::args::{check_positive, check_vector};
-use crate::chains;
+use crate::args::{BeamArgs, FrameArgs, check_positive, check_vector};
 use crate::error::CliResult;
-use beam_handling::model::{BeamAcceleration, BeamParams, Pendulum, SetupModel};
+use beam_handling::model::{BeamAcceleration, Pendulum, SetupModel};
 use beam_handling::simulation::{SimulationOptions, free_oscillation, simulate};
 use clap::Args;
 use nalgebra::DMatrix;
-use std::path::PathBuf;
 
 /// Options of `oscillation`.
 #[derive(Debug, Args)]
@@ -24,24 +22,10 @@ pub struct OscillationArgs {
         required = true
     )]
     q: Vec<f64>,
-    /// URDF file [default: the bundled robots/panda_beam.urdf].
-    #[arg(long, value_name = "PATH")]
-    urdf: Option<PathBuf>,
-    /// Base link.
-    #[arg(long, value_name = "NAME", default_value = "panda_link0")]
-    base: String,
-    /// Beam frame {b}.
-    #[arg(long, value_name = "NAME", default_value = "beam")]
-    frame: String,
-    /// Beam natural frequency ω_n, rad/s [default: the paper's estimate].
-    #[arg(long, value_name = "RAD/S")]
-    omega_n: Option<f64>,
-    /// Beam damping ratio ζ [default: the paper's estimate].
-    #[arg(long, value_name = "Z")]
-    zeta: Option<f64>,
-    /// Pendulum length l, m [default: the paper's estimate].
-    #[arg(long, value_name = "M")]
-    length: Option<f64>,
+    #[command(flatten)]
+    robot: FrameArgs,
+    #[command(flatten)]
+    beam: BeamArgs,
     /// Initial deflection from the equilibrium θ*, rad.
     #[arg(long, value_name = "RAD", default_value_t = 0.01)]
     amplitude: f64,
@@ -54,13 +38,9 @@ pub struct OscillationArgs {
 pub fn run(a: &OscillationArgs) -> CliResult {
     check_positive("--amplitude", a.amplitude, "rad", "--amplitude 0.01")?;
     check_positive("--duration", a.duration, "s", "--duration 10")?;
-    let chain = chains::chain(a.urdf.as_deref(), &a.base, &a.frame)?;
+    let chain = a.robot.chain()?;
     check_vector("--q", &a.q, chain.dof(), "rad")?;
-    let mut params = BeamParams::estimated();
-    params.omega_n = a.omega_n.unwrap_or(params.omega_n);
-    params.zeta = a.zeta.unwrap_or(params.zeta);
-    params.length = a.length.unwrap_or(params.length);
-    let pendulum = Pendulum::new(params, BeamAcceleration::Classical)?;
+    let pendulum = Pendulum::new(a.beam.params()?, BeamAcceleration::Classical)?;
     let model = SetupModel::new(chain, pendulum)?;
     let mut x0 = model.rest_state(&a.q)?;
     let theta_eq = x0[model.theta_index()];

@@ -4,10 +4,11 @@
 //! τ_z^b. Prints a JSON report: fitted scale (N·m/rad) and lumped mass (kg),
 //! the normalised RMS error, and measured vs predicted ω_n and ζ.
 
+use crate::args::BeamArgs;
 use crate::chains;
 use crate::error::CliResult;
 use beam_handling::estimation::{LogOptions, ReplayOptions, read_log, replay};
-use beam_handling::model::{BeamAcceleration, BeamParams};
+use beam_handling::model::BeamAcceleration;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -17,15 +18,8 @@ pub struct ReplayArgs {
     /// The log (.csv.gz).
     #[arg(value_name = "LOG")]
     log: PathBuf,
-    /// Beam natural frequency ω_n, rad/s [default: the paper's estimate].
-    #[arg(long, value_name = "RAD/S")]
-    omega_n: Option<f64>,
-    /// Beam damping ratio ζ [default: the paper's estimate].
-    #[arg(long, value_name = "Z")]
-    zeta: Option<f64>,
-    /// Pendulum length l, m [default: the paper's estimate].
-    #[arg(long, value_name = "M")]
-    length: Option<f64>,
+    #[command(flatten)]
+    beam: BeamArgs,
     /// The authors' URDF [default: setup_descr_pend_fixed.urdf beside the log
     /// or in its parent folder].
     #[arg(long, value_name = "PATH")]
@@ -40,12 +34,7 @@ pub struct ReplayArgs {
 
 /// Run `replay`.
 pub fn run(a: &ReplayArgs) -> CliResult {
-    let defaults = BeamParams::estimated();
-    let params = BeamParams::new(
-        a.omega_n.unwrap_or(defaults.omega_n),
-        a.zeta.unwrap_or(defaults.zeta),
-        a.length.unwrap_or(defaults.length),
-    )?;
+    let params = a.beam.params()?;
     let mut options = ReplayOptions::default();
     if a.spatial {
         options.acceleration = BeamAcceleration::Spatial;
