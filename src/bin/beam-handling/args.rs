@@ -10,6 +10,7 @@ use clap::ValueEnum;
 
 /// One of the paper's tasks (Sec. V-C).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[value(rename_all = "UPPER")]
 pub enum TaskArg {
     /// From q_O3, Δp = [−0.2, 0, 0] m, orientation kept.
     T1,
