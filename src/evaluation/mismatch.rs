@@ -202,19 +202,7 @@ impl Plant {
                 run(m, &x0, motion, options)
             }
             Plant::Lagged(m) => {
-                let n = m.chain.dof();
-                if motion.q0.len() != n {
-                    return Err(crate::model::ModelError::WrongLength {
-                        what: "motion q0".into(),
-                        expected: n,
-                        got: motion.q0.len(),
-                    }
-                    .into());
-                }
-                let mut x = vec![0.0; 2 * n + 2];
-                x[..n].copy_from_slice(&motion.q0);
-                x[n] = m.equilibrium_at(&motion.q0)?;
-                let x0 = m.state_from_setup(&x)?;
+                let x0 = m.rest_state(&motion.q0)?;
                 run(m, &x0, motion, options)
             }
         }

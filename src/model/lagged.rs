@@ -19,7 +19,9 @@
 use super::setup::{
     check_chain, equilibrium_on_chain, theta_ddot_gradient_on_chain, theta_ddot_on_chain,
 };
-use super::{BeamPlant, Dynamics, JacobianPattern, ModelError, Pendulum, SetupWorkspace};
+use super::{
+    BeamPlant, Dynamics, JacobianPattern, ModelError, Pendulum, SetupWorkspace, StateLayout,
+};
 use crate::kinematics::Chain;
 use nalgebra::DMatrix;
 
@@ -53,20 +55,30 @@ impl LaggedSetup {
         })
     }
 
+    /// The setup-model part of the state, x[0..2n+2] = [q, θ, q̇, θ̇].
+    pub fn layout(&self) -> StateLayout {
+        StateLayout::beam(self.chain.dof())
+    }
+
+    /// Offset of v_r in x (after the setup-model part).
+    fn vr(&self) -> usize {
+        self.layout().nx()
+    }
+
     /// Map a setup-model state [q, θ, q̇, θ̇] to [q, θ, q̇, θ̇, v_r = q̇].
     pub fn state_from_setup(&self, x: &[f64]) -> Result<Vec<f64>, ModelError> {
-        let n = self.chain.dof();
-        if x.len() != 2 * n + 2 {
-            return Err(ModelError::WrongLength {
-                what: "setup state x".into(),
-                expected: 2 * n + 2,
-                got: x.len(),
-            });
-        }
-        let mut out = Vec::with_capacity(3 * n + 2);
+        let s = self.layout();
+        s.check("setup state x", x)?;
+        let mut out = Vec::with_capacity(self.nx());
         out.extend_from_slice(x);
-        out.extend_from_slice(&x[n + 1..2 * n + 1]);
+        out.extend_from_slice(&x[s.dq_range()]);
         Ok(out)
+    }
+
+    /// The rest state [q0, θ*(R_b(q0)), 0, 0, v_r = 0] ([`super::rest_state`],
+    /// the velocity loop in steady state).
+    pub fn rest_state(&self, q0: &[f64]) -> Result<Vec<f64>, ModelError> {
+        self.state_from_setup(&super::rest_state(&self.chain, &self.pendulum, q0)?)
     }
 
     /// θ*(R_b(q)) for a rest configuration q.
@@ -75,21 +87,22 @@ impl LaggedSetup {
     }
 
     fn fill_kinematic_rows(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        let n = self.chain.dof();
+        let s = self.layout();
+        let (dq0, vr) = (s.dq(), self.vr());
         let inv_tau = 1.0 / self.time_constant;
-        xdot[..n].copy_from_slice(&x[n + 1..2 * n + 1]);
-        xdot[n] = x[2 * n + 1];
-        for i in 0..n {
-            ws.ddq[i] = (x[2 * n + 2 + i] - x[n + 1 + i]) * inv_tau;
+        xdot[s.q()].copy_from_slice(&x[s.dq_range()]);
+        xdot[s.theta_index()] = x[s.dtheta_index()];
+        for i in 0..s.n {
+            ws.ddq[i] = (x[vr + i] - x[dq0 + i]) * inv_tau;
         }
-        xdot[n + 1..2 * n + 1].copy_from_slice(&ws.ddq);
-        xdot[2 * n + 2..].copy_from_slice(u);
+        xdot[s.dq_range()].copy_from_slice(&ws.ddq);
+        xdot[vr..].copy_from_slice(u);
     }
 }
 
 impl BeamPlant for LaggedSetup {
     fn theta_index(&self) -> usize {
-        self.chain.dof()
+        self.layout().theta_index()
     }
     fn equilibrium_at(&self, q: &[f64]) -> Result<f64, ModelError> {
         LaggedSetup::equilibrium_at(self, q)
@@ -99,7 +112,7 @@ impl BeamPlant for LaggedSetup {
 impl Dynamics for LaggedSetup {
     type Workspace = SetupWorkspace;
     fn nx(&self) -> usize {
-        3 * self.chain.dof() + 2
+        self.vr() + self.chain.dof()
     }
     fn nu(&self) -> usize {
         self.chain.dof()
@@ -111,19 +124,19 @@ impl Dynamics for LaggedSetup {
         SetupWorkspace::new(self.chain.dof())
     }
     fn eval(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        let n = self.chain.dof();
+        let s = self.layout();
         self.fill_kinematic_rows(ws, x, u, xdot);
         let ddq = std::mem::take(&mut ws.ddq);
-        let (q, dq) = (&x[..n], &x[n + 1..2 * n + 1]);
-        xdot[2 * n + 1] = theta_ddot_on_chain(
+        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
+        xdot[s.dtheta_index()] = theta_ddot_on_chain(
             &self.chain,
             &self.pendulum,
             ws,
             q,
             dq,
             &ddq,
-            x[n],
-            x[2 * n + 1],
+            x[s.theta_index()],
+            x[s.dtheta_index()],
         );
         ws.ddq = ddq;
     }
@@ -136,52 +149,44 @@ impl Dynamics for LaggedSetup {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     ) {
-        let n = self.chain.dof();
+        let s = self.layout();
+        let (n, it, r, dq0, vr) = (s.n, s.theta_index(), s.dtheta_index(), s.dq(), self.vr());
         let inv_tau = 1.0 / self.time_constant;
         self.fill_kinematic_rows(ws, x, u, xdot);
         // Moving the Vec out and back does not allocate.
         let ddq = std::mem::take(&mut ws.ddq);
-        let (q, dq) = (&x[..n], &x[n + 1..2 * n + 1]);
-        let (value, d_theta, d_theta_dot) = theta_ddot_gradient_on_chain(
-            &self.chain,
-            &self.pendulum,
-            ws,
-            q,
-            dq,
-            &ddq,
-            x[n],
-            x[2 * n + 1],
-        );
+        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
+        let (value, d_theta, d_theta_dot) =
+            theta_ddot_gradient_on_chain(&self.chain, &self.pendulum, ws, q, dq, &ddq, x[it], x[r]);
         ws.ddq = ddq;
-        let r = 2 * n + 1;
         xdot[r] = value;
         dfdx.as_mut_slice().fill(0.0);
         dfdu.as_mut_slice().fill(0.0);
         for i in 0..=n {
-            dfdx[(i, n + 1 + i)] = 1.0;
+            dfdx[(i, dq0 + i)] = 1.0;
         }
         for j in 0..n {
-            dfdx[(n + 1 + j, n + 1 + j)] = -inv_tau;
-            dfdx[(n + 1 + j, 2 * n + 2 + j)] = inv_tau;
-            dfdu[(2 * n + 2 + j, j)] = 1.0;
+            dfdx[(dq0 + j, dq0 + j)] = -inv_tau;
+            dfdx[(dq0 + j, vr + j)] = inv_tau;
+            dfdu[(vr + j, j)] = 1.0;
             // q̈ = (v_r − q̇)/τ inside θ̈.
             dfdx[(r, j)] = ws.grad_q[j];
-            dfdx[(r, n + 1 + j)] = ws.grad_dq[j] - ws.grad_ddq[j] * inv_tau;
-            dfdx[(r, 2 * n + 2 + j)] = ws.grad_ddq[j] * inv_tau;
+            dfdx[(r, dq0 + j)] = ws.grad_dq[j] - ws.grad_ddq[j] * inv_tau;
+            dfdx[(r, vr + j)] = ws.grad_ddq[j] * inv_tau;
         }
-        dfdx[(r, n)] = d_theta;
+        dfdx[(r, it)] = d_theta;
         dfdx[(r, r)] = d_theta_dot;
     }
     fn jacobian_pattern(&self) -> JacobianPattern {
-        let n = self.chain.dof();
-        let r = 2 * n + 1;
-        let mut dfdx: Vec<(usize, usize)> = (0..=n).map(|i| (i, n + 1 + i)).collect();
+        let s = self.layout();
+        let (n, r, dq0, vr) = (s.n, s.dtheta_index(), s.dq(), self.vr());
+        let mut dfdx: Vec<(usize, usize)> = (0..=n).map(|i| (i, dq0 + i)).collect();
         for j in 0..n {
-            dfdx.push((n + 1 + j, n + 1 + j));
-            dfdx.push((n + 1 + j, 2 * n + 2 + j));
+            dfdx.push((dq0 + j, dq0 + j));
+            dfdx.push((dq0 + j, vr + j));
         }
-        dfdx.extend((0..3 * n + 2).map(|c| (r, c)));
-        let dfdu = (0..n).map(|j| (2 * n + 2 + j, j)).collect();
+        dfdx.extend((0..self.nx()).map(|c| (r, c)));
+        let dfdu = (0..n).map(|j| (vr + j, j)).collect();
         JacobianPattern { dfdx, dfdu }
     }
 }

@@ -13,6 +13,7 @@ mod error;
 mod lagged;
 mod second_order;
 mod setup;
+mod state;
 
 pub use arm::RigidArm;
 pub use beam::{BeamAcceleration, BeamParams, FrameMotion, GRAVITY, Pendulum, PendulumPartials};
@@ -20,6 +21,7 @@ pub use error::ModelError;
 pub use lagged::LaggedSetup;
 pub use second_order::{PendulumHessian, PendulumPoint};
 pub use setup::{SetupModel, SetupWorkspace};
+pub use state::{StateLayout, rest_state};
 
 use nalgebra::DMatrix;
 

@@ -9,7 +9,7 @@
 
 use super::{
     BeamAcceleration, BeamPlant, Dynamics, FrameMotion, JacobianPattern, ModelError, Pendulum,
-    PendulumHessian, PendulumPartials, PendulumPoint,
+    PendulumHessian, PendulumPartials, PendulumPoint, StateLayout,
 };
 use crate::kinematics::{Chain, FrameDerivatives, FrameKinematics};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -199,23 +199,23 @@ impl SetupModel {
         self.pendulum
             .linearized_frequency(&rotation_on_chain(&self.chain, q)?)
     }
-    /// The rest state [q, θ*(R_b(q)), 0, 0].
+    /// The rest state [q, θ*(R_b(q)), 0, 0] ([`super::rest_state`]).
     pub fn rest_state(&self, q: &[f64]) -> Result<Vec<f64>, ModelError> {
-        let theta = self.equilibrium_at(q)?;
-        let mut x = vec![0.0; self.nx()];
-        x[..q.len()].copy_from_slice(q);
-        x[q.len()] = theta;
-        Ok(x)
+        super::rest_state(&self.chain, &self.pendulum, q)
+    }
+    /// The state layout x = [q, θ, q̇, θ̇].
+    pub fn layout(&self) -> StateLayout {
+        StateLayout::beam(self.chain.dof())
     }
     /// Index of θ in x (= n); θ̇ is at 2n + 1.
     pub fn theta_index(&self) -> usize {
-        self.chain.dof()
+        self.layout().theta_index()
     }
 }
 
 impl BeamPlant for SetupModel {
     fn theta_index(&self) -> usize {
-        self.chain.dof()
+        self.layout().theta_index()
     }
     fn equilibrium_at(&self, q: &[f64]) -> Result<f64, ModelError> {
         SetupModel::equilibrium_at(self, q)
@@ -225,7 +225,7 @@ impl BeamPlant for SetupModel {
 impl Dynamics for SetupModel {
     type Workspace = SetupWorkspace;
     fn nx(&self) -> usize {
-        2 * (self.chain.dof() + 1)
+        self.layout().nx()
     }
     fn nu(&self) -> usize {
         self.chain.dof()
@@ -237,14 +237,14 @@ impl Dynamics for SetupModel {
         SetupWorkspace::new(self.chain.dof())
     }
     fn eval(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        let n = self.chain.dof();
-        let (q, dq) = (&x[..n], &x[n + 1..2 * n + 1]);
-        let (theta, theta_dot) = (x[n], x[2 * n + 1]);
-        xdot[..n].copy_from_slice(dq);
-        xdot[n] = theta_dot;
-        xdot[n + 1..2 * n + 1].copy_from_slice(u);
-        xdot[2 * n + 1] =
-            theta_ddot_on_chain(&self.chain, &self.pendulum, ws, q, dq, u, theta, theta_dot);
+        let s = self.layout();
+        let (it, r) = (s.theta_index(), s.dtheta_index());
+        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
+        let (theta, theta_dot) = (x[it], x[r]);
+        xdot[s.q()].copy_from_slice(dq);
+        xdot[it] = theta_dot;
+        xdot[s.dq_range()].copy_from_slice(u);
+        xdot[r] = theta_ddot_on_chain(&self.chain, &self.pendulum, ws, q, dq, u, theta, theta_dot);
     }
     fn eval_with_jacobians(
         &self,
@@ -255,12 +255,13 @@ impl Dynamics for SetupModel {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     ) {
-        let n = self.chain.dof();
-        let (q, dq) = (&x[..n], &x[n + 1..2 * n + 1]);
-        let (theta, theta_dot) = (x[n], x[2 * n + 1]);
-        xdot[..n].copy_from_slice(dq);
-        xdot[n] = theta_dot;
-        xdot[n + 1..2 * n + 1].copy_from_slice(u);
+        let s = self.layout();
+        let (it, r) = (s.theta_index(), s.dtheta_index());
+        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
+        let (theta, theta_dot) = (x[it], x[r]);
+        xdot[s.q()].copy_from_slice(dq);
+        xdot[it] = theta_dot;
+        xdot[s.dq_range()].copy_from_slice(u);
         let (value, d_theta, d_theta_dot) = theta_ddot_gradient_on_chain(
             &self.chain,
             &self.pendulum,
@@ -271,28 +272,29 @@ impl Dynamics for SetupModel {
             theta,
             theta_dot,
         );
-        xdot[2 * n + 1] = value;
+        xdot[r] = value;
         dfdx.as_mut_slice().fill(0.0);
         dfdu.as_mut_slice().fill(0.0);
-        for i in 0..=n {
-            dfdx[(i, n + 1 + i)] = 1.0;
+        // d(q, θ)/dt = (q̇, θ̇): the first n + 1 rows pick the velocity block.
+        let dq0 = s.dq();
+        for i in 0..=s.n {
+            dfdx[(i, dq0 + i)] = 1.0;
         }
-        let r = 2 * n + 1;
-        for j in 0..n {
-            dfdu[(n + 1 + j, j)] = 1.0;
+        for j in 0..s.n {
+            dfdu[(dq0 + j, j)] = 1.0;
             dfdx[(r, j)] = ws.grad_q[j];
-            dfdx[(r, n + 1 + j)] = ws.grad_dq[j];
+            dfdx[(r, dq0 + j)] = ws.grad_dq[j];
             dfdu[(r, j)] = ws.grad_ddq[j];
         }
-        dfdx[(r, n)] = d_theta;
+        dfdx[(r, it)] = d_theta;
         dfdx[(r, r)] = d_theta_dot;
     }
     fn jacobian_pattern(&self) -> JacobianPattern {
-        let n = self.chain.dof();
-        let r = 2 * n + 1;
-        let mut dfdx: Vec<(usize, usize)> = (0..=n).map(|i| (i, n + 1 + i)).collect();
-        dfdx.extend((0..2 * n + 2).map(|c| (r, c)));
-        let mut dfdu: Vec<(usize, usize)> = (0..n).map(|j| (n + 1 + j, j)).collect();
+        let s = self.layout();
+        let (n, r, dq0) = (s.n, s.dtheta_index(), s.dq());
+        let mut dfdx: Vec<(usize, usize)> = (0..=n).map(|i| (i, dq0 + i)).collect();
+        dfdx.extend((0..s.nx()).map(|c| (r, c)));
+        let mut dfdu: Vec<(usize, usize)> = (0..n).map(|j| (dq0 + j, j)).collect();
         dfdu.extend((0..n).map(|j| (r, j)));
         JacobianPattern { dfdx, dfdu }
     }
@@ -306,22 +308,22 @@ impl Dynamics for SetupModel {
         weights: &[f64],
         out: &mut DMatrix<f64>,
     ) -> bool {
-        let n = self.chain.dof();
+        let s = self.layout();
         let SetupWorkspace {
             kinematics: kin,
             hessian,
             ..
         } = ws;
-        let ok = self.chain.pose_jacobian(&x[..n], kin).is_ok() && {
+        let ok = self.chain.pose_jacobian(&x[s.q()], kin).is_ok() && {
             let point = PendulumPoint {
                 jacobian: &kin.jacobian,
                 rotation: &kin.rotation,
-                theta: x[n],
-                theta_dot: x[2 * n + 1],
-                dq: &x[n + 1..2 * n + 1],
+                theta: x[s.theta_index()],
+                theta_dot: x[s.dtheta_index()],
+                dq: &x[s.dq_range()],
                 ddq: u,
             };
-            let scale = weights[2 * n + 1];
+            let scale = weights[s.dtheta_index()];
             hessian.hessian(&self.pendulum, &point, scale, out).is_ok()
         };
         if !ok {

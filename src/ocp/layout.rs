@@ -5,39 +5,13 @@
 //! jerk_{N−1}, defect_{N−1}, terminal]), so that the constraint Jacobian and the
 //! Hessian are banded.
 
-/// Indices of the parts of a state x.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct StateIndex {
-    /// Number of joints n.
-    pub n: usize,
-    /// Whether x carries the beam angle: x = [q, θ, q̇, θ̇] (else x = [q, q̇]).
-    pub beam: bool,
-}
-
-impl StateIndex {
-    /// State dimension.
-    pub fn nx(&self) -> usize {
-        2 * self.n + if self.beam { 2 } else { 0 }
-    }
-    /// Offset of q̇ in x.
-    pub fn dq(&self) -> usize {
-        self.n + usize::from(self.beam)
-    }
-    /// Index of θ in x (beam models).
-    pub fn theta(&self) -> Option<usize> {
-        self.beam.then_some(self.n)
-    }
-    /// Index of θ̇ in x (beam models).
-    pub fn dtheta(&self) -> Option<usize> {
-        self.beam.then_some(2 * self.n + 1)
-    }
-}
+use crate::model::StateLayout;
 
 /// Offsets of the NLP variables and constraint rows.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Layout {
-    /// State layout.
-    pub state: StateIndex,
+    /// State layout ([q, θ, q̇, θ̇] or [q, q̇]).
+    pub state: StateLayout,
     /// Number of intervals N.
     pub intervals: usize,
     /// Number of terminal constraint rows (position and orientation, 0, 3 or 6).
@@ -95,7 +69,7 @@ mod tests {
     #[test]
     fn rows_are_contiguous_and_disjoint() {
         let l = Layout {
-            state: StateIndex { n: 7, beam: true },
+            state: StateLayout::beam(7),
             intervals: 5,
             terminal_rows: 6,
         };

@@ -21,7 +21,7 @@ mod task;
 
 pub use error::OcpError;
 pub use guess::{JointGuess, cartesian_quintic_guess};
-pub use layout::{Layout, StateIndex};
+pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
 pub use planner::{Plan, PlanModel, Planner, Timings};
 pub use reach::inverse_kinematics;

@@ -3,14 +3,14 @@
 
 use super::OcpError;
 use super::guess::{cartesian_quintic_guess, joint_quintic_guess};
-use super::layout::{Layout, StateIndex};
+use super::layout::Layout;
 use super::nlp::{Objective, OcpNlp, Terminal};
 use super::reach::inverse_kinematics;
 use super::settings::{Bounds, HessianMode, InitialGuess, OcpSettings};
 use super::task::Task;
 use crate::integrator::Rk4;
 use crate::kinematics::Chain;
-use crate::model::{Dynamics, Pendulum, RigidArm, SetupModel};
+use crate::model::{Dynamics, Pendulum, RigidArm, SetupModel, StateLayout};
 use crate::simulation::{
     ResidualVibration, Simulation, SimulationOptions, residual_vibration, simulate,
 };
@@ -185,7 +185,11 @@ impl Planner {
         }
         let q_final = inverse_kinematics(&self.chain, &task.q0, &target, &b.q_lower, &b.q_upper)?;
 
-        let state = StateIndex { n, beam };
+        let state = if beam {
+            StateLayout::beam(n)
+        } else {
+            StateLayout::rigid(n)
+        };
         let t = &self.settings.terminal;
         let terminal_rows = 3 * usize::from(t.position) + 3 * usize::from(t.orientation);
         let layout = Layout {
@@ -197,7 +201,7 @@ impl Planner {
             self.beam_boundary(task, &target)?
         } else {
             let mut x0 = vec![0.0; state.nx()];
-            x0[..n].copy_from_slice(&task.q0);
+            x0[state.q()].copy_from_slice(&task.q0);
             (x0, None)
         };
 
@@ -269,16 +273,11 @@ impl Planner {
         task: &Task,
         target: &super::task::ResolvedTarget,
     ) -> Result<(Vec<f64>, Option<f64>), OcpError> {
-        let n = self.chain.dof();
         let p = Pendulum {
             params: self.settings.beam,
             acceleration: self.settings.acceleration,
         };
-        let mut kin = crate::kinematics::FrameKinematics::new(n);
-        self.chain.pose_jacobian(&task.q0, &mut kin)?;
-        let mut x0 = vec![0.0; 2 * n + 2];
-        x0[..n].copy_from_slice(&task.q0);
-        x0[n] = p.equilibrium(&kin.rotation)?;
+        let x0 = crate::model::rest_state(&self.chain, &p, &task.q0)?;
         let theta_f = if self.settings.terminal.beam_at_rest {
             Some(p.equilibrium(&target.rotation)?)
         } else {
@@ -407,9 +406,7 @@ impl Planner {
         }
         // Execute on the beam model (also for the aOCP) at 1 kHz.
         let setup = self.setup_model()?;
-        let mut x0 = vec![0.0; 2 * n + 2];
-        x0[..n].copy_from_slice(&task.q0);
-        x0[n] = setup.equilibrium_at(&task.q0)?;
+        let x0 = setup.rest_state(&task.q0)?;
         let simulation = simulate(
             &setup,
             &x0,
@@ -465,7 +462,7 @@ impl Plan {
         use std::fmt::Write as _;
         let path = path.as_ref();
         let (n, nx) = (self.controls.ncols(), self.states.ncols());
-        let beam = nx == 2 * n + 2;
+        let beam = nx == StateLayout::beam(n).nx();
         let mut header = vec!["t".to_string()];
         header.extend((1..=n).map(|j| format!("q{j}")));
         if beam {
