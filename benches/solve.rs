@@ -2,8 +2,10 @@
 //! and aOCP, both Hessian modes, and the naive setup: the same NLP with its
 //! Jacobian by finite differences over the whole variable vector and L-BFGS.
 
-use beam_handling::ocp::{HessianMode, OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::execution::{SimulationOptions, plan_and_execute};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
 use beam_handling::solver::finite_difference::FiniteDifferenceJacobian;
+use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use beam_handling::solver::ipopt::IpoptSolver;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::time::Duration;
@@ -14,11 +16,8 @@ fn plans(c: &mut Criterion) {
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(5));
     for hessian in [HessianMode::Exact, HessianMode::LimitedMemory] {
-        let planner = Planner::panda(OcpSettings {
-            hessian,
-            ..OcpSettings::default()
-        })
-        .unwrap();
+        let planner = Planner::panda(OcpSettings::default().with_hessian(hessian)).unwrap();
+        let sim = SimulationOptions::default();
         let tag = match hessian {
             HessianMode::Exact => "exact",
             HessianMode::LimitedMemory => "lbfgs",
@@ -26,12 +25,12 @@ fn plans(c: &mut Criterion) {
         for task in PaperTask::ALL {
             let t = task.task(task.travel_times()[0]);
             for (model, name) in [(PlanModel::Beam, "OCP"), (PlanModel::RigidArm, "aOCP")] {
-                if planner.plan(&t, model).is_err() {
+                if plan_and_execute(&planner, &t, model, &sim).is_err() {
                     eprintln!("skipping {tag}/{name}/{}: does not solve", t.name);
                     continue;
                 }
                 g.bench_function(format!("{tag}/{name}/{}", t.name), |b| {
-                    b.iter(|| planner.plan(&t, model).unwrap())
+                    b.iter(|| plan_and_execute(&planner, &t, model, &sim).unwrap())
                 });
             }
         }
@@ -44,9 +43,10 @@ fn naive(c: &mut Criterion) {
     g.sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(10));
-    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let settings = OcpSettings::default().with_hessian(HessianMode::LimitedMemory);
+    let planner = Planner::panda(settings).unwrap();
     let task = PaperTask::T1.task(0.44);
-    let solver = IpoptSolver::new(planner.ipopt_options()).unwrap();
+    let solver = IpoptSolver::new(planner.settings().ipopt.clone()).unwrap();
     g.bench_function("fd_jacobian_lbfgs/OCP/T1", |b| {
         b.iter(|| {
             let mut nlp = FiniteDifferenceJacobian::new(planner.build_beam(&task).unwrap());

@@ -9,8 +9,9 @@
 //! ```
 
 use beam_handling::evaluation::{CompareOptions, Mismatch, compare};
-use beam_handling::ocp::{HessianMode, OcpSettings, PaperTask, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
 use beam_handling::shaping::ShaperKind;
+use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -50,7 +51,9 @@ fn parse() -> Result<Args, Box<dyn std::error::Error>> {
                     .collect::<Result<_, _>>()
                     .map_err(|e| format!("--lag-ms: {e}; give e.g. 5,10,20"))?;
             }
-            Long("hessian") => a.hessian = HessianMode::parse(&p.value()?.string()?)?,
+            Long("hessian") => {
+                a.hessian = beam_handling::ocp::parse_hessian(&p.value()?.string()?)?
+            }
             Long("shaper") => a.shaper = p.value()?.string()?.parse()?,
             Long("out") => a.out = Some(p.value()?.into()),
             Long("help") | Short('h') => {
@@ -65,10 +68,7 @@ fn parse() -> Result<Args, Box<dyn std::error::Error>> {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let a = parse()?;
-    let planner = Planner::panda(OcpSettings {
-        hessian: a.hessian,
-        ..OcpSettings::default()
-    })?;
+    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian))?;
     let task = a.task.task(a.task.travel_times()[0]);
     let mut options = CompareOptions::paper(a.task);
     options.mismatches = Mismatch::group(&a.mismatch, &a.lags)?;

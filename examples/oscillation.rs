@@ -12,9 +12,9 @@
 //! Defaults: `robots/panda_beam.urdf`, base `panda_link0`, frame `beam`, the
 //! paper's estimated beam (18.57 rad/s, 0.005, 0.35 m).
 
+use beam_handling::execution::{SimulationOptions, free_oscillation, simulate};
 use beam_handling::kinematics::Chain;
 use beam_handling::model::{BeamAcceleration, BeamParams, Pendulum, SetupModel};
-use beam_handling::simulation::{SimulationOptions, free_oscillation, simulate};
 use nalgebra::DMatrix;
 use std::path::PathBuf;
 

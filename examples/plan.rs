@@ -6,11 +6,11 @@
 //!     [--urdf PATH --frame NAME [--base NAME]] [--out DIR] [--json]
 //! ```
 
+use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, Limits};
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{
-    HessianMode, InitialGuess, OcpSettings, PaperTask, Plan, PlanModel, Planner,
-};
+use beam_handling::ocp::{InitialGuess, OcpSettings, Optimum, PaperTask, PlanModel, Planner};
+use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -51,7 +51,9 @@ fn parse() -> Result<Args, Box<dyn std::error::Error>> {
             Long("task") => a.task = PaperTask::parse(&p.value()?.string()?)?,
             Long("travel-time") => a.travel_time = p.value()?.parse()?,
             Long("arm-only") => a.arm_only = true,
-            Long("hessian") => a.hessian = HessianMode::parse(&p.value()?.string()?)?,
+            Long("hessian") => {
+                a.hessian = beam_handling::ocp::parse_hessian(&p.value()?.string()?)?
+            }
             Long("acceleration") => {
                 a.acceleration = match p.value()?.string()?.as_str() {
                     "classical" => BeamAcceleration::Classical,
@@ -92,12 +94,16 @@ fn parse() -> Result<Args, Box<dyn std::error::Error>> {
     Ok(a)
 }
 
+/// An optimum and its 1 kHz execution on the planning model.
+struct Plan {
+    optimum: Optimum,
+    execution: Execution,
+}
+
 fn run(a: &Args) -> Result<Plan, Box<dyn std::error::Error>> {
-    let mut settings = OcpSettings {
-        hessian: a.hessian,
-        acceleration: a.acceleration,
-        ..OcpSettings::default()
-    };
+    let mut settings = OcpSettings::default()
+        .with_hessian(a.hessian)
+        .with_acceleration(a.acceleration);
     settings.ipopt.print_level = a.print_level;
     settings.initial_guess = a.guess;
     let planner = match &a.urdf {
@@ -120,21 +126,26 @@ fn run(a: &Args) -> Result<Plan, Box<dyn std::error::Error>> {
     } else {
         PlanModel::Beam
     };
-    let plan = planner.plan(&a.task.task(a.travel_time), model)?;
+    let task = a.task.task(a.travel_time);
+    let (optimum, execution) =
+        plan_and_execute(&planner, &task, model, &SimulationOptions::default())?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let limits = &planner.settings().limits;
-        plan.trajectory
+        execution
+            .trajectory
             .write_velocity_csv(dir.join("velocity_reference_1khz.csv"), limits)?;
-        plan.trajectory
+        execution
+            .trajectory
             .write_state_csv(dir.join("trajectory_1khz.csv"), limits)?;
-        plan.write_solution_csv(dir.join("solution.csv"))?;
+        optimum.write_solution_csv(dir.join("solution.csv"))?;
     }
-    Ok(plan)
+    Ok(Plan { optimum, execution })
 }
 
-fn print_summary(a: &Args, p: &Plan) {
+fn print_summary(a: &Args, plan: &Plan) {
+    let (p, e) = (&plan.optimum, &plan.execution);
     let kind = if a.arm_only {
         "aOCP (rigid arm)"
     } else {
@@ -149,26 +160,24 @@ fn print_summary(a: &Args, p: &Plan) {
     );
     println!(
         "  status             {} in {} iterations",
-        p.status.ipopt_name(),
-        p.iterations
+        p.stats.status.ipopt_name(),
+        p.stats.iterations
     );
     println!(
-        "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms), evaluate {:.1} ms, total {:.1} ms",
-        1e3 * p.timings.build,
-        1e3 * p.timings.solve,
-        1e3 * p.timings.callbacks,
-        1e3 * p.timings.evaluate,
-        1e3 * p.timings.total
+        "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms)",
+        1e3 * p.stats.timings.build,
+        1e3 * p.stats.timings.solve,
+        1e3 * p.stats.timings.callbacks,
     );
-    println!("  objective          {:.9}", p.objective);
-    println!("  max violation      {:.2e}", p.max_constraint_violation);
+    println!("  objective          {:.9}", p.stats.objective);
+    println!("  max violation      {:.2e}", p.stats.constraint_violation);
     println!(
         "  residual vibration ∫|θ−θ*| over 5 s = {:.3e} rad·s, peak {:.3e} rad (θ* = {:.6} rad, θ(t_f) = {:.6} rad)",
-        p.residual.integral_abs, p.residual.peak_abs, p.residual.theta_eq, p.theta_tf
+        e.residual.integral_abs, e.residual.peak_abs, e.residual.theta_eq, e.theta_tf
     );
     println!("  limit use per joint (max |value| / hardware limit, %):");
     println!("    joint   position  velocity  accel.    jerk");
-    let u = &p.limit_usage;
+    let u = &e.limit_usage;
     for j in 0..u.velocity.len() {
         println!(
             "    {:>5}   {:>7.1}   {:>7.1}   {:>7.1}   {:>7.1}",
@@ -192,16 +201,16 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(plan) => {
             if args.json {
+                let (p, e) = (&plan.optimum, &plan.execution);
                 let v = serde_json::json!({
-                    "status": plan.status.ipopt_name(),
-                    "iterations": plan.iterations,
-                    "build_seconds": plan.timings.build,
-                    "solve_seconds": plan.timings.solve,
-                    "total_seconds": plan.timings.total,
-                    "objective": plan.objective,
-                    "max_constraint_violation": plan.max_constraint_violation,
-                    "theta_tf": plan.theta_tf,
-                    "residual_vibration": plan.residual.integral_abs,
+                    "status": p.stats.status.ipopt_name(),
+                    "iterations": p.stats.iterations,
+                    "build_seconds": p.stats.timings.build,
+                    "solve_seconds": p.stats.timings.solve,
+                    "objective": p.stats.objective,
+                    "max_constraint_violation": p.stats.constraint_violation,
+                    "theta_tf": e.theta_tf,
+                    "residual_vibration": e.residual.integral_abs,
                 });
                 println!("{v}");
             } else {

@@ -17,7 +17,8 @@ use beam_handling::evaluation::{
     Mismatch, ShapingSpace, Sweep, SweepOptions, minimum_travel_time, model_name, plot_tradeoff,
     sweep, travel_time_grid,
 };
-use beam_handling::ocp::{HessianMode, OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -72,7 +73,9 @@ fn parse() -> Result<Args, Box<dyn std::error::Error>> {
                     .map_err(|e| format!("--lag-ms: {e}; give e.g. 5,10,20"))?;
             }
             Long("space") => a.space = Some(ShapingSpace::parse(&p.value()?.string()?)?),
-            Long("hessian") => a.hessian = HessianMode::parse(&p.value()?.string()?)?,
+            Long("hessian") => {
+                a.hessian = beam_handling::ocp::parse_hessian(&p.value()?.string()?)?
+            }
             Long("threads") => a.threads = p.value()?.parse()?,
             Long("no-speedup") => a.speedup = false,
             Long("out") => a.out = Some(p.value()?.into()),
@@ -112,10 +115,7 @@ fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let a = parse()?;
-    let planner = Planner::panda(OcpSettings {
-        hessian: a.hessian,
-        ..OcpSettings::default()
-    })?;
+    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian))?;
     let h = planner.settings().step;
     let task = a.task.task(a.task.travel_times()[0]);
     let grid = travel_time_grid(a.from, a.to, a.step, h)?;

@@ -7,6 +7,7 @@ use thiserror::Error;
 /// Any error of this crate. Each layer has its own enum; this one wraps them so
 /// that applications can use a single `Result<_, beam_handling::Error>`.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum Error {
     /// Loading a URDF or evaluating kinematics failed.
     #[error(transparent)]
@@ -22,7 +23,10 @@ pub enum Error {
     Ocp(#[from] crate::ocp::OcpError),
     /// A trajectory violates a limit, or could not be resampled or written.
     #[error(transparent)]
-    Trajectory(#[from] crate::trajectory::TrajectoryError),
+    Trajectory(#[from] crate::execution::TrajectoryError),
+    /// Executing a motion on a plant failed.
+    #[error(transparent)]
+    Execution(#[from] crate::execution::ExecutionError),
     /// Reading a robot log or estimating parameters failed.
     #[error(transparent)]
     Estimation(#[from] crate::estimation::EstimationError),

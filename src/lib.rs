@@ -25,23 +25,29 @@
 //!
 //! ## Quick start
 //! ```no_run
+//! use beam_handling::execution::{SimulationOptions, plan_and_execute};
 //! use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
 //!
 //! # fn main() -> Result<(), beam_handling::Error> {
 //! let planner = Planner::panda(OcpSettings::default())?;
-//! let plan = planner.plan(&PaperTask::T1.task(0.44), PlanModel::Beam)?;
+//! let task = PaperTask::T1.task(0.44);
+//! // Solve OCP (11), then execute the optimum on the beam model at 1 kHz
+//! // (fails if Ipopt did not converge or a hardware limit is violated).
+//! let (optimum, execution) =
+//!     plan_and_execute(&planner, &task, PlanModel::Beam, &SimulationOptions::default())?;
 //! println!("{} in {} iterations, residual vibration {:.2e} rad·s",
-//!          plan.status.ipopt_name(), plan.iterations, plan.residual.integral_abs);
+//!          optimum.stats.status.ipopt_name(), optimum.stats.iterations,
+//!          execution.residual.integral_abs);
 //! // 1 kHz joint-velocity reference for Franka's joint-velocity interface,
 //! // written only if it passes every hardware limit:
-//! plan.trajectory.write_velocity_csv("t1_velocity.csv", &planner.settings().limits)?;
+//! execution.trajectory.write_velocity_csv("t1_velocity.csv", &planner.settings().limits)?;
 //! # Ok(()) }
 //! ```
 //!
 //! ## Also here
 //! Kinematics from URDF with analytic derivatives ([`kinematics`]), RK4 with
-//! sensitivities ([`integrator`]), 1 kHz simulation and residual vibration
-//! ([`simulation`]), limit checks and CSV export ([`trajectory`]), parameter
+//! sensitivities ([`integrator`]), 1 kHz execution of a motion on a plant: simulation, residual
+//! vibration, limit checks and CSV export ([`execution`]), parameter
 //! estimation from Franka logs and from beam properties, and the paper's metric
 //! V ([`estimation`]), input shapers ([`shaping`]), and the comparison of the
 //! OCP with its baselines under model mismatch, travel-time sweeps and plots
@@ -54,13 +60,12 @@
 pub mod error;
 pub mod estimation;
 pub mod evaluation;
+pub mod execution;
 pub mod integrator;
 pub mod kinematics;
 pub mod model;
 pub mod ocp;
 pub mod shaping;
-pub mod simulation;
 pub mod solver;
-pub mod trajectory;
 
 pub use error::{Error, Result};

@@ -3,34 +3,43 @@
 
 use approx::assert_relative_eq;
 use beam_handling::evaluation::{
-    CompareOptions, Comparison, EntryKind, EvaluationError, Mismatch, Motion, Plant, ShapingSpace,
-    SweepOptions, compare, design_frequency, evaluation_cartesian_options, minimum_travel_time,
-    plot_tradeoff, shape_plan, sweep, travel_time_grid, try_plan,
+    CompareOptions, Comparison, EntryKind, EvaluationError, Feasibility, Mismatch, Planned,
+    ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time, plot_tradeoff,
+    shape_plan, sweep, travel_time_grid, try_plan,
 };
+use beam_handling::execution::{Motion, Plant, residual_of};
+use beam_handling::execution::{SimulationOptions, simulate};
 use beam_handling::kinematics::FrameKinematics;
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{HessianMode, OcpSettings, PaperTask, Plan, PlanModel, Planner};
-use beam_handling::shaping::ShaperKind;
-use beam_handling::simulation::{SimulationOptions, residual_vibration, simulate};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, TimeGrid};
+use beam_handling::shaping::{CartesianOptions, ShaperKind};
+use beam_handling::solver::ipopt::HessianApproximation;
 use nalgebra::Vector3;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
 fn planner() -> Planner {
-    Planner::panda(OcpSettings {
-        hessian: HessianMode::Exact,
-        ..OcpSettings::default()
-    })
-    .expect("Panda planner")
+    Planner::panda(OcpSettings::default().with_hessian(HessianApproximation::Exact))
+        .expect("Panda planner")
 }
 
 /// T1's aOCP at t_f1 = 0.44 s (shared by the tests).
-fn t1_aocp() -> &'static Plan {
-    static PLAN: OnceLock<Plan> = OnceLock::new();
+fn t1_aocp() -> &'static Planned {
+    static PLAN: OnceLock<Box<Planned>> = OnceLock::new();
     PLAN.get_or_init(|| {
-        planner()
-            .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
-            .expect("T1 aOCP at 0.44 s is feasible")
+        let grid = TimeGrid::new(0.44, 0.01).unwrap();
+        match try_plan(
+            &planner(),
+            &PaperTask::T1.task(0.44),
+            PlanModel::RigidArm,
+            grid,
+            &SimulationOptions::default(),
+        )
+        .unwrap()
+        {
+            Feasibility::Feasible(p) => p,
+            Feasibility::Infeasible(r) => panic!("T1 aOCP at 0.44 s is feasible: {r}"),
+        }
     })
 }
 
@@ -71,11 +80,11 @@ fn joint_space_zv_removes_most_of_the_aocp_vibration() {
 
     let shaped = shape_plan(
         &planner,
-        aocp,
+        &aocp.execution.trajectory,
         ShaperKind::Zv,
         omega,
         ShapingSpace::Joint,
-        &evaluation_cartesian_options(),
+        &CartesianOptions::default(),
     )
     .unwrap();
     assert!(shaped.is_feasible(), "{:?}", shaped.infeasible_reason);
@@ -102,8 +111,8 @@ fn joint_space_zv_removes_most_of_the_aocp_vibration() {
     for j in 0..7 {
         assert!((sim.states[(end, j)] - shaped.trajectory.position[(end, j)]).abs() < 1e-9);
     }
-    let v_zv = residual_vibration(&setup, &sim).unwrap().integral_abs;
-    let v_aocp = aocp.residual.integral_abs;
+    let v_zv = residual_of(&setup, &sim).unwrap().integral_abs;
+    let v_aocp = aocp.execution.residual.integral_abs;
     assert!(v_aocp > 0.1, "the aOCP must excite the beam: V = {v_aocp}");
     assert!(
         v_zv <= 0.1 * v_aocp,
@@ -112,17 +121,18 @@ fn joint_space_zv_removes_most_of_the_aocp_vibration() {
 
     // Plant::execute on the nominal plant agrees with both numbers.
     let nominal = Mismatch::Nominal.plant(&setup).unwrap();
+    let limits = planner.settings().limits.clone();
     let e = nominal
-        .execute(&motion, &SimulationOptions::default())
+        .execute(&motion, &limits, &SimulationOptions::default())
         .unwrap();
     assert_relative_eq!(e.residual.integral_abs, v_zv, max_relative = 1e-9);
     let plan_motion = Motion {
         q0: task.q0.clone(),
-        controls: aocp.controls.clone(),
-        step: aocp.step,
+        controls: aocp.optimum.controls.clone(),
+        step: aocp.optimum.grid.step(),
     };
     let e = nominal
-        .execute(&plan_motion, &SimulationOptions::default())
+        .execute(&plan_motion, &limits, &SimulationOptions::default())
         .unwrap();
     assert_relative_eq!(e.residual.integral_abs, v_aocp, max_relative = 1e-9);
 }
@@ -130,7 +140,7 @@ fn joint_space_zv_removes_most_of_the_aocp_vibration() {
 /// Largest distance of the beam-frame origin along `traj` from the segment a–b, m.
 fn distance_from_segment(
     planner: &Planner,
-    traj: &beam_handling::trajectory::JointTrajectory,
+    traj: &beam_handling::execution::JointTrajectory,
     a: Vector3<f64>,
     b: Vector3<f64>,
 ) -> f64 {
@@ -152,10 +162,10 @@ fn cartesian_zv_keeps_the_beam_path_and_passes_the_limits() {
     let task = PaperTask::T1.task(0.44);
     let aocp = t1_aocp();
     let omega = design_frequency(&planner, &task.q0).unwrap();
-    let options = evaluation_cartesian_options();
+    let options = CartesianOptions::default();
     let s = shape_plan(
         &planner,
-        aocp,
+        &aocp.execution.trajectory,
         ShaperKind::Zv,
         omega,
         ShapingSpace::Cartesian,
@@ -200,7 +210,7 @@ fn cartesian_zv_keeps_the_beam_path_and_passes_the_limits() {
     planner.chain().pose_jacobian(&task.q0, &mut fk).unwrap();
     let a = fk.position;
     let b = a + Vector3::new(-0.2, 0.0, 0.0);
-    let d0 = distance_from_segment(&planner, &aocp.trajectory, a, b);
+    let d0 = distance_from_segment(&planner, &aocp.execution.trajectory, a, b);
     let d = distance_from_segment(&planner, &s.trajectory, a, b);
     assert!(
         d <= d0 + pos_err + 1e-9,
@@ -322,14 +332,15 @@ fn mismatched_plants() {
     let aocp = t1_aocp();
     let motion = Motion {
         q0: PaperTask::T1.task(0.44).q0,
-        controls: aocp.controls.clone(),
-        step: aocp.step,
+        controls: aocp.optimum.controls.clone(),
+        step: aocp.optimum.grid.step(),
     };
     let opts = SimulationOptions::default();
+    let limits = planner().settings().limits.clone();
     let v = |m: Mismatch| {
         m.plant(&setup)
             .unwrap()
-            .execute(&motion, &opts)
+            .execute(&motion, &limits, &opts)
             .unwrap()
             .residual
             .integral_abs
@@ -353,18 +364,21 @@ fn bisection_finds_the_shortest_feasible_aocp() {
     assert!(m.evaluations.contains(&(n, true)));
     assert!(m.evaluations.contains(&(n - 1, false)));
     assert_relative_eq!(m.travel_time, n as f64 * 0.01, max_relative = 1e-12);
-    assert_eq!(m.plan.controls.nrows(), n);
+    assert_eq!(m.plan.optimum.controls.nrows(), n);
     // Independently: N − 1 is infeasible, N feasible.
-    assert!(
-        try_plan(&planner, &task, PlanModel::RigidArm, (n - 1) as f64 * 0.01)
-            .unwrap()
-            .is_err()
-    );
-    assert!(
-        try_plan(&planner, &task, PlanModel::RigidArm, n as f64 * 0.01)
-            .unwrap()
-            .is_ok()
-    );
+    let at = |n: usize| {
+        let grid = TimeGrid::from_intervals(n, 0.01).unwrap();
+        try_plan(
+            &planner,
+            &task,
+            PlanModel::RigidArm,
+            grid,
+            &SimulationOptions::default(),
+        )
+        .unwrap()
+    };
+    assert!(!at(n - 1).is_feasible());
+    assert!(at(n).is_feasible());
     assert!((31..=44).contains(&n), "N = {n}");
     // Errors: a bad bracket, and an infeasible upper bound.
     assert!(matches!(
@@ -515,4 +529,46 @@ fn small_sweep_and_tradeoff_plot() {
         ],
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The evaluation does not simulate a plan on the nominal plant again: its
+/// nominal entry is the execution that decided its feasibility (the same
+/// `Arc`), and the other plants run the same motion.
+#[test]
+fn nominal_execution_is_reused_not_resimulated() {
+    use beam_handling::evaluation::{Executable, execute_all, plants};
+    use std::sync::Arc;
+    let planner = planner();
+    let aocp = t1_aocp();
+    let mismatches = [Mismatch::Nominal, Mismatch::NaturalFrequency(0.9)];
+    let plants = plants(&planner.setup_model().unwrap(), &mismatches).unwrap();
+    let motion = Motion::from_optimum(&aocp.optimum);
+    let rows = [Executable::Planned(aocp), Executable::Motion(&motion)];
+    let limits = &planner.settings().limits;
+    let opts = SimulationOptions::default();
+    let out = execute_all(&rows, &plants, &mismatches, limits, &opts).unwrap();
+    let reused = out[0][0].as_ref().unwrap();
+    assert!(Arc::ptr_eq(reused, &aocp.execution));
+    // A fresh nominal execution of the same motion gives the same values.
+    let fresh = out[1][0].as_ref().unwrap();
+    assert!(!Arc::ptr_eq(fresh, &aocp.execution));
+    assert_eq!(fresh.simulation.states, aocp.execution.simulation.states);
+    assert_eq!(fresh.residual, aocp.execution.residual);
+    // The mismatched plant is simulated (once) and differs.
+    let other = out[0][1].as_ref().unwrap();
+    assert_eq!(other.residual, out[1][1].as_ref().unwrap().residual);
+    assert!(other.residual.integral_abs != reused.residual.integral_abs);
+    // The comparison's nominal column of the aOCP is its feasibility run's.
+    let c = t1_comparison();
+    let col = c
+        .mismatches
+        .iter()
+        .position(|m| *m == Mismatch::Nominal)
+        .unwrap();
+    let nominal = c.entries[0].nominal.as_ref().unwrap();
+    assert_eq!(nominal.residual.integral_abs, c.entries[0].residual[col]);
+    assert!(
+        (nominal.residual.integral_abs - aocp.execution.residual.integral_abs).abs()
+            <= 1e-12 * aocp.execution.residual.integral_abs
+    );
 }

@@ -2,14 +2,36 @@
 //! (`../shared/reference`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
+use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, FrameKinematics, Limits};
 use beam_handling::model::BeamAcceleration;
 use beam_handling::ocp::{
-    HessianMode, OcpError, OcpSettings, PaperTask, Plan, PlanModel, Planner, Target,
-    TargetOrientation, Task,
+    OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, Target, TargetOrientation, Task,
+    TimeGrid,
 };
+use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use nalgebra::{DMatrix, Vector3};
 use std::path::PathBuf;
+
+/// An optimum with its 1 kHz execution on the planning model (what the
+/// planner returned before planning and execution were split).
+struct Plan {
+    optimum: Optimum,
+    execution: Execution,
+}
+
+impl std::ops::Deref for Plan {
+    type Target = Optimum;
+    fn deref(&self) -> &Optimum {
+        &self.optimum
+    }
+}
+
+fn plan(planner: &Planner, task: &Task, model: PlanModel) -> Plan {
+    let (optimum, execution) =
+        plan_and_execute(planner, task, model, &SimulationOptions::default()).unwrap();
+    Plan { optimum, execution }
+}
 
 fn shared() -> PathBuf {
     let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared"));
@@ -35,12 +57,10 @@ fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Plan
         .unwrap();
     Planner::new(
         chain,
-        OcpSettings {
-            hessian,
-            acceleration,
-            limits,
-            ..OcpSettings::default()
-        },
+        OcpSettings::default()
+            .with_hessian(hessian)
+            .with_acceleration(acceleration)
+            .with_limits(limits),
     )
     .unwrap()
 }
@@ -68,11 +88,11 @@ fn reference(file: &str) -> (DMatrix<f64>, DMatrix<f64>) {
 
 fn check_against_reference(plan: &Plan, file: &str, objective: f64) {
     assert!(
-        plan.status.is_success(),
+        plan.stats.status.is_success(),
         "status {}",
-        plan.status.ipopt_name()
+        plan.stats.status.ipopt_name()
     );
-    assert_relative_eq!(plan.objective, objective, max_relative = 1e-6);
+    assert_relative_eq!(plan.stats.objective, objective, max_relative = 1e-6);
     let (states, controls) = reference(file);
     assert_eq!(plan.states.shape(), states.shape());
     // The reference README's agreement bounds, with margin for the other solver's own tolerance.
@@ -85,35 +105,33 @@ fn check_against_reference(plan: &Plan, file: &str, objective: f64) {
 #[test]
 fn t1_ocp_classical_matches_reference_limited_memory() {
     let planner = authors_planner(HessianMode::LimitedMemory, BeamAcceleration::Classical);
-    let plan = planner
-        .plan(&PaperTask::T1.task(0.44), PlanModel::Beam)
-        .unwrap();
+    let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::Beam);
     check_against_reference(&plan, "T1_OCP_N44_classical.csv", 33416.244415594);
     assert!(
-        plan.residual.integral_abs < 1e-5,
+        plan.execution.residual.integral_abs < 1e-5,
         "residual {}",
-        plan.residual.integral_abs
+        plan.execution.residual.integral_abs
     );
 }
 
 #[test]
 fn t1_ocp_spatial_matches_reference_limited_memory() {
     let planner = authors_planner(HessianMode::LimitedMemory, BeamAcceleration::Spatial);
-    let plan = planner
-        .plan(&PaperTask::T1.task(0.44), PlanModel::Beam)
-        .unwrap();
+    let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::Beam);
     check_against_reference(&plan, "T1_OCP_N44_spatial.csv", 33393.882715);
 }
 
 #[test]
 fn t1_aocp_matches_reference_limited_memory() {
     let planner = authors_planner(HessianMode::LimitedMemory, BeamAcceleration::Classical);
-    let plan = planner
-        .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
-        .unwrap();
+    let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
     check_against_reference(&plan, "T1_aOCP_N44.csv", 28568.935938);
     // the rigid plan executed on the beam model rings (reference: ≈ 0.31 rad·s)
-    assert_relative_eq!(plan.residual.integral_abs, 0.31, max_relative = 0.05);
+    assert_relative_eq!(
+        plan.execution.residual.integral_abs,
+        0.31,
+        max_relative = 0.05
+    );
 }
 
 #[test]
@@ -131,9 +149,7 @@ fn t1_matches_reference_with_exact_hessian() {
         ),
     ] {
         let planner = authors_planner(HessianMode::Exact, acc);
-        let plan = planner
-            .plan(&PaperTask::T1.task(0.44), PlanModel::Beam)
-            .unwrap();
+        let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::Beam);
         assert_eq!(
             plan.solution.hessian,
             beam_handling::solver::ipopt::HessianApproximation::Exact
@@ -141,24 +157,18 @@ fn t1_matches_reference_with_exact_hessian() {
         check_against_reference(&plan, file, objective);
     }
     let planner = authors_planner(HessianMode::Exact, BeamAcceleration::Classical);
-    let plan = planner
-        .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
-        .unwrap();
+    let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
     check_against_reference(&plan, "T1_aOCP_N44.csv", 28568.935938);
 }
 
 #[test]
 fn warm_start_with_new_beam_parameters_reaches_the_cold_optimum() {
     use beam_handling::model::BeamParams;
-    let planner = Planner::panda(OcpSettings {
-        hessian: HessianMode::Exact,
-        ..OcpSettings::default()
-    })
-    .unwrap();
+    let planner = Planner::panda(OcpSettings::default().with_hessian(HessianMode::Exact)).unwrap();
     let task = PaperTask::T1.task(0.44);
     let mut nlp = planner.build_beam(&task).unwrap();
     let first = planner
-        .solve_and_evaluate(
+        .solve_nlp(
             &task,
             PlanModel::Beam,
             &mut nlp,
@@ -169,19 +179,32 @@ fn warm_start_with_new_beam_parameters_reaches_the_cold_optimum() {
     let other = planner.with_beam(BeamParams::analytical()).unwrap();
     let warm = other
         .resolve_beam_warm(&task, &mut nlp, &first.solution)
+        .unwrap()
+        .converged()
         .unwrap();
-    let cold = other.plan(&task, PlanModel::Beam).unwrap();
-    assert_relative_eq!(warm.objective, cold.objective, max_relative = 1e-6);
+    let cold = plan(&other, &task, PlanModel::Beam);
+    let warm_run = beam_handling::execution::execute(
+        &warm,
+        &beam_handling::execution::Plant::Setup(other.setup_model().unwrap()),
+        &other.settings().limits,
+        &SimulationOptions::default(),
+    )
+    .unwrap();
+    assert_relative_eq!(
+        warm.stats.objective,
+        cold.stats.objective,
+        max_relative = 1e-6
+    );
     assert!(
-        warm.residual.integral_abs < 1e-4,
+        warm_run.residual.integral_abs < 1e-4,
         "{}",
-        warm.residual.integral_abs
+        warm_run.residual.integral_abs
     );
     // the new parameters change the optimum, so this is a real re-solve
-    assert!((warm.objective - first.objective).abs() > 1.0);
+    assert!((warm.stats.objective - first.stats.objective).abs() > 1.0);
     eprintln!(
         "warm start: {} iterations vs {} cold (first solve {})",
-        warm.iterations, cold.iterations, first.iterations
+        warm.stats.iterations, cold.stats.iterations, first.stats.iterations
     );
 }
 
@@ -211,22 +234,28 @@ fn all_paper_tasks_solve_and_suppress_vibration() {
     for task_kind in PaperTask::ALL {
         let tfs = task_kind.travel_times();
         let rigid_task = task_kind.task(tfs[0]);
-        let rigid = planner.plan(&rigid_task, PlanModel::RigidArm).unwrap();
+        let rigid = plan(&planner, &rigid_task, PlanModel::RigidArm);
         assert!(terminal_errors(&planner, &rigid_task, &rigid) < 1e-6);
         for tf in tfs {
             let task = task_kind.task(tf);
-            let plan = planner
-                .plan(&task, PlanModel::Beam)
-                .unwrap_or_else(|e| panic!("{} {tf}: {e}", task.name));
-            assert!(plan.status.is_success());
+            let (optimum, execution) = plan_and_execute(
+                &planner,
+                &task,
+                PlanModel::Beam,
+                &SimulationOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("{} {tf}: {e}", task.name));
+            let plan = Plan { optimum, execution };
+            assert!(plan.stats.status.is_success());
             assert!(
                 terminal_errors(&planner, &task, &plan) < 1e-6,
                 "{} {tf}",
                 task.name
             );
             let last = plan.states.nrows() - 1;
-            assert!((plan.states[(last, 7)] - plan.residual.theta_eq).abs() < 1e-6);
-            let ratio = plan.residual.integral_abs / rigid.residual.integral_abs;
+            assert!((plan.states[(last, 7)] - plan.execution.residual.theta_eq).abs() < 1e-6);
+            let ratio =
+                plan.execution.residual.integral_abs / rigid.execution.residual.integral_abs;
             assert!(
                 ratio < 0.01,
                 "{} t_f = {tf}: OCP leaves {:.3} % of the aOCP's vibration",
@@ -234,7 +263,13 @@ fn all_paper_tasks_solve_and_suppress_vibration() {
                 100.0 * ratio
             );
             // the 1 kHz trajectory passed the limit check inside plan(); usage is below 100 %
-            assert!(plan.limit_usage.velocity.iter().all(|&u| u <= 1.0));
+            assert!(
+                plan.execution
+                    .limit_usage
+                    .velocity
+                    .iter()
+                    .all(|&u| u <= 1.0)
+            );
         }
     }
 }
@@ -290,11 +325,7 @@ fn bad_tasks_give_typed_errors() {
         panda.jerk.clone(),
     )
     .unwrap();
-    let tight = Planner::panda(OcpSettings {
-        limits: boxed,
-        ..OcpSettings::default()
-    })
-    .unwrap();
+    let tight = Planner::panda(OcpSettings::default().with_limits(boxed)).unwrap();
     assert!(matches!(
         tight.plan(&PaperTask::T1.task(0.44), PlanModel::Beam),
         Err(OcpError::OutsideJointLimits { .. })
@@ -302,13 +333,7 @@ fn bad_tasks_give_typed_errors() {
     // travel time far too short for the limits
     let task = PaperTask::T2.task(0.05);
     let err = planner.plan(&task, PlanModel::RigidArm).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            OcpError::Infeasible { .. } | OcpError::SolveFailed { .. }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, OcpError::NotConverged { .. }), "{err}");
 }
 
 #[test]
@@ -317,16 +342,127 @@ fn both_initial_guesses_reach_the_same_optimum() {
     let task = PaperTask::T2.task(0.46);
     let mut objectives = Vec::new();
     for guess in [InitialGuess::CartesianQuintic, InitialGuess::JointQuintic] {
-        let settings = OcpSettings {
-            hessian: HessianMode::Exact,
-            initial_guess: guess,
-            ..OcpSettings::default()
-        };
+        let settings = OcpSettings::default()
+            .with_hessian(HessianMode::Exact)
+            .with_initial_guess(guess);
         let plan = Planner::panda(settings)
             .unwrap()
             .plan(&task, PlanModel::Beam)
             .unwrap();
-        objectives.push(plan.objective);
+        objectives.push(plan.stats.objective);
     }
     assert_relative_eq!(objectives[0], objectives[1], max_relative = 1e-7);
+}
+
+#[test]
+fn time_grid_rule_and_its_error() {
+    let g = TimeGrid::new(0.44, 0.01).unwrap();
+    assert_eq!(g.intervals(), 44);
+    assert_eq!(TimeGrid::new(0.03, 0.01).unwrap().intervals(), 3);
+    for (tf, nearest) in [(0.445, 0.45), (0.02, 0.03), (f64::NAN, 0.03), (-1.0, 0.03)] {
+        match TimeGrid::new(tf, 0.01) {
+            Err(OcpError::TravelTimeGrid {
+                travel_time,
+                step,
+                nearest: n,
+            }) => {
+                assert!(travel_time.to_bits() == tf.to_bits() && step == 0.01);
+                assert_relative_eq!(n, nearest, max_relative = 1e-12);
+            }
+            other => panic!("t_f = {tf}: {other:?}"),
+        }
+    }
+    assert!(matches!(
+        TimeGrid::from_intervals(2, 0.01),
+        Err(OcpError::TravelTimeGrid { .. })
+    ));
+    assert!(matches!(
+        TimeGrid::new(0.44, 0.0),
+        Err(OcpError::InvalidSettings(_))
+    ));
+    assert_eq!(TimeGrid::snap(0.4449, 0.01).unwrap().intervals(), 44);
+    // the planner applies the same rule
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    assert!(matches!(
+        planner.grid(&PaperTask::T1.task(0.445)),
+        Err(OcpError::TravelTimeGrid { .. })
+    ));
+}
+
+#[test]
+fn settings_are_validated_when_the_planner_is_built() {
+    let bad = [
+        OcpSettings::default().with_step(0.0),
+        OcpSettings::default().with_step(f64::NAN),
+        OcpSettings::default().with_substeps(0),
+        OcpSettings::default().with_beam(beam_handling::model::BeamParams {
+            omega_n: -1.0,
+            ..beam_handling::model::BeamParams::estimated()
+        }),
+    ];
+    for settings in bad {
+        assert!(settings.validate(7).is_err());
+        assert!(Planner::panda(settings).is_err());
+    }
+    let mut w = beam_handling::ocp::Weights::default();
+    w.rho = -1.0;
+    let settings = OcpSettings::default().with_weights(w);
+    assert!(matches!(
+        settings.validate(7),
+        Err(OcpError::InvalidSettings(_))
+    ));
+    let mut d = beam_handling::ocp::Derating::default();
+    d.acceleration_margin = 1e9;
+    assert!(OcpSettings::default().with_derating(d).validate(7).is_err());
+    // one Hessian setting, exact by default
+    assert_eq!(OcpSettings::default().ipopt.hessian, HessianMode::Exact);
+    assert_eq!(
+        beam_handling::ocp::parse_hessian("limited-memory").unwrap(),
+        HessianMode::LimitedMemory
+    );
+    assert!(beam_handling::ocp::parse_hessian("bfgs").is_err());
+}
+
+/// Executing an optimum gives what the fused plan-and-simulate gave: the
+/// same 1 kHz simulation (re-done here by hand with the simulator) and the
+/// same residual.
+#[test]
+fn execution_of_an_optimum_matches_a_direct_simulation() {
+    use beam_handling::execution::{Plant, execute, residual_about, simulate};
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let optimum = planner.plan(&task, PlanModel::Beam).unwrap();
+    let setup = planner.setup_model().unwrap();
+    let options = SimulationOptions::default();
+    let run = execute(
+        &optimum,
+        &Plant::Setup(setup.clone()),
+        &planner.settings().limits,
+        &options,
+    )
+    .unwrap();
+    let x0 = setup.rest_state(&task.q0).unwrap();
+    let sim = simulate(&setup, &x0, &optimum.controls, 0.01, &options).unwrap();
+    assert_eq!(sim.states, run.simulation.states);
+    let end = sim.motion_end;
+    assert_eq!(end, 440);
+    assert_eq!(run.trajectory.len(), end + 1);
+    // θ* at q(t_f) (the fused plan's rule) and at the last sample (the
+    // execution's, which also suits a lagging plant that creeps after t_f)
+    // differ only by the drift of the solver's q̇_N ≈ 0 over the settle time.
+    let q_tf: Vec<f64> = (0..7).map(|j| sim.states[(end, j)]).collect();
+    let at_tf = residual_about(&sim, 7, setup.equilibrium_at(&q_tf).unwrap()).unwrap();
+    assert!((run.residual.integral_abs - at_tf.integral_abs).abs() < 1e-10);
+    let last = sim.len() - 1;
+    let q_end: Vec<f64> = (0..7).map(|j| sim.states[(last, j)]).collect();
+    let at_end = residual_about(&sim, 7, setup.equilibrium_at(&q_end).unwrap()).unwrap();
+    assert!((run.residual.integral_abs - at_end.integral_abs).abs() <= 1e-12);
+    assert_eq!(run.theta_tf, sim.states[(end, 7)]);
+    assert!(run.is_within_limits());
+    assert_eq!(
+        run.limit_usage,
+        run.trajectory
+            .check_limits(&planner.settings().limits)
+            .unwrap()
+    );
 }

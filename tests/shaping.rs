@@ -3,12 +3,12 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use approx::{assert_abs_diff_eq, assert_relative_eq};
+use beam_handling::execution::{JointTrajectory, TrajectoryError};
 use beam_handling::kinematics::{Chain, Limits};
 use beam_handling::shaping::{
     BeamReference, CartesianOptions, Shaper, ShaperKind, ShapingError, beam_path_deviation,
     shape_cartesian_trajectory, shape_joint_trajectory, track_beam_reference,
 };
-use beam_handling::trajectory::{JointTrajectory, TrajectoryError};
 use nalgebra::{DMatrix, Matrix3, Vector3, Vector6};
 use std::f64::consts::PI;
 

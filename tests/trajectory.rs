@@ -2,8 +2,8 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the math (joint j, sample k)
 
 use approx::{assert_abs_diff_eq, assert_relative_eq};
+use beam_handling::execution::{JointTrajectory, LimitKind, TrajectoryError};
 use beam_handling::kinematics::Limits;
-use beam_handling::trajectory::{JointTrajectory, LimitKind, TrajectoryError};
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
 

@@ -3,12 +3,12 @@
 //! Cartesian space, with its feasibility.
 
 use super::EvaluationError;
-use crate::ocp::{PaperTask, Plan, Planner};
+use crate::execution::{JointTrajectory, LimitUsage};
+use crate::ocp::{PaperTask, Planner};
 use crate::shaping::{
     CartesianOptions, Shaper, ShaperKind, SnappedShaper, beam_path_deviation,
     shape_cartesian_trajectory, shape_joint_trajectory,
 };
-use crate::trajectory::{JointTrajectory, LimitUsage};
 use std::fmt;
 
 /// Where the shaper is applied.
@@ -52,17 +52,6 @@ impl fmt::Display for ShapingSpace {
     }
 }
 
-/// The Cartesian-shaping options of the evaluation: the shaping module's
-/// defaults, whose null-space gain (100 /s) was raised from 5 /s for this
-/// evaluation: with 5 /s the self-motion is still running when the beam frame
-/// stops (T2: |q̇| up to 0.08 rad/s, T3: 0.28 rad/s one sample before the end),
-/// and stopping it in one sample violates the jerk limits (T2: 7.5e4 rad/s³ on
-/// joint 2, T3: 2.8e5 rad/s³ on joint 1); with 0, the minimum-norm solution,
-/// T3 saturates the velocity limits and misses the pose by 2 cm.
-pub fn evaluation_cartesian_options() -> CartesianOptions {
-    CartesianOptions::default()
-}
-
 /// A shaped version of a plan's joint trajectory.
 #[derive(Debug, Clone)]
 pub struct ShapedMotion {
@@ -103,11 +92,12 @@ pub fn design_frequency(planner: &Planner, q0: &[f64]) -> Result<f64, Evaluation
 }
 
 /// Design a `kind` shaper at ω = `omega` (rad/s) with the planning model's ζ
-/// (EI family: the default 5 % tolerance) and apply it to `plan`'s 1 kHz joint
-/// trajectory in `space`. Infeasibility is reported in the result.
+/// (EI family: the default 5 % tolerance) and apply it to a plan's 1 kHz joint
+/// trajectory `original` (e.g. [`super::Planned::execution`]'s) in `space`.
+/// Infeasibility is reported in the result.
 pub fn shape_plan(
     planner: &Planner,
-    plan: &Plan,
+    original: &JointTrajectory,
     kind: ShaperKind,
     omega: f64,
     space: ShapingSpace,
@@ -115,7 +105,6 @@ pub fn shape_plan(
 ) -> Result<ShapedMotion, EvaluationError> {
     let shaper = Shaper::design(kind, omega, planner.settings().beam.zeta)?;
     let limits = &planner.settings().limits;
-    let original = &plan.trajectory;
     let (trajectory, snapped, infeasible_reason, limit_usage, tracking_error) = match space {
         ShapingSpace::Joint => {
             let s = shape_joint_trajectory(original, &shaper, limits)?;

@@ -2,24 +2,22 @@
 //! ZV input shaping of the aOCP, each executed on the planning model and on
 //! mismatched plants; residual vibration as a percentage of the aOCP's.
 
-use super::outcome::{execute_all, plan_motion, plants, try_plan};
-use super::{
-    EvaluationError, Execution, Mismatch, Motion, ShapedMotion, ShapingSpace, design_frequency,
-    shape_plan,
-};
-use crate::ocp::{PaperTask, Plan, PlanModel, Planner, Task};
+use super::outcome::{Executable, Feasibility, Infeasibility, execute_all, plants, try_plan};
+use super::{EvaluationError, Mismatch, ShapedMotion, ShapingSpace, design_frequency, shape_plan};
+use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
+use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
-use crate::simulation::SimulationOptions;
-use crate::trajectory::JointTrajectory;
 use rayon::prelude::*;
 use std::fmt::Write as _;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// What [`compare`] evaluates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CompareOptions {
-    /// OCP travel times t_f1 < t_f2 < …, s (multiples of h); the aOCP and the
-    /// shaped aOCP use the first.
+    /// OCP travel times t_f1 < t_f2 < …, s (each a whole number ≥ 3 of h,
+    /// [`TimeGrid::new`]); the aOCP and the shaped aOCP use the first. Empty:
+    /// the task's own [`Task::travel_time`].
     pub travel_times: Vec<f64>,
     /// Plants to execute on; ratios are taken per plant.
     pub mismatches: Vec<Mismatch>,
@@ -29,7 +27,8 @@ pub struct CompareOptions {
     pub spaces: Vec<ShapingSpace>,
     /// The space the paper used for this task (marked in the table).
     pub paper_space: Option<ShapingSpace>,
-    /// Also solve the OCP at the shaped motion's duration (rounded to h), so
+    /// Also solve the OCP at the shaped motion's duration (snapped to the grid
+    /// of h, [`TimeGrid::snap`]), so
     /// that the OCP and the shaper are compared at equal travel time.
     pub ocp_at_shaper_duration: bool,
     /// Differential-IK tuning and tracking bounds of Cartesian shaping.
@@ -50,7 +49,7 @@ impl CompareOptions {
             spaces: vec![ShapingSpace::Cartesian, ShapingSpace::Joint],
             paper_space: Some(ShapingSpace::paper_choice(task)),
             ocp_at_shaper_duration: true,
-            cartesian: super::evaluation_cartesian_options(),
+            cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
         }
     }
@@ -85,6 +84,8 @@ pub struct Entry {
     /// motion (NaN residuals); an infeasible shaped trajectory is still
     /// simulated, to show what it would do.
     pub infeasible_reason: Option<String>,
+    /// The planner's typed reason, for OCP entries that are infeasible.
+    pub infeasibility: Option<Infeasibility>,
     /// True for the shaping space the paper used for this task.
     pub paper_choice: bool,
     /// Residual vibration V = ∫|θ − θ*| over the settle time after the motion,
@@ -98,8 +99,9 @@ pub struct Entry {
     /// The 1 kHz joint trajectory.
     pub trajectory: Option<JointTrajectory>,
     /// The execution on the nominal plant (for θ(t) plots), if it was among
-    /// the mismatches.
-    pub nominal: Option<Execution>,
+    /// the mismatches; for planned entries, the very execution that decided
+    /// their feasibility.
+    pub nominal: Option<Arc<Execution>>,
 }
 
 impl Entry {
@@ -139,35 +141,31 @@ pub struct Comparison {
     pub timings: CompareTimings,
 }
 
-fn validate(options: &CompareOptions, h: f64) -> Result<(), EvaluationError> {
-    if options.travel_times.is_empty() {
-        return Err(EvaluationError::InvalidOptions(
-            "no travel times given; pass at least t_f1".into(),
-        ));
-    }
+/// The OCP travel-time grids: the options' override, else the task's t_f.
+fn grids(task: &Task, options: &CompareOptions, h: f64) -> Result<Vec<TimeGrid>, EvaluationError> {
     if options.mismatches.is_empty() {
         return Err(EvaluationError::InvalidOptions(
             "no plants given; pass at least Mismatch::Nominal".into(),
         ));
     }
-    for &t in &options.travel_times {
-        let n = (t / h).round();
-        if !(t.is_finite() && n >= 3.0 && (n * h - t).abs() <= 1e-9 * t.max(1.0)) {
-            return Err(EvaluationError::InvalidOptions(format!(
-                "travel time {t} s is not a whole number (≥ 3) of intervals h = {h} s"
-            )));
-        }
+    if options.travel_times.is_empty() {
+        return Ok(vec![TimeGrid::new(task.travel_time, h)?]);
     }
-    Ok(())
+    Ok(options
+        .travel_times
+        .iter()
+        .map(|&t| TimeGrid::new(t, h))
+        .collect::<Result<_, _>>()?)
 }
 
-/// Run the comparison for `task` (its `travel_time` is ignored: see
-/// [`CompareOptions::travel_times`]).
+/// Run the comparison for `task` at its travel time, or at
+/// [`CompareOptions::travel_times`] if given.
 ///
 /// The aOCP at t_f1 must be feasible (it is the reference and the shapers'
 /// input); an infeasible OCP is reported in its entry. Solves run in
 /// parallel but Ipopt holds a process-wide lock, so they effectively take
-/// turns; the simulations run in parallel.
+/// turns; the simulations run in parallel, each motion once per plant (a
+/// plan's nominal execution is reused).
 pub fn compare(
     planner: &Planner,
     task: &Task,
@@ -175,41 +173,42 @@ pub fn compare(
 ) -> Result<Comparison, EvaluationError> {
     let start = Instant::now();
     let h = planner.settings().step;
-    validate(options, h)?;
+    let mut grids = grids(task, options, h)?;
     let zeta = planner.settings().beam.zeta;
     let omega = design_frequency(planner, &task.q0)?;
-    let t1 = options.travel_times[0];
+    let g1 = grids[0];
+    let t1 = g1.travel_time();
 
     // Every solve up front: aOCP at t_f1, OCP at each t_f (and at the shaped duration).
     let snapped = Shaper::design(options.shaper, omega, zeta)?.snap(options.simulation.dt)?;
-    let shaped_duration = t1 + snapped.shaper.duration();
-    let mut ocp_times = options.travel_times.clone();
-    let t_shaped = (shaped_duration / h).round() * h;
+    let shaped_grid = TimeGrid::snap(t1 + snapped.shaper.duration(), h)?;
     if options.ocp_at_shaper_duration
         && !options.spaces.is_empty()
-        && ocp_times.iter().all(|t| (t - t_shaped).abs() > 0.5 * h)
+        && grids
+            .iter()
+            .all(|g| g.intervals() != shaped_grid.intervals())
     {
-        ocp_times.push(t_shaped);
+        grids.push(shaped_grid);
     }
-    let jobs: Vec<(PlanModel, f64)> = std::iter::once((PlanModel::RigidArm, t1))
-        .chain(ocp_times.iter().map(|&t| (PlanModel::Beam, t)))
+    let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
+        .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
         .collect();
-    let solved: Vec<Result<Result<Plan, String>, EvaluationError>> = jobs
+    let solved: Vec<Result<Feasibility, EvaluationError>> = jobs
         .par_iter()
-        .map(|&(model, t)| try_plan(planner, task, model, t))
+        .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
         .collect();
     let mut solved = solved.into_iter();
     let aocp = match solved.next().expect("the aOCP job is first")? {
-        Ok(p) => p,
-        Err(reason) => {
+        Feasibility::Feasible(p) => p,
+        Feasibility::Infeasible(reason) => {
             return Err(EvaluationError::ReferenceFailed {
                 task: task.name.clone(),
                 travel_time: t1,
-                reason,
+                reason: Box::new(reason),
             });
         }
     };
-    let ocps: Vec<Result<Plan, String>> = solved.collect::<Result<_, _>>()?;
+    let ocps: Vec<Feasibility> = solved.collect::<Result<_, _>>()?;
     let t_plan = start.elapsed().as_secs_f64();
 
     let t_shape0 = Instant::now();
@@ -219,7 +218,7 @@ pub fn compare(
         .map(|&space| {
             shape_plan(
                 planner,
-                &aocp,
+                &aocp.execution.trajectory,
                 options.shaper,
                 omega,
                 space,
@@ -229,28 +228,32 @@ pub fn compare(
         .collect::<Result<_, _>>()?;
     let t_shape = t_shape0.elapsed().as_secs_f64();
 
-    // Motions in entry order: aOCP, OCPs, shaped.
-    let mut motions: Vec<Option<Motion>> = vec![Some(plan_motion(task, &aocp))];
-    motions.extend(
-        ocps.iter()
-            .map(|r| r.as_ref().ok().map(|p| plan_motion(task, p))),
-    );
-    for s in &shaped {
-        motions.push(Some(Motion::from_trajectory(&s.trajectory)?));
-    }
+    // Rows in entry order: aOCP, OCPs, shaped.
+    let shaped_motions: Vec<Motion> = shaped
+        .iter()
+        .map(|s| Motion::from_trajectory(&s.trajectory))
+        .collect::<Result<_, _>>()?;
+    let mut rows: Vec<Executable<'_>> = vec![Executable::Planned(&aocp)];
+    rows.extend(ocps.iter().map(Executable::of));
+    rows.extend(shaped_motions.iter().map(Executable::Motion));
     let t_sim0 = Instant::now();
     let plants = plants(&planner.setup_model()?, &options.mismatches)?;
-    let refs: Vec<Option<&Motion>> = motions.iter().map(|m| m.as_ref()).collect();
-    let executions = execute_all(&refs, &plants, &options.simulation)?;
+    let executions = execute_all(
+        &rows,
+        &plants,
+        &options.mismatches,
+        &planner.settings().limits,
+        &options.simulation,
+    )?;
     let t_sim = t_sim0.elapsed().as_secs_f64();
     let nominal_col = options
         .mismatches
         .iter()
         .position(|m| *m == Mismatch::Nominal);
 
-    let mut entries = Vec::with_capacity(motions.len());
+    let mut entries = Vec::with_capacity(rows.len());
     let mut exec = executions.into_iter();
-    let take = |e: Vec<Option<Execution>>| -> (Vec<f64>, Option<Execution>) {
+    let take = |e: Vec<Option<Arc<Execution>>>| -> (Vec<f64>, Option<Arc<Execution>>) {
         let residual = e
             .iter()
             .map(|x| x.as_ref().map_or(f64::NAN, |x| x.residual.integral_abs))
@@ -264,24 +267,30 @@ pub fn compare(
         kind: EntryKind::Aocp,
         travel_time: t1,
         infeasible_reason: None,
+        infeasibility: None,
         paper_choice: false,
         residual,
-        iterations: aocp.iterations,
+        iterations: aocp.optimum.stats.iterations,
         path_deviation: None,
-        trajectory: Some(aocp.trajectory.clone()),
+        trajectory: Some(aocp.execution.trajectory.clone()),
         nominal,
     });
-    for (r, &t) in ocps.into_iter().zip(&ocp_times) {
+    for (f, g) in ocps.into_iter().zip(&grids) {
         let (residual, nominal) = take(exec.next().expect("OCP executions"));
-        let (iterations, trajectory, reason) = match r {
-            Ok(p) => (p.iterations, Some(p.trajectory), None),
-            Err(reason) => (0, None, Some(reason)),
+        let (iterations, trajectory, reason) = match f {
+            Feasibility::Feasible(p) => (
+                p.optimum.stats.iterations,
+                Some(p.execution.trajectory.clone()),
+                None,
+            ),
+            Feasibility::Infeasible(reason) => (0, None, Some(reason)),
         };
         entries.push(Entry {
             label: "OCP (11)".into(),
             kind: EntryKind::Ocp,
-            travel_time: t,
-            infeasible_reason: reason,
+            travel_time: g.travel_time(),
+            infeasible_reason: reason.map(|r| r.to_string()),
+            infeasibility: reason,
             paper_choice: false,
             residual,
             iterations,
@@ -300,6 +309,7 @@ pub fn compare(
             },
             travel_time: s.duration,
             infeasible_reason: s.infeasible_reason,
+            infeasibility: None,
             paper_choice: options.paper_space == Some(s.space),
             residual,
             iterations: 0,

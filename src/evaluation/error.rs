@@ -4,6 +4,7 @@ use thiserror::Error;
 
 /// What can go wrong when comparing planners, sweeping travel times or plotting.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum EvaluationError {
     /// An option is out of range (travel-time grid, lag, mismatch name, …).
     #[error("invalid evaluation option: {0}")]
@@ -20,7 +21,7 @@ pub enum EvaluationError {
         /// t_f, s.
         travel_time: f64,
         /// Why.
-        reason: String,
+        reason: Box<super::Infeasibility>,
     },
     /// Bisection found no feasible travel time below the upper bound.
     #[error(
@@ -37,7 +38,7 @@ pub enum EvaluationError {
         /// N·h, s.
         travel_time: f64,
         /// Why that plan failed.
-        reason: String,
+        reason: Box<super::Infeasibility>,
     },
     /// Drawing a plot failed.
     #[error("cannot draw plot '{path}': {reason}")]
@@ -75,7 +76,10 @@ pub enum EvaluationError {
     Shaping(#[from] crate::shaping::ShapingError),
     /// A trajectory is malformed.
     #[error(transparent)]
-    Trajectory(#[from] crate::trajectory::TrajectoryError),
+    Trajectory(#[from] crate::execution::TrajectoryError),
+    /// A motion could not be executed.
+    #[error(transparent)]
+    Execution(#[from] crate::execution::ExecutionError),
     /// Kinematics failed.
     #[error(transparent)]
     Kinematics(#[from] crate::kinematics::KinematicsError),

@@ -1,8 +1,9 @@
 //! The shortest feasible travel time by bisection on the number of intervals N.
 
 use super::EvaluationError;
-use super::outcome::try_plan;
-use crate::ocp::{Plan, PlanModel, Planner, Task};
+use super::outcome::{Feasibility, Infeasibility, Planned, try_plan};
+use crate::execution::SimulationOptions;
+use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use std::time::Instant;
 
 /// The result of [`minimum_travel_time`].
@@ -16,9 +17,9 @@ pub struct MinimumTravelTime {
     pub travel_time: f64,
     /// Why N − 1 is infeasible (`None` if N is the smallest grid the OCP
     /// accepts, 3).
-    pub infeasible_below: Option<String>,
+    pub infeasible_below: Option<Infeasibility>,
     /// The feasible plan at N.
-    pub plan: Plan,
+    pub plan: Box<Planned>,
     /// Every N tried, in order, with its feasibility.
     pub evaluations: Vec<(usize, bool)>,
     /// Wall-clock time of the search, s.
@@ -30,8 +31,9 @@ pub struct MinimumTravelTime {
 /// expected infeasible; if it is feasible, the bracket is moved down
 /// (doubling its width) until an infeasible N or N = 3 is found.
 ///
-/// Feasible means [`Planner::plan`] succeeds (Ipopt converges and the 1 kHz
-/// plan passes the limit check; see [`try_plan`]). Bisection assumes
+/// Feasible means [`try_plan`] is (Ipopt converges and the 1 kHz execution
+/// on the planning model, with the default [`SimulationOptions`], passes the
+/// limit check). Bisection assumes
 /// feasibility is monotone in N, which holds for the limits themselves but
 /// not strictly for a local solver: the result is a minimum such that N − 1
 /// failed and N succeeded, not a proof that no shorter N is feasible.
@@ -50,8 +52,13 @@ pub fn minimum_travel_time(
         )));
     }
     let mut evaluations = Vec::new();
-    let mut eval = |n: usize| -> Result<Result<Plan, String>, EvaluationError> {
-        let r = try_plan(planner, task, model, n as f64 * h)?;
+    let simulation = SimulationOptions::default();
+    let mut eval = |n: usize| -> Result<Result<Box<Planned>, Infeasibility>, EvaluationError> {
+        let grid = TimeGrid::from_intervals(n, h)?;
+        let r = match try_plan(planner, task, model, grid, &simulation)? {
+            Feasibility::Feasible(p) => Ok(p),
+            Feasibility::Infeasible(reason) => Err(reason),
+        };
         evaluations.push((n, r.is_ok()));
         Ok(r)
     };
@@ -63,7 +70,7 @@ pub fn minimum_travel_time(
                 model: model_name(model).into(),
                 intervals: upper,
                 travel_time: upper as f64 * h,
-                reason,
+                reason: Box::new(reason),
             });
         }
     };
@@ -85,7 +92,7 @@ pub fn minimum_travel_time(
         }
     }
     let mut below = lo_reason;
-    if let Some((mut lo, _)) = below.clone() {
+    if let Some((mut lo, _)) = below {
         while best.0 - lo > 1 {
             let mid = (lo + best.0) / 2;
             match eval(mid)? {

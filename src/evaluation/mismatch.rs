@@ -1,12 +1,9 @@
 //! Model mismatch: the plant a motion is executed on differs from the model it
-//! was planned with, and the residual vibration it leaves there.
+//! was planned with.
 
 use super::EvaluationError;
-use crate::model::{BeamAcceleration, BeamPlant, LaggedSetup, SetupModel};
-use crate::simulation::{
-    ResidualVibration, Simulation, SimulationOptions, residual_vibration_about,
-};
-use nalgebra::DMatrix;
+use crate::execution::Plant;
+use crate::model::{BeamAcceleration, LaggedSetup, SetupModel};
 use std::fmt;
 
 /// Default velocity-loop time constants of [`Mismatch::standard`], s.
@@ -127,110 +124,4 @@ impl Mismatch {
             pendulum,
         )?))
     }
-}
-
-/// A plant to execute motions on.
-#[derive(Debug, Clone)]
-pub enum Plant {
-    /// Ideal velocity tracking (q̈ = u), possibly other beam parameters.
-    Setup(SetupModel),
-    /// Lagging velocity loop.
-    Lagged(LaggedSetup),
-}
-
-/// A motion from rest at `q0`: joint accelerations held on intervals of `step`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Motion {
-    /// Start configuration, rad (the beam at rest at its equilibrium there).
-    pub q0: Vec<f64>,
-    /// q̈ per interval (rows) and joint (columns), rad/s².
-    pub controls: DMatrix<f64>,
-    /// Interval length, s (a whole multiple of the simulation step).
-    pub step: f64,
-}
-
-impl Motion {
-    /// Duration of the motion, s.
-    pub fn duration(&self) -> f64 {
-        self.controls.nrows() as f64 * self.step
-    }
-
-    /// The accelerations of a 1 kHz (or any dt) joint trajectory: rows
-    /// 0..N−1 held on [t_k, t_k + dt), so the motion ends at its last sample.
-    pub fn from_trajectory(
-        traj: &crate::trajectory::JointTrajectory,
-    ) -> Result<Self, EvaluationError> {
-        traj.validate()?;
-        let rows = traj.len() - 1;
-        Ok(Self {
-            q0: traj.position.row(0).iter().copied().collect(),
-            controls: traj.acceleration.rows(0, rows).into_owned(),
-            step: traj.dt,
-        })
-    }
-}
-
-/// A motion executed on a plant.
-#[derive(Debug, Clone)]
-pub struct Execution {
-    /// The simulation (states in the plant's layout; θ at index n).
-    pub simulation: Simulation,
-    /// Residual vibration ∫|θ − θ*| over the settle time after the motion,
-    /// about the plant's own θ* where the arm comes to rest.
-    pub residual: ResidualVibration,
-}
-
-impl Plant {
-    /// Number of arm joints.
-    pub fn dof(&self) -> usize {
-        match self {
-            Plant::Setup(m) => m.chain.dof(),
-            Plant::Lagged(m) => m.chain.dof(),
-        }
-    }
-
-    /// Execute `motion` from rest (the beam at this plant's θ*(R_b(q0))) and
-    /// measure the residual vibration after it.
-    pub fn execute(
-        &self,
-        motion: &Motion,
-        options: &SimulationOptions,
-    ) -> Result<Execution, EvaluationError> {
-        match self {
-            Plant::Setup(m) => {
-                let x0 = m.rest_state(&motion.q0)?;
-                run(m, &x0, motion, options)
-            }
-            Plant::Lagged(m) => {
-                let x0 = m.rest_state(&motion.q0)?;
-                run(m, &x0, motion, options)
-            }
-        }
-    }
-}
-
-fn run<P: BeamPlant>(
-    plant: &P,
-    x0: &[f64],
-    motion: &Motion,
-    options: &SimulationOptions,
-) -> Result<Execution, EvaluationError> {
-    let simulation =
-        crate::simulation::simulate(plant, x0, &motion.controls, motion.step, options)?;
-    // θ* where the arm finally rests: for ideal plants that is q(t_f); a
-    // lagging velocity loop still creeps a little after t_f.
-    let last = simulation.len() - 1;
-    let q_rest: Vec<f64> = simulation
-        .states
-        .row(last)
-        .iter()
-        .take(plant.dof())
-        .copied()
-        .collect();
-    let theta_eq = plant.equilibrium_at(&q_rest)?;
-    let residual = residual_vibration_about(&simulation, plant.theta_index(), theta_eq)?;
-    Ok(Execution {
-        simulation,
-        residual,
-    })
 }

@@ -5,7 +5,7 @@
 //!
 //! # Metric
 //! V = ∫_{t_f}^{t_f+5 s} |θ − θ*| dt (rad·s) of a 1 ms simulation
-//! ([`crate::simulation`]) of the motion on a plant, θ* the plant's rest angle
+//! ([`crate::execution`]) of the motion on a plant, θ* the plant's rest angle
 //! where the arm comes to rest; tables give V/V_aOCP in % with the aOCP
 //! executed on the same plant. The paper's (12) is the same integral of the
 //! measured beam torque τ_z^b, which is proportional to θ − θ* for small angles.
@@ -27,12 +27,19 @@
 //! ([`ShapingSpace::paper_choice`]). Every shaped trajectory goes through the
 //! limit check; an infeasible one is still simulated and marked.
 //!
+//! # Travel times
+//! Every t_f goes through [`crate::ocp::TimeGrid`] (a whole number ≥ 3 of h):
+//! [`compare`] takes the task's t_f unless [`CompareOptions::travel_times`]
+//! overrides it, and [`travel_time_grid`] snaps its points with the same rule.
+//!
 //! # Parallelism
 //! Independent solves and simulations run on rayon's pool. Ipopt is serialised
 //! by the solver adapter's process-wide lock, which also covers the NLP
 //! callbacks (model evaluation inside the solve), so the solves themselves do
-//! not overlap; building, the post-solve 1 kHz evaluation, shaping and the
-//! mismatch simulations do. [`Sweep::locked_seconds`] gives the serial part.
+//! not overlap; building, the 1 kHz execution of each plan, shaping and the
+//! mismatch simulations do. Each motion is simulated once per plant: a plan's
+//! execution on the planning model (which decides its feasibility) is reused
+//! as its [`Mismatch::Nominal`] entry ([`execute_all`]). [`Sweep::locked_seconds`] gives the serial part.
 
 mod baseline;
 mod compare;
@@ -43,14 +50,12 @@ mod outcome;
 mod plot;
 mod sweep;
 
-pub use baseline::{
-    ShapedMotion, ShapingSpace, design_frequency, evaluation_cartesian_options, shape_plan,
-};
+pub use baseline::{ShapedMotion, ShapingSpace, design_frequency, shape_plan};
 pub use compare::{CompareOptions, CompareTimings, Comparison, Entry, EntryKind, compare};
 pub use error::EvaluationError;
 pub use minimum::{MinimumTravelTime, minimum_travel_time, model_name};
-pub use mismatch::{DEFAULT_LAGS, Execution, Mismatch, Motion, Plant};
-pub use outcome::{execute_all, plan_motion, plants, try_plan};
+pub use mismatch::{DEFAULT_LAGS, Mismatch};
+pub use outcome::{Executable, Feasibility, Infeasibility, Planned, execute_all, plants, try_plan};
 pub use plot::{
     ThetaSeries, plot_joint_trajectory, plot_residual_comparison, plot_theta, plot_tradeoff,
 };

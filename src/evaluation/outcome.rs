@@ -1,35 +1,116 @@
-//! Feasibility of a planning attempt, and evaluating motions on many plants.
+//! Feasibility of a planning attempt, and executing motions on many plants
+//! (each motion once per plant; a plan's nominal execution is reused).
 
-use super::{EvaluationError, Execution, Mismatch, Motion, Plant};
+use super::{EvaluationError, Mismatch};
+use crate::execution::{Execution, LimitViolation, Motion, Plant, SimulationOptions, execute};
+use crate::kinematics::Limits;
 use crate::model::SetupModel;
-use crate::ocp::{OcpError, Plan, PlanModel, Planner, Task};
-use crate::simulation::SimulationOptions;
-use crate::trajectory::TrajectoryError;
+use crate::ocp::{Optimum, PlanModel, Planner, Task, TimeGrid};
+use crate::solver::ipopt::SolveStatus;
 use rayon::prelude::*;
+use std::fmt;
+use std::sync::Arc;
 
-/// Plan `task` with `model` at travel time `travel_time` (s) and sort the
-/// result: `Ok(Ok(plan))` if feasible, `Ok(Err(reason))` if the travel time is
-/// infeasible — Ipopt reports infeasibility ([`OcpError::Infeasible`]), stops
-/// without a solution ([`OcpError::SolveFailed`]) or the plan violates a
-/// hardware limit at 1 kHz — and `Err` for anything else (a malformed task,
-/// an unreachable target, …), which no travel time would fix.
+/// Why a planning attempt gives no executable motion at its travel time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Infeasibility {
+    /// Ipopt finished without converging (infeasible problem, iteration limit, …).
+    NotConverged {
+        /// Ipopt's status.
+        status: SolveStatus,
+        /// Iterations.
+        iterations: usize,
+        /// Max constraint violation at the last iterate.
+        violation: f64,
+    },
+    /// The optimum's trajectory violates a hardware limit when executed on
+    /// the planning model.
+    LimitViolation(LimitViolation),
+}
+
+impl fmt::Display for Infeasibility {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Infeasibility::NotConverged {
+                status,
+                iterations,
+                violation,
+            } => write!(
+                f,
+                "Ipopt: {} after {iterations} iterations (constraint violation {violation:.2e})",
+                status.ipopt_name()
+            ),
+            Infeasibility::LimitViolation(v) => write!(f, "the plan is not executable: {v}"),
+        }
+    }
+}
+
+/// A feasible plan: the optimum and its execution on the planning model.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// The converged optimum.
+    pub optimum: Optimum,
+    /// Its execution on the planning model (within every hardware limit);
+    /// shared with the nominal column of the evaluations.
+    pub execution: Arc<Execution>,
+}
+
+/// The outcome of a planning attempt at one travel time.
+#[derive(Debug, Clone)]
+pub enum Feasibility {
+    /// Converged, and executable within the limits.
+    Feasible(Box<Planned>),
+    /// Not executable at this travel time.
+    Infeasible(Infeasibility),
+}
+
+impl Feasibility {
+    /// The plan, if feasible.
+    pub fn planned(&self) -> Option<&Planned> {
+        match self {
+            Feasibility::Feasible(p) => Some(p),
+            Feasibility::Infeasible(_) => None,
+        }
+    }
+    /// True if feasible.
+    pub fn is_feasible(&self) -> bool {
+        matches!(self, Feasibility::Feasible(_))
+    }
+}
+
+/// Plan `task` with `model` on `grid` (its travel time replaces the task's)
+/// and execute the optimum on the planning model with `simulation`:
+/// [`Feasibility::Infeasible`] if Ipopt does not converge or the execution
+/// violates a hardware limit, `Err` for anything else (a malformed task, an
+/// unreachable target, …), which no travel time would fix.
 pub fn try_plan(
     planner: &Planner,
     task: &Task,
     model: PlanModel,
-    travel_time: f64,
-) -> Result<Result<Plan, String>, EvaluationError> {
+    grid: TimeGrid,
+    simulation: &SimulationOptions,
+) -> Result<Feasibility, EvaluationError> {
     let mut t = task.clone();
-    t.travel_time = travel_time;
-    match planner.plan(&t, model) {
-        Ok(plan) => Ok(Ok(plan)),
-        Err(
-            e @ (OcpError::Infeasible { .. }
-            | OcpError::SolveFailed { .. }
-            | OcpError::Trajectory(TrajectoryError::LimitViolation { .. })),
-        ) => Ok(Err(e.to_string())),
-        Err(e) => Err(e.into()),
+    t.travel_time = grid.travel_time();
+    let optimum = planner.solve(&t, model)?;
+    if !optimum.is_converged() {
+        let s = &optimum.stats;
+        return Ok(Feasibility::Infeasible(Infeasibility::NotConverged {
+            status: s.status,
+            iterations: s.iterations,
+            violation: s.constraint_violation,
+        }));
     }
+    let plant = Plant::Setup(planner.setup_model()?);
+    let execution = execute(&optimum, &plant, &planner.settings().limits, simulation)?;
+    if let Some(v) = execution.limit_violation {
+        return Ok(Feasibility::Infeasible(Infeasibility::LimitViolation(v)));
+    }
+    Ok(Feasibility::Feasible(Box::new(Planned {
+        optimum,
+        execution: Arc::new(execution),
+    })))
 }
 
 /// The plants of `mismatches` around the planning model.
@@ -40,37 +121,67 @@ pub fn plants(
     mismatches.iter().map(|m| m.plant(nominal)).collect()
 }
 
-/// Execute every motion on every plant (in parallel): `result[i][j]` is motion
-/// i on plant j. A `None` motion gives `None` entries.
+/// A row of [`execute_all`].
+#[derive(Debug, Clone, Copy)]
+pub enum Executable<'a> {
+    /// A feasible plan: its nominal execution is reused, the other plants run it.
+    Planned(&'a Planned),
+    /// A motion without an execution yet (e.g. a shaped trajectory).
+    Motion(&'a Motion),
+    /// Nothing to execute (an infeasible plan): `None` entries.
+    Nothing,
+}
+
+impl<'a> Executable<'a> {
+    /// The row of a planning attempt: its plan if feasible, else nothing.
+    pub fn of(attempt: &'a Feasibility) -> Self {
+        match attempt.planned() {
+            Some(p) => Executable::Planned(p),
+            None => Executable::Nothing,
+        }
+    }
+}
+
+/// Execute every row on every plant (in parallel): `result[i][j]` is row i
+/// on plant j (`mismatches[j]`). A [`Executable::Planned`] row is not
+/// simulated again on [`Mismatch::Nominal`]: that entry is its own
+/// execution (the same `Arc`).
 pub fn execute_all(
-    motions: &[Option<&Motion>],
+    rows: &[Executable<'_>],
     plants: &[Plant],
+    mismatches: &[Mismatch],
+    limits: &Limits,
     options: &SimulationOptions,
-) -> Result<Vec<Vec<Option<Execution>>>, EvaluationError> {
-    let jobs: Vec<(usize, usize)> = (0..motions.len())
+) -> Result<Vec<Vec<Option<Arc<Execution>>>>, EvaluationError> {
+    if plants.len() != mismatches.len() {
+        return Err(EvaluationError::InvalidOptions(format!(
+            "{} plants for {} mismatches; build them with evaluation::plants",
+            plants.len(),
+            mismatches.len()
+        )));
+    }
+    let jobs: Vec<(usize, usize)> = (0..rows.len())
         .flat_map(|i| (0..plants.len()).map(move |j| (i, j)))
         .collect();
-    let results: Vec<Result<Option<Execution>, EvaluationError>> = jobs
+    let results: Vec<Result<Option<Arc<Execution>>, EvaluationError>> = jobs
         .par_iter()
-        .map(|&(i, j)| match motions[i] {
-            Some(m) => plants[j].execute(m, options).map(Some),
-            None => Ok(None),
+        .map(|&(i, j)| match rows[i] {
+            Executable::Planned(p) if mismatches[j] == Mismatch::Nominal => {
+                Ok(Some(Arc::clone(&p.execution)))
+            }
+            Executable::Planned(p) => {
+                let e = plants[j].execute(&Motion::from_optimum(&p.optimum), limits, options)?;
+                Ok(Some(Arc::new(e)))
+            }
+            Executable::Motion(m) => Ok(Some(Arc::new(plants[j].execute(m, limits, options)?))),
+            Executable::Nothing => Ok(None),
         })
         .collect();
-    let mut out: Vec<Vec<Option<Execution>>> = (0..motions.len())
+    let mut out: Vec<Vec<Option<Arc<Execution>>>> = (0..rows.len())
         .map(|_| Vec::with_capacity(plants.len()))
         .collect();
     for ((i, _), r) in jobs.into_iter().zip(results) {
         out[i].push(r?);
     }
     Ok(out)
-}
-
-/// The motion a plan executes: its optimal controls at its step h.
-pub fn plan_motion(task: &Task, plan: &Plan) -> Motion {
-    Motion {
-        q0: task.q0.clone(),
-        controls: plan.controls.clone(),
-        step: plan.step,
-    }
 }

@@ -6,9 +6,9 @@
 //! Labels may therefore be a little wider or narrower than plotters assumed.
 
 use super::{Comparison, EntryKind, EvaluationError, Sweep};
+use crate::execution::JointTrajectory;
+use crate::execution::Simulation;
 use crate::kinematics::Limits;
-use crate::simulation::Simulation;
-use crate::trajectory::JointTrajectory;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;

@@ -1,11 +1,11 @@
 //! Travel-time sweep: OCP, aOCP and shaped aOCP over a grid of t_f, with
 //! residual vibration on several plants.
 
-use super::outcome::{execute_all, plan_motion, plants, try_plan};
-use super::{EvaluationError, Mismatch, Motion, ShapingSpace, design_frequency, shape_plan};
-use crate::ocp::{Plan, PlanModel, Planner, Task};
+use super::outcome::{Executable, Feasibility, execute_all, plants, try_plan};
+use super::{EvaluationError, Mismatch, ShapingSpace, design_frequency, shape_plan};
+use crate::execution::{Motion, SimulationOptions};
+use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, ShaperKind};
-use crate::simulation::SimulationOptions;
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -13,7 +13,8 @@ use std::time::Instant;
 /// What [`sweep`] evaluates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepOptions {
-    /// Travel times, s (multiples of h; see [`travel_time_grid`]).
+    /// Travel times, s (each a whole number ≥ 3 of h, [`TimeGrid::new`]; see
+    /// [`travel_time_grid`]).
     pub travel_times: Vec<f64>,
     /// Plants to execute on.
     pub mismatches: Vec<Mismatch>,
@@ -43,7 +44,7 @@ impl SweepOptions {
             ],
             shapers: vec![ShaperKind::Zv, ShaperKind::Zvd, ShaperKind::Ei],
             space,
-            cartesian: super::evaluation_cartesian_options(),
+            cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
             threads: 0,
         }
@@ -51,7 +52,8 @@ impl SweepOptions {
 }
 
 /// Travel times from `from` to `to` (s, inclusive) every `step` s, each
-/// rounded to a whole number (≥ 3) of intervals `h`; duplicates removed.
+/// snapped to the grid of `h` ([`TimeGrid::snap`]: a whole number ≥ 3 of
+/// intervals); duplicates removed.
 pub fn travel_time_grid(
     from: f64,
     to: f64,
@@ -70,11 +72,11 @@ pub fn travel_time_grid(
             "travel-time grid has {count} points; use a coarser step"
         )));
     }
-    let mut n: Vec<usize> = (0..count)
-        .map(|i| (((from + i as f64 * step) / h).round() as usize).max(3))
-        .collect();
-    n.dedup();
-    Ok(n.into_iter().map(|n| n as f64 * h).collect())
+    let mut grids: Vec<TimeGrid> = (0..count)
+        .map(|i| TimeGrid::snap(from + i as f64 * step, h))
+        .collect::<Result<_, _>>()?;
+    grids.dedup_by_key(|g| g.intervals());
+    Ok(grids.into_iter().map(|g| g.travel_time()).collect())
 }
 
 /// One planner at one grid point.
@@ -92,9 +94,8 @@ pub struct SweepOutcome {
     pub solve_seconds: f64,
     /// Time waiting for the Ipopt lock, s.
     pub lock_wait_seconds: f64,
-    /// Wall-clock time of [`Planner::plan`] (build, lock wait, solve, 1 kHz
-    /// evaluation), s; also for infeasible attempts, whose Ipopt timings are
-    /// not returned.
+    /// Wall-clock time of the attempt (build, lock wait, solve, 1 kHz
+    /// execution on the planning model), s; also for infeasible attempts.
     pub plan_seconds: f64,
 }
 
@@ -153,22 +154,27 @@ pub struct Sweep {
 }
 
 fn outcome_of(
-    plan: &Result<Plan, String>,
+    plan: &Feasibility,
     travel_time: f64,
     plants: usize,
     plan_seconds: f64,
 ) -> SweepOutcome {
     let mut o = match plan {
-        Ok(p) => SweepOutcome {
-            infeasible_reason: None,
-            duration: travel_time,
-            residual: Vec::new(),
-            iterations: p.iterations,
-            solve_seconds: (p.timings.solve - p.solution.lock_wait_seconds).max(0.0),
-            lock_wait_seconds: p.solution.lock_wait_seconds,
-            plan_seconds,
-        },
-        Err(reason) => SweepOutcome::failed(travel_time, reason.clone(), plants),
+        Feasibility::Feasible(p) => {
+            let (stats, lock) = (&p.optimum.stats, p.optimum.solution.lock_wait_seconds);
+            SweepOutcome {
+                infeasible_reason: None,
+                duration: travel_time,
+                residual: Vec::new(),
+                iterations: stats.iterations,
+                solve_seconds: (stats.timings.solve - lock).max(0.0),
+                lock_wait_seconds: lock,
+                plan_seconds,
+            }
+        }
+        Feasibility::Infeasible(reason) => {
+            SweepOutcome::failed(travel_time, reason.to_string(), plants)
+        }
     };
     o.plan_seconds = plan_seconds;
     o
@@ -178,37 +184,42 @@ fn timed_plan(
     planner: &Planner,
     task: &Task,
     model: PlanModel,
-    travel_time: f64,
-) -> Result<(Result<Plan, String>, f64), EvaluationError> {
+    grid: TimeGrid,
+    options: &SweepOptions,
+) -> Result<(Feasibility, f64), EvaluationError> {
     let t = Instant::now();
-    let r = try_plan(planner, task, model, travel_time)?;
+    let r = try_plan(planner, task, model, grid, &options.simulation)?;
     Ok((r, t.elapsed().as_secs_f64()))
 }
 
 fn point(
     planner: &Planner,
     task: &Task,
-    travel_time: f64,
+    grid: TimeGrid,
     omega: f64,
-    plants: &[super::Plant],
+    plants: &[crate::execution::Plant],
     options: &SweepOptions,
 ) -> Result<SweepPoint, EvaluationError> {
-    let h = planner.settings().step;
+    let travel_time = grid.travel_time();
     let np = plants.len();
-    let (ocp, t_ocp) = timed_plan(planner, task, PlanModel::Beam, travel_time)?;
-    let (aocp, t_aocp) = timed_plan(planner, task, PlanModel::RigidArm, travel_time)?;
+    let (ocp, t_ocp) = timed_plan(planner, task, PlanModel::Beam, grid, options)?;
+    let (aocp, t_aocp) = timed_plan(planner, task, PlanModel::RigidArm, grid, options)?;
     let mut ocp_out = outcome_of(&ocp, travel_time, np, t_ocp);
     let mut aocp_out = outcome_of(&aocp, travel_time, np, t_aocp);
     let mut shaped_out = Vec::with_capacity(options.shapers.len());
-    let mut motions: Vec<Option<Motion>> = vec![
-        ocp.as_ref().ok().map(|p| plan_motion(task, p)),
-        aocp.as_ref().ok().map(|p| plan_motion(task, p)),
-    ];
+    let mut shaped_motions: Vec<Option<Motion>> = Vec::with_capacity(options.shapers.len());
     for &kind in &options.shapers {
-        match &aocp {
-            Ok(p) => {
-                let s = shape_plan(planner, p, kind, omega, options.space, &options.cartesian)?;
-                motions.push(Some(Motion::from_trajectory(&s.trajectory)?));
+        match aocp.planned() {
+            Some(p) => {
+                let s = shape_plan(
+                    planner,
+                    &p.execution.trajectory,
+                    kind,
+                    omega,
+                    options.space,
+                    &options.cartesian,
+                )?;
+                shaped_motions.push(Some(Motion::from_trajectory(&s.trajectory)?));
                 shaped_out.push(SweepOutcome {
                     infeasible_reason: s.infeasible_reason.clone(),
                     duration: s.duration,
@@ -219,8 +230,8 @@ fn point(
                     plan_seconds: 0.0,
                 });
             }
-            Err(_) => {
-                motions.push(None);
+            None => {
+                shaped_motions.push(None);
                 shaped_out.push(SweepOutcome::failed(
                     travel_time,
                     "the aOCP at this t_f is infeasible".into(),
@@ -229,8 +240,18 @@ fn point(
             }
         }
     }
-    let refs: Vec<Option<&Motion>> = motions.iter().map(|m| m.as_ref()).collect();
-    let exec = execute_all(&refs, plants, &options.simulation)?;
+    let mut rows = vec![Executable::of(&ocp), Executable::of(&aocp)];
+    rows.extend(shaped_motions.iter().map(|m| match m {
+        Some(m) => Executable::Motion(m),
+        None => Executable::Nothing,
+    }));
+    let exec = execute_all(
+        &rows,
+        plants,
+        &options.mismatches,
+        &planner.settings().limits,
+        &options.simulation,
+    )?;
     let residuals: Vec<Vec<f64>> = exec
         .iter()
         .map(|row| {
@@ -247,7 +268,7 @@ fn point(
     }
     Ok(SweepPoint {
         travel_time,
-        intervals: (travel_time / h).round() as usize,
+        intervals: grid.intervals(),
         ocp: ocp_out,
         aocp: aocp_out,
         shaped: shaped_out,
@@ -271,6 +292,12 @@ pub fn sweep(
             "a sweep needs at least one travel time and one plant".into(),
         ));
     }
+    let h = planner.settings().step;
+    let grids: Vec<TimeGrid> = options
+        .travel_times
+        .iter()
+        .map(|&t| TimeGrid::new(t, h))
+        .collect::<Result<_, _>>()?;
     let omega = design_frequency(planner, &task.q0)?;
     let plants = plants(&planner.setup_model()?, &options.mismatches)?;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -282,10 +309,9 @@ pub fn sweep(
         })?;
     let threads = pool.current_num_threads();
     let mut points: Vec<SweepPoint> = pool.install(|| {
-        options
-            .travel_times
+        grids
             .par_iter()
-            .map(|&t| point(planner, task, t, omega, &plants, options))
+            .map(|&g| point(planner, task, g, omega, &plants, options))
             .collect::<Result<_, _>>()
     })?;
     points.sort_by(|a, b| a.travel_time.total_cmp(&b.travel_time));
@@ -332,7 +358,7 @@ impl Sweep {
             .sum()
     }
 
-    /// Sum of the wall-clock times of every [`Planner::plan`] call, feasible
+    /// Sum of the wall-clock times of every planning attempt, feasible
     /// or not, s. On one thread this is the serial part that the lock keeps
     /// serial (up to the few ms of building and 1 kHz evaluation per plan);
     /// on several threads it also counts the waits for the lock.

@@ -105,7 +105,7 @@ impl JacobianPattern {
 }
 
 /// A model that carries the beam angle θ in its state, so that residual
-/// vibration can be measured on it ([`crate::simulation::residual_vibration_of`]).
+/// vibration can be measured on it ([`crate::execution::residual_of`]).
 pub trait BeamPlant: Dynamics {
     /// Index of θ in the state x, rad.
     fn theta_index(&self) -> usize;

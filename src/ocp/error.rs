@@ -1,9 +1,11 @@
 //! Errors of building and solving an OCP.
 
+use crate::solver::ipopt::SolveStatus;
 use thiserror::Error;
 
 /// What can go wrong when building or solving an OCP.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum OcpError {
     /// The task is malformed.
     #[error("invalid task: {0}")]
@@ -29,15 +31,19 @@ pub enum OcpError {
         /// First offending index.
         index: usize,
     },
-    /// The travel time is not a whole number of intervals, or too few.
+    /// The travel time is not a whole number of intervals, or too few
+    /// ([`super::TimeGrid`]).
     #[error(
-        "travel time {travel_time} s is not a whole number (≥ 3) of intervals h = {step} s; use a multiple of h"
+        "travel time {travel_time} s is not a whole number (≥ 3) of intervals h = {step} s; \
+         use a multiple of h, e.g. {nearest} s"
     )]
     TravelTimeGrid {
         /// t_f asked for, s.
         travel_time: f64,
         /// h, s.
         step: f64,
+        /// The nearest valid t_f, s.
+        nearest: f64,
     },
     /// No configuration reaches the target pose.
     #[error(
@@ -63,13 +69,17 @@ pub enum OcpError {
         /// Upper limit, rad.
         upper: f64,
     },
-    /// Ipopt found the problem infeasible: typically the travel time is too short.
+    /// Ipopt finished without a solution ([`super::Planner::plan`] and
+    /// [`super::Optimum::converged`]); the status says how.
     #[error(
-        "the OCP is infeasible (Ipopt: {status} after {iterations} iterations, constraint violation {violation:.2e}); the travel time {travel_time} s is probably too short for the limits: increase it"
+        "Ipopt did not solve the OCP at t_f = {travel_time} s: {} after {iterations} iterations \
+         (constraint violation {violation:.2e}); {}",
+        status.ipopt_name(),
+        not_converged_hint(*status)
     )]
-    Infeasible {
-        /// Ipopt status name.
-        status: String,
+    NotConverged {
+        /// Ipopt's status.
+        status: SolveStatus,
         /// Iterations.
         iterations: usize,
         /// Max constraint violation at the last iterate.
@@ -79,19 +89,14 @@ pub enum OcpError {
         /// Wall time of the failed solve, s.
         solve_seconds: f64,
     },
-    /// Ipopt stopped without a solution for another reason.
-    #[error(
-        "Ipopt did not solve the OCP: {status} after {iterations} iterations (constraint violation {violation:.2e}); try more iterations, a longer travel time or the other Hessian mode"
-    )]
-    SolveFailed {
-        /// Ipopt status name.
-        status: String,
-        /// Iterations.
-        iterations: usize,
-        /// Max constraint violation at the last iterate.
-        violation: f64,
-        /// Wall time of the failed solve, s.
-        solve_seconds: f64,
+    /// Writing a file failed.
+    #[error("cannot write '{path}': {source}")]
+    Io {
+        /// Path.
+        path: String,
+        /// Cause.
+        #[source]
+        source: std::io::Error,
     },
     /// Propagated kinematics error.
     #[error(transparent)]
@@ -102,7 +107,29 @@ pub enum OcpError {
     /// Propagated solver error.
     #[error(transparent)]
     Solver(#[from] crate::solver::SolverError),
-    /// The planned trajectory violates a hardware limit at 1 kHz.
-    #[error("the plan is not executable: {0}")]
-    Trajectory(#[from] crate::trajectory::TrajectoryError),
+}
+
+impl OcpError {
+    /// True for a solve Ipopt found infeasible (infeasible problem, failed restoration or step computation).
+    pub fn is_infeasible(&self) -> bool {
+        matches!(self, OcpError::NotConverged { status, .. } if is_infeasible(*status))
+    }
+}
+
+/// Statuses that mean "no feasible point": the travel time is too short.
+pub(crate) fn is_infeasible(status: SolveStatus) -> bool {
+    matches!(
+        status,
+        SolveStatus::InfeasibleProblemDetected
+            | SolveStatus::RestorationFailed
+            | SolveStatus::ErrorInStepComputation
+    )
+}
+
+fn not_converged_hint(status: SolveStatus) -> &'static str {
+    if is_infeasible(status) {
+        "the travel time is probably too short for the limits: increase it"
+    } else {
+        "try more iterations, a longer travel time or the other Hessian approximation"
+    }
 }

@@ -8,8 +8,12 @@
 //! p_b(q_N) = p_f and e_O = ½ Σ r_{f,i} × r_i(q_N) = 0; bounds x_0 fixed,
 //! u_0 = u_{N−1} = 0, |u| ≤ ā, q ∈ [q_min, q_max] and |q̇| ≤ v̄ for k < N,
 //! q̇_N = 0, θ_N = θ*(R_f), θ̇_N = 0.
+//!
+//! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
+//! at the [`Optimum`]; [`crate::execution`] runs it on a plant.
 
 mod error;
+mod grid;
 mod guess;
 mod hessian;
 mod layout;
@@ -20,13 +24,14 @@ mod settings;
 mod task;
 
 pub use error::OcpError;
+pub use grid::TimeGrid;
 pub use guess::{JointGuess, cartesian_quintic_guess};
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
-pub use planner::{Plan, PlanModel, Planner, Timings};
+pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};
 pub use reach::inverse_kinematics;
 pub use settings::{
-    Bounds, Derating, HessianMode, InitialGuess, OcpSettings, TerminalConstraints, Weights,
-    default_ipopt_options,
+    Bounds, Derating, InitialGuess, OcpSettings, TerminalConstraints, Weights,
+    default_ipopt_options, parse_hessian,
 };
 pub use task::{PaperTask, Q_O1, Q_O2, Q_O3, ResolvedTarget, Target, TargetOrientation, Task};

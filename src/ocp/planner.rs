@@ -1,24 +1,27 @@
-//! From a task to an executable plan: build the NLP, solve it with Ipopt,
-//! simulate the result at 1 kHz on the beam model and check every hardware limit.
+//! From a task to an optimum: build the NLP of OCP (11) or the aOCP and solve
+//! it with Ipopt. Planning stops at the optimum; executing it on a plant
+//! (1 kHz simulation, limit check, residual vibration) is
+//! [`crate::execution`]'s.
+//!
+//! # Which solves are errors
+//! [`Planner::solve`] returns `Ok` for every solve Ipopt finished, whatever
+//! its [`SolveStatus`] (look at [`SolveStats::status`]); [`Planner::plan`]
+//! (and [`Optimum::converged`]) turn a non-success status into
+//! [`OcpError::NotConverged`], carrying the status. `Err` otherwise means the
+//! problem could not be built or Ipopt could not run.
 
 use super::OcpError;
+use super::grid::TimeGrid;
 use super::guess::{cartesian_quintic_guess, joint_quintic_guess};
 use super::layout::Layout;
 use super::nlp::{Objective, OcpNlp, Terminal};
 use super::reach::inverse_kinematics;
-use super::settings::{Bounds, HessianMode, InitialGuess, OcpSettings};
+use super::settings::{Bounds, InitialGuess, OcpSettings};
 use super::task::Task;
 use crate::integrator::Rk4;
 use crate::kinematics::Chain;
 use crate::model::{Dynamics, Pendulum, RigidArm, SetupModel, StateLayout};
-use crate::simulation::{
-    ResidualVibration, Simulation, SimulationOptions, residual_vibration, simulate,
-};
-use crate::solver::ipopt::{
-    HessianApproximation, IpoptOptions, IpoptSolver, Solution, SolveStatus, WarmStart,
-    WarmStartOptions,
-};
-use crate::trajectory::{JointTrajectory, LimitUsage};
+use crate::solver::ipopt::{IpoptSolver, Solution, SolveStatus, WarmStart};
 use nalgebra::DMatrix;
 use std::time::Instant;
 
@@ -36,56 +39,124 @@ pub enum PlanModel {
     RigidArm,
 }
 
-/// Where the time went, s.
+/// Where the time of a solve went, s.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[non_exhaustive]
 pub struct Timings {
     /// Building the NLP (target, reachability, guess, sparsity).
     pub build: f64,
-    /// The Ipopt call (Ipopt itself plus callbacks).
+    /// The Ipopt call (Ipopt itself plus callbacks, plus the wait for the
+    /// process-wide Ipopt lock, [`Solution::lock_wait_seconds`]).
     pub solve: f64,
     /// Of `solve`, the time in our callbacks.
     pub callbacks: f64,
-    /// 1 kHz simulation, residual vibration and limit check.
-    pub evaluate: f64,
-    /// Everything.
-    pub total: f64,
 }
 
-/// An executable plan.
+/// How the solve ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct SolveStats {
+    /// Ipopt's status.
+    pub status: SolveStatus,
+    /// Ipopt iterations.
+    pub iterations: usize,
+    /// Objective at the last iterate.
+    pub objective: f64,
+    /// Max constraint violation at the last iterate.
+    pub constraint_violation: f64,
+    /// Timings.
+    pub timings: Timings,
+}
+
+/// The result of a finished solve: the optimal (or last) states and controls
+/// on the time grid, how the solve went, and Ipopt's raw solution for warm
+/// starts. Execute it with [`crate::execution::execute`].
 #[derive(Debug, Clone)]
-pub struct Plan {
+#[non_exhaustive]
+pub struct Optimum {
     /// Task name.
     pub task: String,
     /// Planning model.
     pub model: PlanModel,
-    /// Ipopt status.
-    pub status: SolveStatus,
-    /// Ipopt iterations.
-    pub iterations: usize,
-    /// Optimal objective.
-    pub objective: f64,
-    /// Max constraint violation at the solution.
-    pub max_constraint_violation: f64,
-    /// Timings.
-    pub timings: Timings,
-    /// Interval h, s.
-    pub step: f64,
-    /// Optimal states x_0..x_N (N+1 × nx; [q, θ, q̇, θ̇] or [q, q̇]).
+    /// Start configuration q0, rad (the task's).
+    pub q0: Vec<f64>,
+    /// The time grid t_k = k·h, k = 0..=N.
+    pub grid: TimeGrid,
+    /// The layout of the states ([q, θ, q̇, θ̇] for the beam, [q, q̇] for the aOCP).
+    pub layout: StateLayout,
+    /// States x_0..x_N (N+1 × nx).
     pub states: DMatrix<f64>,
-    /// Optimal controls u_0..u_{N−1} (N × n), rad/s², held over each interval.
+    /// Controls u_0..u_{N−1} (N × n), rad/s², held over each interval.
     pub controls: DMatrix<f64>,
-    /// The plan executed on the beam model at 1 kHz, then 5 s at rest.
-    pub simulation: Simulation,
-    /// The 1 kHz joint reference of the motion (t ∈ [0, t_f]), limit-checked.
-    pub trajectory: JointTrajectory,
-    /// Worst use of each hardware limit.
-    pub limit_usage: LimitUsage,
-    /// θ at t_f of the simulation, rad.
-    pub theta_tf: f64,
-    /// Residual vibration ∫|θ − θ*| over 5 s after t_f (simulation).
-    pub residual: ResidualVibration,
+    /// How the solve went.
+    pub stats: SolveStats,
     /// Ipopt's raw solution (x in the NLP layout, multipliers): warm start.
     pub solution: Solution,
+}
+
+impl Optimum {
+    /// True if Ipopt converged ([`SolveStatus::is_success`]).
+    pub fn is_converged(&self) -> bool {
+        self.stats.status.is_success()
+    }
+
+    /// This optimum if Ipopt converged, else [`OcpError::NotConverged`].
+    pub fn converged(self) -> Result<Self, OcpError> {
+        if self.is_converged() {
+            return Ok(self);
+        }
+        Err(OcpError::NotConverged {
+            status: self.stats.status,
+            iterations: self.stats.iterations,
+            violation: self.stats.constraint_violation,
+            travel_time: self.grid.travel_time(),
+            solve_seconds: self.stats.timings.solve,
+        })
+    }
+
+    /// Travel time t_f = N·h, s.
+    pub fn travel_time(&self) -> f64 {
+        self.grid.travel_time()
+    }
+
+    /// Write the solution at h: `t, q1..qn, [theta,] dq1..dqn, [dtheta,] u1..un`
+    /// (row k is node k; `u` of row k is held on [t_k, t_{k+1}); the last row's u is `nan`).
+    pub fn write_solution_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), OcpError> {
+        use std::fmt::Write as _;
+        let path = path.as_ref();
+        let (l, nx) = (self.layout, self.layout.nx());
+        let mut header = vec!["t".to_string()];
+        header.extend((1..=l.n).map(|j| format!("q{j}")));
+        if l.beam {
+            header.push("theta".into());
+        }
+        header.extend((1..=l.n).map(|j| format!("dq{j}")));
+        if l.beam {
+            header.push("dtheta".into());
+        }
+        header.extend((1..=l.n).map(|j| format!("u{j}")));
+        let mut text = header.join(",");
+        text.push('\n');
+        for k in 0..self.states.nrows() {
+            let _ = write!(text, "{}", self.grid.time(k));
+            for i in 0..nx {
+                let _ = write!(text, ",{}", self.states[(k, i)]);
+            }
+            for j in 0..l.n {
+                let u = if k < self.controls.nrows() {
+                    self.controls[(k, j)]
+                } else {
+                    f64::NAN
+                };
+                let _ = write!(text, ",{u}");
+            }
+            text.push('\n');
+        }
+        std::fs::write(path, text).map_err(|source| OcpError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
 }
 
 /// Plans tasks for one robot (a chain to the beam frame) with fixed settings.
@@ -98,14 +169,10 @@ pub struct Planner {
 
 impl Planner {
     /// A planner for `chain` (base to the beam frame {b}).
+    /// Errors: the settings do not fit the chain ([`OcpSettings::validate`]).
     pub fn new(chain: Chain, settings: OcpSettings) -> Result<Self, OcpError> {
+        settings.validate(chain.dof())?;
         let bounds = settings.bounds(chain.dof())?;
-        settings.weights.control_weights(chain.dof())?;
-        crate::model::BeamParams::new(
-            settings.beam.omega_n,
-            settings.beam.zeta,
-            settings.beam.length,
-        )?;
         Ok(Self {
             chain,
             settings,
@@ -140,16 +207,10 @@ impl Planner {
         Ok(SetupModel::new(self.chain.clone(), pendulum)?)
     }
 
-    fn intervals(&self, task: &Task) -> Result<usize, OcpError> {
-        let h = self.settings.step;
-        let n = (task.travel_time / h).round();
-        if !(n >= 3.0 && (n * h - task.travel_time).abs() <= 1e-9 * task.travel_time.max(1.0)) {
-            return Err(OcpError::TravelTimeGrid {
-                travel_time: task.travel_time,
-                step: h,
-            });
-        }
-        Ok(n as usize)
+    /// The time grid of `task`: its travel time on this planner's step h
+    /// ([`TimeGrid::new`]).
+    pub fn grid(&self, task: &Task) -> Result<TimeGrid, OcpError> {
+        TimeGrid::new(task.travel_time, self.settings.step)
     }
 
     /// Build the NLP of `task` for the beam model.
@@ -172,7 +233,8 @@ impl Planner {
     fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> Result<OcpNlp<D>, OcpError> {
         let n = self.chain.dof();
         task.validate(&self.chain)?;
-        let intervals = self.intervals(task)?;
+        let grid = self.grid(task)?;
+        let intervals = grid.intervals();
         let target = task.resolve(&self.chain)?;
         let b = &self.bounds;
         for j in 0..n {
@@ -229,15 +291,11 @@ impl Planner {
 
         let guess = match self.settings.initial_guess {
             InitialGuess::JointQuintic => {
-                joint_quintic_guess(&task.q0, &q_final, intervals, self.settings.step)
+                joint_quintic_guess(&task.q0, &q_final, intervals, grid.step())
             }
-            InitialGuess::CartesianQuintic => cartesian_quintic_guess(
-                &self.chain,
-                &task.q0,
-                &target,
-                intervals,
-                self.settings.step,
-            )?,
+            InitialGuess::CartesianQuintic => {
+                cartesian_quintic_guess(&self.chain, &task.q0, &target, intervals, grid.step())?
+            }
         };
         let mut start = vec![0.0; layout.num_variables()];
         for k in 0..=intervals {
@@ -296,13 +354,15 @@ impl Planner {
 
     /// Re-solve a beam NLP built for `task` (by any planner with the same chain,
     /// step and limits) with this planner's beam parameters, without rebuilding
-    /// it, warm-started from a previous solution of it.
+    /// it, warm-started from a previous solution of it with
+    /// [`OcpSettings::resolve_warm_start`]. Returns any finished solve, like
+    /// [`Planner::solve`].
     pub fn resolve_beam_warm(
         &self,
         task: &Task,
         nlp: &mut OcpNlp<SetupModel>,
         previous: &Solution,
-    ) -> Result<Plan, OcpError> {
+    ) -> Result<Optimum, OcpError> {
         let start = Instant::now();
         let target = task.resolve(&self.chain)?;
         let (x0, theta_f) = self.beam_boundary(task, &target)?;
@@ -312,84 +372,53 @@ impl Planner {
         nlp.set_start(&x);
         let mut warm = previous.warm_start();
         warm.x = x;
-        self.solve_and_evaluate(task, PlanModel::Beam, nlp, start, Some(&warm))
+        self.solve_nlp(task, PlanModel::Beam, nlp, start, Some(&warm))
     }
 
-    /// Ipopt options of these settings: [`OcpSettings::ipopt`] with the Hessian
-    /// mode of [`OcpSettings::hessian`].
-    pub fn ipopt_options(&self) -> IpoptOptions {
-        let mut o = self.settings.ipopt.clone();
-        o.hessian = match self.settings.hessian {
-            HessianMode::LimitedMemory => HessianApproximation::LimitedMemory,
-            HessianMode::Exact => HessianApproximation::Exact,
-        };
-        o
-    }
-
-    /// Plan `task` with the beam model (OCP 11) or the rigid arm (aOCP).
-    pub fn plan(&self, task: &Task, model: PlanModel) -> Result<Plan, OcpError> {
+    /// Build and solve `task` with the beam model (OCP 11) or the rigid arm
+    /// (aOCP). `Ok` for every finished solve, converged or not (see the
+    /// module docs).
+    pub fn solve(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
         let start = Instant::now();
         match model {
             PlanModel::Beam => {
                 let mut nlp = self.build_beam(task)?;
-                self.solve_and_evaluate(task, model, &mut nlp, start, None)
+                self.solve_nlp(task, model, &mut nlp, start, None)
             }
             PlanModel::RigidArm => {
                 let mut nlp = self.build_rigid(task)?;
-                self.solve_and_evaluate(task, model, &mut nlp, start, None)
+                self.solve_nlp(task, model, &mut nlp, start, None)
             }
         }
     }
 
-    /// Solve a built NLP (warm-started if `warm` is given) and turn the
-    /// solution into a checked plan. `start` is when the work began.
-    pub fn solve_and_evaluate<D: Dynamics>(
+    /// [`Planner::solve`], with a solve that did not converge turned into
+    /// [`OcpError::NotConverged`].
+    pub fn plan(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
+        self.solve(task, model)?.converged()
+    }
+
+    /// Solve a built NLP of `task` (warm-started if `warm` is given, with
+    /// [`OcpSettings::resolve_warm_start`]). `start` is when the work began
+    /// (the build time is measured from it). `Ok` for every finished solve.
+    pub fn solve_nlp<D: Dynamics>(
         &self,
         task: &Task,
         model: PlanModel,
         nlp: &mut OcpNlp<D>,
         start: Instant,
         warm: Option<&WarmStart>,
-    ) -> Result<Plan, OcpError> {
+    ) -> Result<Optimum, OcpError> {
+        let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
-        let mut options = self.ipopt_options();
+        let mut options = self.settings.ipopt.clone();
         if warm.is_some() {
-            // The previous optimum is close but not optimal for the new problem:
-            // small pushes keep its active set, a moderate μ lets it move.
-            options.warm_start = WarmStartOptions {
-                bound_push: 1e-6,
-                bound_frac: 1e-6,
-                slack_bound_push: 1e-6,
-                slack_bound_frac: 1e-6,
-                mult_bound_push: 1e-6,
-                mu_init: Some(1e-4),
-            };
+            options.warm_start = self.settings.resolve_warm_start;
         }
         let solver = IpoptSolver::new(options)?;
         let t_solve = Instant::now();
         let solution = solver.solve_with(nlp, warm, None)?;
         let solve = t_solve.elapsed().as_secs_f64();
-        if !solution.status.is_success() {
-            let status = solution.status.ipopt_name().to_string();
-            return Err(match solution.status {
-                SolveStatus::InfeasibleProblemDetected
-                | SolveStatus::RestorationFailed
-                | SolveStatus::ErrorInStepComputation => OcpError::Infeasible {
-                    status,
-                    iterations: solution.iterations,
-                    violation: solution.constraint_violation,
-                    travel_time: task.travel_time,
-                    solve_seconds: solve,
-                },
-                _ => OcpError::SolveFailed {
-                    status,
-                    iterations: solution.iterations,
-                    violation: solution.constraint_violation,
-                    solve_seconds: solve,
-                },
-            });
-        }
-        let t_eval = Instant::now();
         let layout = nlp.layout().clone();
         let (n, nx, intervals) = (layout.state.n, layout.nx(), layout.intervals);
         let mut states = DMatrix::zeros(intervals + 1, nx);
@@ -404,97 +433,26 @@ impl Planner {
                 }
             }
         }
-        // Execute on the beam model (also for the aOCP) at 1 kHz.
-        let setup = self.setup_model()?;
-        let x0 = setup.rest_state(&task.q0)?;
-        let simulation = simulate(
-            &setup,
-            &x0,
-            &controls,
-            self.settings.step,
-            &SimulationOptions::default(),
-        )?;
-        let residual = residual_vibration(&setup, &simulation)?;
-        let end = simulation.motion_end;
-        let trajectory = JointTrajectory {
-            dt: simulation.dt,
-            position: simulation.states.view((0, 0), (end + 1, n)).into_owned(),
-            velocity: simulation
-                .states
-                .view((0, n + 1), (end + 1, n))
-                .into_owned(),
-            acceleration: simulation.inputs.view((0, 0), (end + 1, n)).into_owned(),
-        };
-        let limit_usage = trajectory.check_limits(&self.settings.limits)?;
-        let theta_tf = simulation.states[(end, n)];
-        let evaluate = t_eval.elapsed().as_secs_f64();
-        Ok(Plan {
+        Ok(Optimum {
             task: task.name.clone(),
             model,
-            status: solution.status,
-            iterations: solution.iterations,
-            objective: solution.objective,
-            max_constraint_violation: solution.constraint_violation,
-            timings: Timings {
-                build,
-                solve,
-                callbacks: solution.callback_seconds,
-                evaluate,
-                total: start.elapsed().as_secs_f64(),
-            },
-            step: self.settings.step,
+            q0: task.q0.clone(),
+            grid,
+            layout: layout.state,
             states,
             controls,
-            simulation,
-            trajectory,
-            limit_usage,
-            theta_tf,
-            residual,
+            stats: SolveStats {
+                status: solution.status,
+                iterations: solution.iterations,
+                objective: solution.objective,
+                constraint_violation: solution.constraint_violation,
+                timings: Timings {
+                    build,
+                    solve,
+                    callbacks: solution.callback_seconds,
+                },
+            },
             solution,
-        })
-    }
-}
-
-impl Plan {
-    /// Write the optimal solution at h: `t, q1..qn, [theta,] dq1..dqn, [dtheta,] u1..un`
-    /// (row k is node k; `u` of row k is held on [t_k, t_{k+1}); the last row's u is `nan`).
-    pub fn write_solution_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), OcpError> {
-        use std::fmt::Write as _;
-        let path = path.as_ref();
-        let (n, nx) = (self.controls.ncols(), self.states.ncols());
-        let beam = nx == StateLayout::beam(n).nx();
-        let mut header = vec!["t".to_string()];
-        header.extend((1..=n).map(|j| format!("q{j}")));
-        if beam {
-            header.push("theta".into());
-        }
-        header.extend((1..=n).map(|j| format!("dq{j}")));
-        if beam {
-            header.push("dtheta".into());
-        }
-        header.extend((1..=n).map(|j| format!("u{j}")));
-        let mut text = header.join(",");
-        text.push('\n');
-        for k in 0..self.states.nrows() {
-            let _ = write!(text, "{}", k as f64 * self.step);
-            for i in 0..nx {
-                let _ = write!(text, ",{}", self.states[(k, i)]);
-            }
-            for j in 0..n {
-                let u = if k < self.controls.nrows() {
-                    self.controls[(k, j)]
-                } else {
-                    f64::NAN
-                };
-                let _ = write!(text, ",{u}");
-            }
-            text.push('\n');
-        }
-        std::fs::write(path, text).map_err(|source| {
-            OcpError::Trajectory(crate::trajectory::TrajectoryError::Io {
-                path: path.display().to_string(),
-                source,
-            })
         })
     }
 }

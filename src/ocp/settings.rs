@@ -3,10 +3,11 @@
 use super::OcpError;
 use crate::kinematics::Limits;
 use crate::model::{BeamAcceleration, BeamParams};
-use crate::solver::ipopt::IpoptOptions;
+use crate::solver::ipopt::{HessianApproximation, IpoptOptions, WarmStartOptions};
 
 /// Objective weights of (11a), discretised as
 /// Σ_{k=0}^{N−1} [(x_k − x_0)ᵀ Q (x_k − x_0) + u_kᵀ R u_k] + ρ Σ_{k=1}^{N−1} ‖u_k − u_{k−1}‖².
+#[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Weights {
     /// Q weight of each joint position deviation (default 0.01).
@@ -76,6 +77,7 @@ impl Weights {
 /// the 1 kHz execution stays inside them (paper's authors' values by default):
 /// |u| ≤ a_max − `acceleration_margin`; |u_k − u_{k−1}| ≤ h · `jerk_fraction` · j_max;
 /// |q̇| ≤ v_max − `velocity_margin` − `velocity_per_acceleration` · (a_max − acceleration_margin).
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Derating {
     /// rad/s² subtracted from the acceleration limit (default 0.01).
@@ -100,6 +102,7 @@ impl Default for Derating {
 }
 
 /// Which terminal constraints (11d–f) are imposed (all by default).
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TerminalConstraints {
     /// p_b(q_N) = p_{b,t_f}.
@@ -123,30 +126,8 @@ impl Default for TerminalConstraints {
     }
 }
 
-/// Hessian of the Lagrangian given to Ipopt.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum HessianMode {
-    /// Ipopt's L-BFGS approximation (the paper's choice).
-    #[default]
-    LimitedMemory,
-    /// The exact Hessian of the Lagrangian.
-    Exact,
-}
-
-impl HessianMode {
-    /// Parse `exact` or `limited-memory` (command-line spelling).
-    pub fn parse(name: &str) -> Result<Self, OcpError> {
-        match name.trim() {
-            "exact" => Ok(HessianMode::Exact),
-            "limited-memory" => Ok(HessianMode::LimitedMemory),
-            other => Err(OcpError::InvalidSettings(format!(
-                "unknown Hessian mode '{other}'; use exact or limited-memory"
-            ))),
-        }
-    }
-}
-
 /// How the NLP's starting point is made.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum InitialGuess {
     /// The paper's: a quintic time scaling of the Cartesian pose (straight line,
@@ -156,12 +137,12 @@ pub enum InitialGuess {
     CartesianQuintic,
     /// A quintic in joint space from q0 to an inverse-kinematics solution of the
     /// target near q0 (no Jacobian mapping along the path). Reaches the same
-    /// optima; on T3 it needs 72 Ipopt iterations (exact Hessian), the
-    /// Cartesian guess 74.
+    /// optima as the Cartesian guess on the paper's tasks.
     JointQuintic,
 }
 
 /// Everything configurable about the OCP. `Default` gives the paper's setup.
+#[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub struct OcpSettings {
     /// Interval h, s (default 0.01).
@@ -181,20 +162,21 @@ pub struct OcpSettings {
     pub beam: BeamParams,
     /// Which acceleration drives the beam (default classical, eq. 6 as written).
     pub acceleration: BeamAcceleration,
-    /// Hessian mode (default limited-memory).
-    pub hessian: HessianMode,
     /// Starting point (default: the paper's Cartesian quintic).
     pub initial_guess: InitialGuess,
-    /// Ipopt options (default: [`default_ipopt_options`]); the Hessian
-    /// approximation is set from [`OcpSettings::hessian`].
+    /// Ipopt options (default: [`default_ipopt_options`]), the one source of
+    /// every solver setting, the Hessian included (`ipopt.hessian`, default
+    /// [`HessianApproximation::Exact`]; the paper used L-BFGS).
     pub ipopt: IpoptOptions,
+    /// Warm-start options of [`super::Planner::resolve_beam_warm`] (default
+    /// [`WarmStartOptions::for_resolve`]); cold solves use `ipopt.warm_start`.
+    pub resolve_warm_start: WarmStartOptions,
 }
 
-/// Ipopt options for the OCP: the adapter's defaults (tol 1e-8, acceptable_tol
-/// 1e-6, silent), at most 500 iterations, and MUMPS with the AMD ordering
-/// (`mumps_pivot_order 0`): with Debian's MUMPS the default METIS ordering costs
-/// about 15× more per factorisation of these banded KKT systems (measured on T1:
-/// 0.046 s vs 0.708 s of Ipopt CPU time for the exact-Hessian aOCP).
+/// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
+/// acceptable_tol 1e-6, silent), at most 500 iterations, and MUMPS with the AMD
+/// ordering (`mumps_pivot_order 0`): with Debian's MUMPS the default METIS
+/// ordering is much slower per factorisation of these banded KKT systems.
 pub fn default_ipopt_options() -> IpoptOptions {
     let mut o = IpoptOptions {
         max_iter: 500,
@@ -215,14 +197,15 @@ impl Default for OcpSettings {
             terminal: TerminalConstraints::default(),
             beam: BeamParams::estimated(),
             acceleration: BeamAcceleration::Classical,
-            hessian: HessianMode::LimitedMemory,
             initial_guess: InitialGuess::CartesianQuintic,
             ipopt: default_ipopt_options(),
+            resolve_warm_start: WarmStartOptions::for_resolve(),
         }
     }
 }
 
 /// The OCP's bounds derived from [`Limits`] and [`Derating`].
+#[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bounds {
     /// q_min, rad.
@@ -238,6 +221,83 @@ pub struct Bounds {
 }
 
 impl OcpSettings {
+    /// Check every setting for an arm of `n` joints: step, substeps, weights,
+    /// limits and derating (the derated bounds must stay positive) and beam
+    /// parameters. [`super::Planner::new`] calls it, so a planner never holds
+    /// invalid settings.
+    pub fn validate(&self, n: usize) -> Result<(), OcpError> {
+        self.bounds(n)?;
+        self.weights.control_weights(n)?;
+        crate::model::BeamParams::new(self.beam.omega_n, self.beam.zeta, self.beam.length)?;
+        Ok(())
+    }
+
+    /// These settings with interval h = `step` (s).
+    pub fn with_step(mut self, step: f64) -> Self {
+        self.step = step;
+        self
+    }
+
+    /// These settings with M = `substeps` RK4 steps per interval.
+    pub fn with_substeps(mut self, substeps: usize) -> Self {
+        self.substeps = substeps;
+        self
+    }
+
+    /// These settings with the Hessian `hessian` (`ipopt.hessian`).
+    pub fn with_hessian(mut self, hessian: HessianApproximation) -> Self {
+        self.ipopt.hessian = hessian;
+        self
+    }
+
+    /// These settings with the beam parameters `beam`.
+    pub fn with_beam(mut self, beam: BeamParams) -> Self {
+        self.beam = beam;
+        self
+    }
+
+    /// These settings with the beam driven by `acceleration`.
+    pub fn with_acceleration(mut self, acceleration: BeamAcceleration) -> Self {
+        self.acceleration = acceleration;
+        self
+    }
+
+    /// These settings with the hardware limits `limits`.
+    pub fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// These settings with the derating `derating`.
+    pub fn with_derating(mut self, derating: Derating) -> Self {
+        self.derating = derating;
+        self
+    }
+
+    /// These settings with the objective weights `weights`.
+    pub fn with_weights(mut self, weights: Weights) -> Self {
+        self.weights = weights;
+        self
+    }
+
+    /// These settings with the terminal constraints `terminal`.
+    pub fn with_terminal(mut self, terminal: TerminalConstraints) -> Self {
+        self.terminal = terminal;
+        self
+    }
+
+    /// These settings with the starting point `initial_guess`.
+    pub fn with_initial_guess(mut self, initial_guess: InitialGuess) -> Self {
+        self.initial_guess = initial_guess;
+        self
+    }
+
+    /// These settings with the Ipopt options `ipopt` (the Hessian included).
+    pub fn with_ipopt(mut self, ipopt: IpoptOptions) -> Self {
+        self.ipopt = ipopt;
+        self
+    }
+
     /// Check numbers and derive the OCP bounds for `n` joints.
     pub fn bounds(&self, n: usize) -> Result<Bounds, OcpError> {
         if !(self.step.is_finite() && self.step > 0.0) {
@@ -303,4 +363,14 @@ impl OcpSettings {
             du,
         })
     }
+}
+
+/// Parse a Hessian name as spelled on command lines: `exact` or `limited-memory`.
+pub fn parse_hessian(name: &str) -> Result<HessianApproximation, OcpError> {
+    HessianApproximation::from_ipopt_name(name).ok_or_else(|| {
+        OcpError::InvalidSettings(format!(
+            "unknown Hessian '{}'; use exact or limited-memory",
+            name.trim()
+        ))
+    })
 }

@@ -1,8 +1,8 @@
 //! Joint-space shaping: convolution of a 1 kHz joint trajectory with a shaper.
 
 use super::{Shaper, ShapingError, SnappedShaper};
+use crate::execution::{JointTrajectory, LimitUsage, TrajectoryError};
 use crate::kinematics::Limits;
-use crate::trajectory::{JointTrajectory, LimitUsage, TrajectoryError};
 use nalgebra::DMatrix;
 
 /// Largest |q̇| (rad/s) at the first and last sample, and |q̈|·dt at the last,

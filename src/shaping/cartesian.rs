@@ -3,8 +3,8 @@
 
 use super::apply::{check_rest, convolve_rows};
 use super::{Shaper, ShapingError, SnappedShaper};
+use crate::execution::{JointTrajectory, LimitUsage, TrajectoryError};
 use crate::kinematics::{Chain, FrameKinematics, KinematicsError, Limits, orientation_error};
-use crate::trajectory::{JointTrajectory, LimitUsage, TrajectoryError};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 
 /// Tuning of the differential IK and the feasibility bounds of

@@ -52,7 +52,7 @@
 //!   differential IK at 1 kHz with pose-error feedback and velocity limits.
 //!
 //! Every shaped trajectory goes through
-//! [`JointTrajectory::check_limits`](crate::trajectory::JointTrajectory::check_limits);
+//! [`JointTrajectory::check_limits`](crate::execution::JointTrajectory::check_limits);
 //! a violation makes the result infeasible (reported, not an error).
 
 mod apply;
@@ -117,7 +117,7 @@ pub enum ShapingError {
     },
     /// The input trajectory is invalid.
     #[error(transparent)]
-    Trajectory(#[from] crate::trajectory::TrajectoryError),
+    Trajectory(#[from] crate::execution::TrajectoryError),
     /// Kinematics failed (chain and trajectory disagree, NaN).
     #[error(transparent)]
     Kinematics(#[from] crate::kinematics::KinematicsError),

@@ -3,11 +3,9 @@
 
 use super::common::{setup_model, shared_dir, start_pose};
 use approx::assert_relative_eq;
+use beam_handling::execution::{SimulationOptions, free_oscillation, residual_of, simulate};
 use beam_handling::integrator::Rk4;
 use beam_handling::model::{BeamAcceleration, BeamParams, Dynamics};
-use beam_handling::simulation::{
-    SimulationOptions, free_oscillation, residual_vibration, simulate,
-};
 use nalgebra::DMatrix;
 
 #[test]
@@ -121,7 +119,7 @@ fn reference_plans_leave_the_published_residual_vibration() {
         let x0 = model.rest_state(&plan.states[0][..7]).unwrap();
         let sim = simulate(model, &x0, &plan.controls, 0.01, &opts).unwrap();
         assert_eq!(sim.motion_end, 440);
-        residual_vibration(model, &sim).unwrap()
+        residual_of(model, &sim).unwrap()
     };
     let rigid = run(&classical, "T1_aOCP_N44.csv");
     let ocp = run(&classical, "T1_OCP_N44_classical.csv");
@@ -149,8 +147,8 @@ fn reference_plans_leave_the_published_residual_vibration() {
 
 #[test]
 fn lagged_plant_tends_to_the_ideal_model_and_degrades_the_plan() {
+    use beam_handling::execution::residual_of;
     use beam_handling::model::{BeamPlant, LaggedSetup};
-    use beam_handling::simulation::residual_vibration_of;
     let ideal = setup_model(BeamParams::estimated(), BeamAcceleration::Classical);
     let plan = read_plan("T1_OCP_N44_classical.csv");
     let x0 = ideal.rest_state(&plan.states[0][..7]).unwrap();
@@ -164,7 +162,7 @@ fn lagged_plant_tends_to_the_ideal_model_and_degrades_the_plan() {
         let plant = LaggedSetup::new(ideal.chain.clone(), ideal.pendulum, tau).unwrap();
         let xl = plant.state_from_setup(&x0).unwrap();
         let sim = simulate(&plant, &xl, &plan.controls, 0.01, &opts).unwrap();
-        let r = residual_vibration_of(&plant, &sim).unwrap();
+        let r = residual_of(&plant, &sim).unwrap();
         // The arm ends where the plan ends, up to the lag (q converges after t_f).
         let last = sim.len() - 1;
         for j in 0..7 {
@@ -181,7 +179,7 @@ fn lagged_plant_tends_to_the_ideal_model_and_degrades_the_plan() {
         );
         results.push(r.integral_abs);
     }
-    let ideal_r = residual_vibration(&ideal, &reference).unwrap().integral_abs;
+    let ideal_r = residual_of(&ideal, &reference).unwrap().integral_abs;
     println!("ideal (dt = 0.25 ms, 2 s): {ideal_r:.3e} rad·s");
     assert!(
         results[0] < results[1] && results[1] < results[2],

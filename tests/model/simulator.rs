@@ -1,10 +1,8 @@
 //! The simulator on models with known solutions, and the residual-vibration measure.
 
 use approx::assert_relative_eq;
+use beam_handling::execution::{Simulation, SimulationOptions, residual_about, simulate};
 use beam_handling::model::{ModelError, RigidArm};
-use beam_handling::simulation::{
-    Simulation, SimulationOptions, residual_vibration_about, simulate,
-};
 use nalgebra::DMatrix;
 
 #[test]
@@ -110,7 +108,7 @@ fn simulate_rejects_bad_input() {
 }
 
 #[test]
-fn residual_vibration_of_a_known_signal() {
+fn residual_of_a_known_signal() {
     // θ = θ* + A sin(ω t) after t_f = 0.5 s: ∫|·| over whole periods = 2A·(#half periods)/ω·…
     let (dt, theta_eq, amp, w) = (1e-4, -0.08, 0.01, 2.0 * std::f64::consts::PI * 3.0);
     let samples = 5000 + 10000 + 1; // 0.5 s motion, then 1 s = 3 periods
@@ -128,21 +126,21 @@ fn residual_vibration_of_a_known_signal() {
         inputs: DMatrix::zeros(samples, 1),
         motion_end: 5000,
     };
-    let r = residual_vibration_about(&sim, 1, theta_eq).unwrap();
+    let r = residual_about(&sim, 1, theta_eq).unwrap();
     // ∫_0^1 |A sin ωt| dt = 6 half periods · 2A/ω.
     assert_relative_eq!(r.integral_abs, 6.0 * 2.0 * amp / w, max_relative = 1e-6);
     assert_relative_eq!(r.peak_abs, amp, max_relative = 1e-6);
     assert_eq!(r.theta_eq, theta_eq);
-    assert!(residual_vibration_about(&sim, 3, theta_eq).is_err());
-    assert!(residual_vibration_about(&sim, 1, f64::NAN).is_err());
+    assert!(residual_about(&sim, 3, theta_eq).is_err());
+    assert!(residual_about(&sim, 1, f64::NAN).is_err());
     let mut short = sim.clone();
     short.motion_end = samples;
-    assert!(residual_vibration_about(&short, 1, theta_eq).is_err());
+    assert!(residual_about(&short, 1, theta_eq).is_err());
 }
 
 #[test]
 fn free_oscillation_measures_a_known_damped_sine() {
-    use beam_handling::simulation::free_oscillation;
+    use beam_handling::execution::free_oscillation;
     let (dt, center, sigma, wd) = (1e-3, 0.3, 0.1, 2.0 * std::f64::consts::PI * 2.5);
     let signal: Vec<f64> = (0..4000)
         .map(|k| {

@@ -25,6 +25,15 @@ impl HessianApproximation {
             HessianApproximation::LimitedMemory => "limited-memory",
         }
     }
+
+    /// The inverse of [`Self::ipopt_name`]: `exact` or `limited-memory`.
+    pub fn from_ipopt_name(name: &str) -> Option<Self> {
+        match name.trim() {
+            "exact" => Some(HessianApproximation::Exact),
+            "limited-memory" => Some(HessianApproximation::LimitedMemory),
+            _ => None,
+        }
+    }
 }
 
 /// Ipopt's barrier parameter update (`mu_strategy`).
@@ -82,6 +91,20 @@ impl Default for WarmStartOptions {
 }
 
 impl WarmStartOptions {
+    /// Pushes of 1e-6 and `mu_init` 1e-4, for re-solving a changed problem
+    /// from a previous optimum: it is close but not optimal for the new
+    /// problem, so small pushes keep its active set and a moderate μ lets it move.
+    pub fn for_resolve() -> Self {
+        WarmStartOptions {
+            bound_push: 1e-6,
+            bound_frac: 1e-6,
+            slack_bound_push: 1e-6,
+            slack_bound_frac: 1e-6,
+            mult_bound_push: 1e-6,
+            mu_init: Some(1e-4),
+        }
+    }
+
     /// Pushes of 1e-9 and `mu_init` 1e-6: keeps a near-optimal start (and its
     /// active set) almost unchanged.
     pub fn tight() -> Self {

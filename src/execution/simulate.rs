@@ -1,21 +1,14 @@
-//! Simulation of a plan at a fine fixed step (default 1 ms) and the residual
+//! Simulation of a motion at a fine fixed step (default 1 ms) and the residual
 //! vibration it leaves.
 //!
-//! The plant is any [`Dynamics`], so a plan made with one model can be executed
-//! on another (other [`crate::model::BeamParams`], the other
+//! The plant is any [`Dynamics`], so a motion planned with one model can be
+//! executed on another (other [`crate::model::BeamParams`], the other
 //! [`crate::model::BeamAcceleration`], or [`crate::model::LaggedSetup`]).
-//! For beam plants ([`BeamPlant`]) use [`residual_vibration_of`]; for any state
-//! layout [`residual_vibration_about`] takes the index of θ and θ*.
-//! [`free_oscillation`] measures period and log decrement of a ring-down.
-//!
-//! CONTRACT: signatures used by the OCP and the evaluation; implementation fills the bodies.
-
-mod oscillation;
-
-pub use oscillation::{FreeOscillation, free_oscillation};
+//! For beam plants ([`BeamPlant`]) use [`residual_of`]; for any state layout
+//! [`residual_about`] takes the index of θ and θ*.
 
 use crate::integrator::Rk4;
-use crate::model::{BeamPlant, Dynamics, ModelError, SetupModel};
+use crate::model::{BeamPlant, Dynamics, ModelError};
 use nalgebra::DMatrix;
 
 /// Options of [`simulate`].
@@ -69,10 +62,10 @@ impl Simulation {
     }
 }
 
-/// Residual vibration after t_f.
+/// Residual vibration of the beam after the motion, in simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ResidualVibration {
-    /// θ*(R_b(q(t_f))), rad.
+pub struct Residual {
+    /// θ* the deviation is measured about, rad.
     pub theta_eq: f64,
     /// ∫_{t_f}^{t_f + settle} |θ − θ*| dt, rad·s.
     pub integral_abs: f64,
@@ -200,26 +193,25 @@ pub fn simulate<D: Dynamics>(
     })
 }
 
-/// Residual vibration of a simulation of the setup model (θ at index n of x).
-pub fn residual_vibration(
-    model: &SetupModel,
-    simulation: &Simulation,
-) -> Result<ResidualVibration, ModelError> {
-    residual_vibration_of(model, simulation)
-}
-
-/// Residual vibration of a simulation of any beam plant: θ* at q(t_f), then
-/// [`residual_vibration_about`].
-pub fn residual_vibration_of<P: BeamPlant>(
+/// Residual vibration of a simulation of any beam plant, about θ* where the
+/// arm finally rests (the configuration of the last sample: for ideal plants
+/// that is q(t_f); a lagging velocity loop still creeps a little after t_f),
+/// then [`residual_about`].
+pub fn residual_of<P: BeamPlant>(
     plant: &P,
     simulation: &Simulation,
-) -> Result<ResidualVibration, ModelError> {
-    let n = plant.dof();
+) -> Result<Residual, ModelError> {
     check_simulation(simulation, plant.nx())?;
-    let row = simulation.states.row(simulation.motion_end);
-    let q: Vec<f64> = row.iter().take(n).copied().collect();
+    let last = simulation.len() - 1;
+    let q: Vec<f64> = simulation
+        .states
+        .row(last)
+        .iter()
+        .take(plant.dof())
+        .copied()
+        .collect();
     let theta_eq = plant.equilibrium_at(&q)?;
-    residual_vibration_about(simulation, plant.theta_index(), theta_eq)
+    residual_about(simulation, plant.theta_index(), theta_eq)
 }
 
 fn check_simulation(simulation: &Simulation, min_columns: usize) -> Result<(), ModelError> {
@@ -242,11 +234,11 @@ fn check_simulation(simulation: &Simulation, min_columns: usize) -> Result<(), M
 
 /// Residual vibration of θ = state column `theta_index` about `theta_eq` (rad)
 /// from sample `motion_end` on: trapezoidal ∫|θ − θ*| dt and max |θ − θ*|.
-pub fn residual_vibration_about(
+pub fn residual_about(
     simulation: &Simulation,
     theta_index: usize,
     theta_eq: f64,
-) -> Result<ResidualVibration, ModelError> {
+) -> Result<Residual, ModelError> {
     check_simulation(simulation, theta_index + 1)?;
     if !theta_eq.is_finite() {
         return Err(ModelError::NonFinite {
@@ -262,7 +254,7 @@ pub fn residual_vibration_about(
         .collect();
     let integral_abs = dev.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum::<f64>() * simulation.dt;
     let peak_abs = dev.iter().copied().fold(0.0, f64::max);
-    Ok(ResidualVibration {
+    Ok(Residual {
         theta_eq,
         integral_abs,
         peak_abs,

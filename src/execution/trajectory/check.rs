@@ -1,6 +1,50 @@
 //! The limit check every trajectory passes before it is returned or written.
 
 use super::{JointTrajectory, LimitKind, LimitUsage, TrajectoryError};
+use std::fmt;
+
+/// The worst violation of a limit check: the content of
+/// [`TrajectoryError::LimitViolation`], as a value (`Clone`) to keep in results.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitViolation {
+    /// 0-based joint index.
+    pub joint: usize,
+    /// Time of the worst violation, s.
+    pub time: f64,
+    /// Which limit.
+    pub kind: LimitKind,
+    /// Value reached (signed), in the quantity's unit.
+    pub value: f64,
+    /// The bound crossed (signed).
+    pub limit: f64,
+    /// How far beyond the bound, |value − limit| (> 0), in the quantity's unit.
+    pub excess: f64,
+    /// Time of the first violation of any kind, s.
+    pub first_time: f64,
+    /// Number of violating (sample, joint, kind) entries.
+    pub count: usize,
+}
+
+impl From<LimitViolation> for TrajectoryError {
+    fn from(v: LimitViolation) -> Self {
+        TrajectoryError::LimitViolation {
+            joint: v.joint,
+            time: v.time,
+            kind: v.kind,
+            value: v.value,
+            limit: v.limit,
+            excess: v.excess,
+            first_time: v.first_time,
+            count: v.count,
+        }
+    }
+}
+
+impl fmt::Display for LimitViolation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        TrajectoryError::from(*self).fmt(f)
+    }
+}
 use crate::kinematics::Limits;
 
 /// Relative tolerance of [`JointTrajectory::check_limits`]: a value counts as a
@@ -65,8 +109,8 @@ impl Worst {
         }
     }
 
-    fn into_error(self) -> Option<TrajectoryError> {
-        (self.count > 0).then_some(TrajectoryError::LimitViolation {
+    fn into_violation(self) -> Option<LimitViolation> {
+        (self.count > 0).then_some(LimitViolation {
             joint: self.joint,
             time: self.time,
             kind: self.kind,
@@ -142,10 +186,22 @@ impl JointTrajectory {
         tolerance: f64,
     ) -> Result<LimitUsage, TrajectoryError> {
         let (usage, worst) = self.scan(limits, tolerance)?;
-        match worst.into_error() {
-            Some(e) => Err(e),
+        match worst.into_violation() {
+            Some(v) => Err(v.into()),
             None => Ok(usage),
         }
+    }
+
+    /// The limit check as values: how much of each limit is used (fractions
+    /// above 1 mark violations) and the worst violation, if any (what
+    /// [`JointTrajectory::check_limits`] would fail with). Errors only for
+    /// shape, non-finite values or invalid limits.
+    pub fn limit_report(
+        &self,
+        limits: &Limits,
+    ) -> Result<(LimitUsage, Option<LimitViolation>), TrajectoryError> {
+        let (usage, worst) = self.scan(limits, DEFAULT_LIMIT_TOLERANCE)?;
+        Ok((usage, worst.into_violation()))
     }
 
     /// How much of each limit is used, without failing on violations (fractions

@@ -15,16 +15,11 @@
 //! The jerk is the step of the held acceleration divided by dt:
 //! j_k = (q̈_k − q̈_{k−1})/dt at t_k, for k = 0..N, with q̈_{−1} = 0 (the step
 //! from rest at the start) and q̈_N = 0 (the step back to zero at the end).
-//!
-//! CONTRACT: [`JointTrajectory`], [`LimitKind`], [`LimitUsage`],
-//! [`TrajectoryError`], [`JointTrajectory::check_limits`] and
-//! [`JointTrajectory::write_velocity_csv`] are used by the OCP, shaping and the
-//! examples.
 
 mod check;
 mod io;
 
-pub use check::DEFAULT_LIMIT_TOLERANCE;
+pub use check::{DEFAULT_LIMIT_TOLERANCE, LimitViolation};
 
 use nalgebra::DMatrix;
 use thiserror::Error;
