@@ -401,6 +401,31 @@ fn travel_time_grid_is_snapped_to_h() {
     assert_eq!(g.len(), 2); // 0.300, 0.304→0.30 (dup), 0.308→0.31
     assert!(travel_time_grid(0.5, 0.3, 0.02, 0.01).is_err());
     assert!(travel_time_grid(0.3, 0.5, 0.0, 0.01).is_err());
+    // below three intervals, points snap to N = 3 like TimeGrid::snap
+    assert_eq!(travel_time_grid(0.01, 0.02, 0.01, 0.01).unwrap().len(), 1);
+}
+
+/// compare and sweep apply the one travel-time rule (TimeGrid) before any
+/// solve: an off-grid t_f is refused with the nearest valid one; compare
+/// takes the task's own t_f when no override is given.
+#[test]
+fn compare_and_sweep_use_the_time_grid_rule() {
+    use beam_handling::ocp::OcpError;
+    let planner = planner();
+    let mut options = CompareOptions::paper(PaperTask::T1);
+    options.travel_times = vec![0.445];
+    let off_grid = |r: Result<_, EvaluationError>| match r {
+        Err(EvaluationError::Ocp(OcpError::TravelTimeGrid { nearest, .. })) => {
+            assert_relative_eq!(nearest, 0.45, max_relative = 1e-12);
+        }
+        Err(e) => panic!("expected TravelTimeGrid, got {e}"),
+        Ok(_) => panic!("expected TravelTimeGrid, got a result"),
+    };
+    off_grid(compare(&planner, &PaperTask::T1.task(0.44), &options).map(|_| ()));
+    options.travel_times.clear();
+    off_grid(compare(&planner, &PaperTask::T1.task(0.445), &options).map(|_| ()));
+    let sweep_options = SweepOptions::new(vec![0.445], ShapingSpace::Joint);
+    off_grid(sweep(&planner, &PaperTask::T1.task(0.44), &sweep_options).map(|_| ()));
 }
 
 fn assert_svg(path: &std::path::Path, labels: &[&str]) {

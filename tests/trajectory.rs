@@ -2,7 +2,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the math (joint j, sample k)
 
 use approx::{assert_abs_diff_eq, assert_relative_eq};
-use beam_handling::execution::{JointTrajectory, LimitKind, TrajectoryError};
+use beam_handling::execution::{JointTrajectory, LimitKind, LimitViolation, TrajectoryError};
 use beam_handling::kinematics::Limits;
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
@@ -71,7 +71,7 @@ fn spike(t: &mut JointTrajectory, j: usize, k: usize, peak: f64) {
 
 fn violation(e: TrajectoryError) -> (usize, f64, LimitKind, f64, f64, f64, f64, usize) {
     match e {
-        TrajectoryError::LimitViolation {
+        TrajectoryError::LimitViolation(LimitViolation {
             joint,
             time,
             kind,
@@ -80,7 +80,7 @@ fn violation(e: TrajectoryError) -> (usize, f64, LimitKind, f64, f64, f64, f64, 
             excess,
             first_time,
             count,
-        } => (joint, time, kind, value, limit, excess, first_time, count),
+        }) => (joint, time, kind, value, limit, excess, first_time, count),
         other => panic!("expected a limit violation, got {other}"),
     }
 }
@@ -414,7 +414,10 @@ fn state_csv_round_trips_and_violations_are_not_written() {
     let _ = std::fs::remove_file(&path);
     let e = bad.write_state_csv(&path, &panda()).unwrap_err();
     assert!(
-        matches!(e, TrajectoryError::LimitViolation { joint: 0, .. }),
+        matches!(
+            e,
+            TrajectoryError::LimitViolation(LimitViolation { joint: 0, .. })
+        ),
         "{e}"
     );
     assert!(!path.exists());

@@ -90,34 +90,13 @@ impl LimitUsage {
 
 /// Errors of trajectory checking and export.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum TrajectoryError {
-    /// A limit is exceeded. The fields describe the worst violation (largest
-    /// excess relative to the limit's scale); `first_time` and `count` say when
-    /// the first one happened and how many (sample, joint, kind) entries violate.
-    #[error(
-        "joint {joint} exceeds its {kind:?} limit at t = {time:.3} s: {value:.6} vs limit {limit:.6} \
-         (excess {excess:.3e}); {count} violating sample(s), the first at t = {first_time:.3} s; \
-         slow the motion down or tighten the planner's bounds"
-    )]
-    LimitViolation {
-        /// 0-based joint index.
-        joint: usize,
-        /// Time of the worst violation, s.
-        time: f64,
-        /// Which limit.
-        kind: LimitKind,
-        /// Value reached (signed), in the quantity's unit.
-        value: f64,
-        /// The bound crossed (signed: the lower position bound, or −limit for a
-        /// negative rate).
-        limit: f64,
-        /// How far beyond the bound, |value − limit| (> 0), in the quantity's unit.
-        excess: f64,
-        /// Time of the first violation of any kind, s.
-        first_time: f64,
-        /// Number of violating (sample, joint, kind) entries.
-        count: usize,
-    },
+    /// A limit is exceeded: the worst violation (largest excess relative to
+    /// the limit's scale), when the first one happened and how many
+    /// (sample, joint, kind) entries violate.
+    #[error(transparent)]
+    LimitViolation(#[from] LimitViolation),
     /// The trajectory and the limits have different joint counts, or the matrices disagree.
     #[error("trajectory shape mismatch: {0}")]
     Shape(String),

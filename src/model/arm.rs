@@ -1,6 +1,6 @@
 //! The rigid arm q̈ = u (eq. 1), the aOCP's model.
 
-use super::{Dynamics, JacobianPattern};
+use super::{Dynamics, JacobianPattern, StateLayout};
 use nalgebra::DMatrix;
 
 /// x = [q, q̇] (nx = 2n), u = q̈ (nu = n).
@@ -13,7 +13,7 @@ pub struct RigidArm {
 impl Dynamics for RigidArm {
     type Workspace = ();
     fn nx(&self) -> usize {
-        2 * self.n
+        StateLayout::rigid(self.n).nx()
     }
     fn nu(&self) -> usize {
         self.n
@@ -23,9 +23,9 @@ impl Dynamics for RigidArm {
     }
     fn new_workspace(&self) {}
     fn eval(&self, _ws: &mut (), x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        let n = self.n;
-        xdot[..n].copy_from_slice(&x[n..2 * n]);
-        xdot[n..2 * n].copy_from_slice(u);
+        let s = StateLayout::rigid(self.n);
+        xdot[s.q()].copy_from_slice(&x[s.dq_range()]);
+        xdot[s.dq_range()].copy_from_slice(u);
     }
     fn eval_with_jacobians(
         &self,
@@ -37,12 +37,12 @@ impl Dynamics for RigidArm {
         dfdu: &mut DMatrix<f64>,
     ) {
         self.eval(ws, x, u, xdot);
-        let n = self.n;
+        let dq = StateLayout::rigid(self.n).dq();
         dfdx.as_mut_slice().fill(0.0);
         dfdu.as_mut_slice().fill(0.0);
-        for i in 0..n {
-            dfdx[(i, n + i)] = 1.0;
-            dfdu[(n + i, i)] = 1.0;
+        for i in 0..self.n {
+            dfdx[(i, dq + i)] = 1.0;
+            dfdu[(dq + i, i)] = 1.0;
         }
     }
 
@@ -60,10 +60,10 @@ impl Dynamics for RigidArm {
     }
 
     fn jacobian_pattern(&self) -> JacobianPattern {
-        let n = self.n;
+        let dq = StateLayout::rigid(self.n).dq();
         JacobianPattern {
-            dfdx: (0..n).map(|i| (i, n + i)).collect(),
-            dfdu: (0..n).map(|i| (n + i, i)).collect(),
+            dfdx: (0..self.n).map(|i| (i, dq + i)).collect(),
+            dfdu: (0..self.n).map(|i| (dq + i, i)).collect(),
         }
     }
 }

@@ -182,6 +182,22 @@ pub(crate) fn check_chain(chain: &Chain) -> Result<(), ModelError> {
     Ok(())
 }
 
+/// Split x = [q, θ, q̇, θ̇] and fill the kinematic rows ẋ = [q̇, θ̇, u, ·] (θ̈,
+/// the last row, is the caller's).
+fn split_state<'x>(
+    s: StateLayout,
+    x: &'x [f64],
+    u: &[f64],
+    xdot: &mut [f64],
+) -> (StateLayout, &'x [f64], &'x [f64], f64, f64) {
+    let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
+    let (theta, theta_dot) = (x[s.theta_index()], x[s.dtheta_index()]);
+    xdot[s.q()].copy_from_slice(dq);
+    xdot[s.theta_index()] = theta_dot;
+    xdot[s.dq_range()].copy_from_slice(u);
+    (s, q, dq, theta, theta_dot)
+}
+
 impl SetupModel {
     /// Combine a chain (to the beam frame) and a pendulum.
     pub fn new(chain: Chain, pendulum: Pendulum) -> Result<Self, ModelError> {
@@ -237,13 +253,8 @@ impl Dynamics for SetupModel {
         SetupWorkspace::new(self.chain.dof())
     }
     fn eval(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        let s = self.layout();
-        let (it, r) = (s.theta_index(), s.dtheta_index());
-        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
-        let (theta, theta_dot) = (x[it], x[r]);
-        xdot[s.q()].copy_from_slice(dq);
-        xdot[it] = theta_dot;
-        xdot[s.dq_range()].copy_from_slice(u);
+        let (s, q, dq, theta, theta_dot) = split_state(self.layout(), x, u, xdot);
+        let r = s.dtheta_index();
         xdot[r] = theta_ddot_on_chain(&self.chain, &self.pendulum, ws, q, dq, u, theta, theta_dot);
     }
     fn eval_with_jacobians(
@@ -255,13 +266,8 @@ impl Dynamics for SetupModel {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     ) {
-        let s = self.layout();
+        let (s, q, dq, theta, theta_dot) = split_state(self.layout(), x, u, xdot);
         let (it, r) = (s.theta_index(), s.dtheta_index());
-        let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
-        let (theta, theta_dot) = (x[it], x[r]);
-        xdot[s.q()].copy_from_slice(dq);
-        xdot[it] = theta_dot;
-        xdot[s.dq_range()].copy_from_slice(u);
         let (value, d_theta, d_theta_dot) = theta_ddot_gradient_on_chain(
             &self.chain,
             &self.pendulum,

@@ -141,7 +141,10 @@ pub enum InitialGuess {
     JointQuintic,
 }
 
-/// Everything configurable about the OCP. `Default` gives the paper's setup.
+/// Everything configurable about the OCP. `Default` gives the paper's setup
+/// (with the exact Hessian); change it with the `with_*` methods or by
+/// assigning fields of a default value (the struct is `#[non_exhaustive]`).
+/// [`super::Planner::new`] validates it ([`OcpSettings::validate`]).
 #[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub struct OcpSettings {
@@ -149,14 +152,15 @@ pub struct OcpSettings {
     pub step: f64,
     /// RK4 substeps M per interval (default 2).
     pub substeps: usize,
-    /// Objective weights.
+    /// Objective weights (default [`Weights::default`], the paper's).
     pub weights: Weights,
     /// Hardware limits (default: the Franka Panda's, [`Limits::panda`]); position
     /// limits are taken from here, not from the URDF.
     pub limits: Limits,
-    /// Derating of the hardware limits into OCP bounds.
+    /// Derating of the hardware limits into OCP bounds (default
+    /// [`Derating::default`], the paper's authors').
     pub derating: Derating,
-    /// Terminal constraints.
+    /// Terminal constraints (default: all imposed).
     pub terminal: TerminalConstraints,
     /// Beam parameters (default: the paper's estimated set).
     pub beam: BeamParams,

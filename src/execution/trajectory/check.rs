@@ -1,11 +1,23 @@
 //! The limit check every trajectory passes before it is returned or written.
 
 use super::{JointTrajectory, LimitKind, LimitUsage, TrajectoryError};
-use std::fmt;
+use crate::kinematics::Limits;
 
-/// The worst violation of a limit check: the content of
-/// [`TrajectoryError::LimitViolation`], as a value (`Clone`) to keep in results.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Relative tolerance of [`JointTrajectory::check_limits`]: a value counts as a
+/// violation only if it exceeds its bound by more than
+/// `DEFAULT_LIMIT_TOLERANCE · max(1, |bound|)`. It absorbs round-off and an
+/// NLP solver's bound relaxation (Ipopt relaxes bounds by 1e-8 relative by
+/// default, so planners should keep a margin of their own), nothing more.
+pub const DEFAULT_LIMIT_TOLERANCE: f64 = 1e-9;
+
+/// The worst violation of a limit check (the content of
+/// [`TrajectoryError::LimitViolation`]): which joint, when, by how much.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "joint {joint} exceeds its {kind:?} limit at t = {time:.3} s: {value:.6} vs limit {limit:.6} \
+     (excess {excess:.3e}); {count} violating sample(s), the first at t = {first_time:.3} s; \
+     slow the motion down or tighten the planner's bounds"
+)]
 pub struct LimitViolation {
     /// 0-based joint index.
     pub joint: usize,
@@ -15,7 +27,8 @@ pub struct LimitViolation {
     pub kind: LimitKind,
     /// Value reached (signed), in the quantity's unit.
     pub value: f64,
-    /// The bound crossed (signed).
+    /// The bound crossed (signed: the lower position bound, or −limit for a
+    /// negative rate).
     pub limit: f64,
     /// How far beyond the bound, |value − limit| (> 0), in the quantity's unit.
     pub excess: f64,
@@ -24,35 +37,6 @@ pub struct LimitViolation {
     /// Number of violating (sample, joint, kind) entries.
     pub count: usize,
 }
-
-impl From<LimitViolation> for TrajectoryError {
-    fn from(v: LimitViolation) -> Self {
-        TrajectoryError::LimitViolation {
-            joint: v.joint,
-            time: v.time,
-            kind: v.kind,
-            value: v.value,
-            limit: v.limit,
-            excess: v.excess,
-            first_time: v.first_time,
-            count: v.count,
-        }
-    }
-}
-
-impl fmt::Display for LimitViolation {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        TrajectoryError::from(*self).fmt(f)
-    }
-}
-use crate::kinematics::Limits;
-
-/// Relative tolerance of [`JointTrajectory::check_limits`]: a value counts as a
-/// violation only if it exceeds its bound by more than
-/// `DEFAULT_LIMIT_TOLERANCE · max(1, |bound|)`. It absorbs round-off and an
-/// NLP solver's bound relaxation (Ipopt relaxes bounds by 1e-8 relative by
-/// default, so planners should keep a margin of their own), nothing more.
-pub const DEFAULT_LIMIT_TOLERANCE: f64 = 1e-9;
 
 /// The worst violation found so far, plus bookkeeping for the report.
 struct Worst {

@@ -64,15 +64,7 @@ impl JointTrajectory {
         path: impl AsRef<Path>,
         limits: &Limits,
     ) -> Result<(), TrajectoryError> {
-        self.check_limits(limits)?;
-        let n = self.dof();
-        write_rows(path.as_ref(), &header(&["dq"], n), self.len(), |k, line| {
-            push_number(line, self.time(k));
-            for j in 0..n {
-                line.push(',');
-                push_number(line, self.velocity[(k, j)]);
-            }
-        })
+        self.write_checked(path.as_ref(), limits, &["dq"], &[&self.velocity])
     }
 
     /// Write the full state `t, q1..qn, dq1..dqn, ddq1..ddqn` after checking
@@ -83,12 +75,24 @@ impl JointTrajectory {
         path: impl AsRef<Path>,
         limits: &Limits,
     ) -> Result<(), TrajectoryError> {
+        let columns = [&self.position, &self.velocity, &self.acceleration];
+        self.write_checked(path.as_ref(), limits, &["q", "dq", "ddq"], &columns)
+    }
+
+    /// Check `limits` (nothing written on a violation), then write `t` and
+    /// one block of n columns per matrix, named `prefix1..prefixn`.
+    fn write_checked(
+        &self,
+        path: &Path,
+        limits: &Limits,
+        prefixes: &[&str],
+        columns: &[&DMatrix<f64>],
+    ) -> Result<(), TrajectoryError> {
         self.check_limits(limits)?;
         let n = self.dof();
-        let head = header(&["q", "dq", "ddq"], n);
-        write_rows(path.as_ref(), &head, self.len(), |k, line| {
+        write_rows(path, &header(prefixes, n), self.len(), |k, line| {
             push_number(line, self.time(k));
-            for m in [&self.position, &self.velocity, &self.acceleration] {
+            for m in columns {
                 for j in 0..n {
                     line.push(',');
                     push_number(line, m[(k, j)]);
