@@ -9,6 +9,7 @@ mod error;
 mod lagged;
 mod second_order;
 mod setup;
+mod state;
 
 pub use arm::RigidArm;
 pub use beam::{BeamAcceleration, BeamParams, FrameMotion, GRAVITY, Pendulum, PendulumPartials};
@@ -16,6 +17,7 @@ pub use error::ModelError;
 pub use lagged::LaggedSetup;
 pub use second_order::{PendulumHessian, PendulumPoint};
 pub use setup::{SetupModel, SetupWorkspace};
+pub use state::{StateLayout, rest_state};
 
 use nalgebra::DMatrix;
 
@@ -99,7 +101,7 @@ impl JacobianPattern {
 }
 
 /// A model that carries the beam angle θ in its state, so that residual
-/// vibration can be measured on it ([`crate::simulation::residual_vibration_of`]).
+/// vibration can be measured on it ([`crate::execution::residual_of`]).
 pub trait BeamPlant: Dynamics {
     /// Index of θ in the state x, rad.
     fn theta_index(&self) -> usize;

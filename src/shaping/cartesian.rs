@@ -3,10 +3,10 @@
 
 use super::apply::{check_rest, convolve_rows};
 use super::{Shaper, ShapingError, SnappedShaper};
+use crate::execution::{JointTrajectory, LimitUsage, TrajectoryError};
 use crate::kinematics::{
     Chain, FrameKinematics, KinematicsError, Limits, damped_least_squares, orientation_error,
 };
-use crate::trajectory::{JointTrajectory, LimitUsage, TrajectoryError};
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3, Vector6};
 
 /// Tuning of the differential IK and the feasibility bounds of

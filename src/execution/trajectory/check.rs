@@ -10,6 +10,34 @@ use crate::kinematics::Limits;
 /// default, so planners should keep a margin of their own), nothing more.
 pub const DEFAULT_LIMIT_TOLERANCE: f64 = 1e-9;
 
+/// The worst violation of a limit check (the content of
+/// [`TrajectoryError::LimitViolation`]): which joint, when, by how much.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "joint {joint} exceeds its {kind:?} limit at t = {time:.3} s: {value:.6} vs limit {limit:.6} \
+     (excess {excess:.3e}); {count} violating sample(s), the first at t = {first_time:.3} s; \
+     slow the motion down or tighten the planner's bounds"
+)]
+pub struct LimitViolation {
+    /// 0-based joint index.
+    pub joint: usize,
+    /// Time of the worst violation, s.
+    pub time: f64,
+    /// Which limit.
+    pub kind: LimitKind,
+    /// Value reached (signed), in the quantity's unit.
+    pub value: f64,
+    /// The bound crossed (signed: the lower position bound, or −limit for a
+    /// negative rate).
+    pub limit: f64,
+    /// How far beyond the bound, |value − limit| (> 0), in the quantity's unit.
+    pub excess: f64,
+    /// Time of the first violation of any kind, s.
+    pub first_time: f64,
+    /// Number of violating (sample, joint, kind) entries.
+    pub count: usize,
+}
+
 /// The worst violation found so far, plus bookkeeping for the report.
 struct Worst {
     relative: f64,
@@ -65,8 +93,8 @@ impl Worst {
         }
     }
 
-    fn into_error(self) -> Option<TrajectoryError> {
-        (self.count > 0).then_some(TrajectoryError::LimitViolation {
+    fn into_violation(self) -> Option<LimitViolation> {
+        (self.count > 0).then_some(LimitViolation {
             joint: self.joint,
             time: self.time,
             kind: self.kind,
@@ -142,10 +170,22 @@ impl JointTrajectory {
         tolerance: f64,
     ) -> Result<LimitUsage, TrajectoryError> {
         let (usage, worst) = self.scan(limits, tolerance)?;
-        match worst.into_error() {
-            Some(e) => Err(e),
+        match worst.into_violation() {
+            Some(v) => Err(v.into()),
             None => Ok(usage),
         }
+    }
+
+    /// The limit check as values: how much of each limit is used (fractions
+    /// above 1 mark violations) and the worst violation, if any (what
+    /// [`JointTrajectory::check_limits`] would fail with). Errors only for
+    /// shape, non-finite values or invalid limits.
+    pub fn limit_report(
+        &self,
+        limits: &Limits,
+    ) -> Result<(LimitUsage, Option<LimitViolation>), TrajectoryError> {
+        let (usage, worst) = self.scan(limits, DEFAULT_LIMIT_TOLERANCE)?;
+        Ok((usage, worst.into_violation()))
     }
 
     /// How much of each limit is used, without failing on violations (fractions
