@@ -39,7 +39,7 @@ impl RowPattern {
             col: sorted.into_iter().map(|(_, c)| c).collect(),
         }
     }
-    fn row(&self, r: usize) -> &[usize] {
+    pub fn row(&self, r: usize) -> &[usize] {
         &self.col[self.ptr[r]..self.ptr[r + 1]]
     }
 }

@@ -71,8 +71,10 @@ pub trait Dynamics: Send + Sync {
         false
     }
     /// Structural non-zeros of ∂f/∂x and ∂f/∂u (entries outside it are zero at
-    /// every (x, u)). The integrator uses it to skip zeros when propagating
-    /// sensitivities; the default (dense) is always correct.
+    /// every (x, u)), declared once per model: the integrator skips the other
+    /// entries when propagating sensitivities, and the OCP's sparsity of the RK4
+    /// step is derived from it ([`crate::integrator::Rk4::step_pattern`]). The
+    /// default (dense) is always correct.
     fn jacobian_pattern(&self) -> JacobianPattern {
         JacobianPattern::dense(self.nx(), self.nu())
     }

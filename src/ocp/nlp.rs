@@ -1,14 +1,22 @@
 //! The discretised OCP as a sparse NLP ([`crate::solver::Nlp`]): multiple
 //! shooting with RK4, analytic sparse Jacobian, dynamics evaluated once per point.
+//!
+//! Each sparse block (defect, jerk and terminal rows of the Jacobian; stage,
+//! input-increment and terminal blocks of the Hessian) is emitted by one routine
+//! into a [`Sink`] that either records (row, column), counts, or writes the
+//! value, so the structure, the number of non-zeros and the values cannot
+//! disagree. The stage blocks of the Jacobian have the structural pattern of the
+//! RK4 step ([`Rk4::step_pattern`]) derived from the model's declared
+//! [`Dynamics::jacobian_pattern`].
 
 // Index loops mirror the maths (stages, rows, columns of several arrays at once).
 #![allow(clippy::needless_range_loop)]
 
-use super::hessian::{StageHessianWorkspace, stage_hessian};
+use super::hessian::terminal_hessian;
 use super::layout::Layout;
 use super::settings::Bounds;
 use super::task::ResolvedTarget;
-use crate::integrator::{Rk4, Rk4Workspace};
+use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
 use crate::model::Dynamics;
 use crate::solver::Nlp;
@@ -68,12 +76,54 @@ pub struct OcpNlp<D: Dynamics> {
     dfdu: Vec<DMatrix<f64>>,
     // Exact Hessian (if the model has second derivatives).
     exact_hessian: bool,
-    /// Whether the model has curvature at all (false for the rigid arm: its
-    /// stage Hessians vanish and are skipped).
-    curved_model: bool,
-    hess_ws: StageHessianWorkspace<D::Workspace>,
-    stage_h: DMatrix<f64>,
+    hess_ws: Rk4HessianWorkspace<D::Workspace>,
+    /// ∇²_z of the Lagrangian's terms of each stage (nz × nz, full symmetric).
+    stage_h: Vec<DMatrix<f64>>,
     terminal_h: DMatrix<f64>,
+}
+
+/// Where a block emitter puts each sparse entry (row, column, value): the value
+/// is only computed by sinks that want it.
+trait Sink {
+    fn put(&mut self, row: usize, col: usize, value: impl FnOnce() -> f64);
+}
+
+/// Counts the entries (the number of structural non-zeros).
+struct Count(usize);
+
+impl Sink for Count {
+    fn put(&mut self, _: usize, _: usize, _: impl FnOnce() -> f64) {
+        self.0 += 1;
+    }
+}
+
+/// Records (row, column) of each entry.
+struct Structure<'a> {
+    rows: &'a mut [usize],
+    cols: &'a mut [usize],
+    e: usize,
+}
+
+impl Sink for Structure<'_> {
+    fn put(&mut self, row: usize, col: usize, _: impl FnOnce() -> f64) {
+        self.rows[self.e] = row;
+        self.cols[self.e] = col;
+        self.e += 1;
+    }
+}
+
+/// Writes the value of each entry.
+struct Values<'a> {
+    values: &'a mut [f64],
+    e: usize,
+}
+
+impl Sink for Values<'_> {
+    #[inline(always)]
+    fn put(&mut self, _: usize, _: usize, value: impl FnOnce() -> f64) {
+        self.values[self.e] = value();
+        self.e += 1;
+    }
 }
 
 impl<D: Dynamics> OcpNlp<D> {
@@ -93,13 +143,12 @@ impl<D: Dynamics> OcpNlp<D> {
         let (nx, nu, n_int) = (layout.nx(), layout.nu(), layout.intervals);
         let n = layout.state.n;
         let ws = rk4.workspace(&model);
-        let hess_ws = StageHessianWorkspace::new(&model, rk4.substeps);
+        let hess_ws = rk4.hessian_workspace(&model);
         let nz = nx + nu;
         let mut nlp = Self {
             exact_hessian: false,
-            curved_model: true,
             hess_ws,
-            stage_h: DMatrix::zeros(nz, nz),
+            stage_h: (0..n_int).map(|_| DMatrix::zeros(nz, nz)).collect(),
             terminal_h: DMatrix::zeros(n, n),
             kin: FrameKinematics::new(n),
             eo_jac: Matrix3xX::zeros(n),
@@ -107,7 +156,7 @@ impl<D: Dynamics> OcpNlp<D> {
             var_upper: vec![f64::INFINITY; layout.num_variables()],
             con_lower: vec![0.0; layout.num_constraints()],
             con_upper: vec![0.0; layout.num_constraints()],
-            stage_pattern: Vec::new(),
+            stage_pattern: rk4.step_pattern(nx, nu, &model.jacobian_pattern()),
             cache_x: vec![f64::NAN; layout.num_variables()],
             have_values: false,
             have_sensitivities: false,
@@ -125,7 +174,6 @@ impl<D: Dynamics> OcpNlp<D> {
             start,
         };
         nlp.set_bounds(bounds);
-        nlp.stage_pattern = nlp.probe_stage_pattern();
         nlp.exact_hessian = {
             let mut w = DMatrix::zeros(nz, nz);
             let mut mws = nlp.model.new_workspace();
@@ -155,7 +203,7 @@ impl<D: Dynamics> OcpNlp<D> {
     /// the sparsity pattern is kept, so the new model must have the same structure.
     pub fn set_model(&mut self, model: D, x0: Vec<f64>, theta_final: Option<f64>) {
         self.ws = self.rk4.workspace(&model);
-        self.hess_ws = StageHessianWorkspace::new(&model, self.rk4.substeps);
+        self.hess_ws = self.rk4.hessian_workspace(&model);
         self.model = model;
         for (i, v) in x0.iter().enumerate() {
             self.var_lower[i] = *v;
@@ -220,62 +268,6 @@ impl<D: Dynamics> OcpNlp<D> {
                 self.con_upper[r + j] = b.du[j];
             }
         }
-    }
-
-    /// Structural non-zeros of a stage's [∂F/∂x | ∂F/∂u], found by evaluating the
-    /// exact sensitivities at generic (pseudo-random) points: an entry that is zero
-    /// at all of them is structurally zero (for the models here, the arm rows of
-    /// RK4 do not depend on θ, θ̇), and skipping it keeps the KKT matrix sparse.
-    fn probe_stage_pattern(&mut self) -> Vec<(usize, usize)> {
-        let (nx, nu) = (self.layout.nx(), self.layout.nu());
-        let mut seen = vec![false; nx * (nx + nu)];
-        let mut dfdx = DMatrix::zeros(nx, nx);
-        let mut dfdu = DMatrix::zeros(nx, nu);
-        let mut next = vec![0.0; nx];
-        let mut seed = 0x9E37_79B9_7F4A_7C15_u64;
-        let mut rand = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut x = vec![0.0; nx];
-        let mut u = vec![0.0; nu];
-        for _ in 0..3 {
-            for (i, xi) in x.iter_mut().enumerate() {
-                *xi = self.x0[i] + rand();
-            }
-            for ui in u.iter_mut() {
-                *ui = 4.0 * rand();
-            }
-            self.rk4.step_with_sensitivities(
-                &self.model,
-                &mut self.ws,
-                &x,
-                &u,
-                &mut next,
-                &mut dfdx,
-                &mut dfdu,
-            );
-            for r in 0..nx {
-                for c in 0..nx {
-                    seen[r * (nx + nu) + c] |= dfdx[(r, c)] != 0.0 || !dfdx[(r, c)].is_finite();
-                }
-                for c in 0..nu {
-                    seen[r * (nx + nu) + nx + c] |=
-                        dfdu[(r, c)] != 0.0 || !dfdu[(r, c)].is_finite();
-                }
-            }
-        }
-        let mut pattern = Vec::new();
-        for r in 0..nx {
-            for c in 0..nx + nu {
-                if seen[r * (nx + nu) + c] {
-                    pattern.push((r, c));
-                }
-            }
-        }
-        pattern
     }
 
     fn update(&mut self, x: &[f64], new_x: bool, sensitivities: bool) {
@@ -430,82 +422,20 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
     }
 
     fn jacobian_nnz(&self) -> usize {
-        let l = &self.layout;
-        let n_int = l.intervals;
-        n_int * (self.stage_pattern.len() + l.nx())
-            + n_int.saturating_sub(1) * 2 * l.nu()
-            + l.terminal_rows * l.state.n
+        let mut count = Count(0);
+        self.jacobian_entries(&mut count);
+        count.0
     }
 
     fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
-        let l = &self.layout;
-        let (nx, nu) = (l.nx(), l.nu());
-        let mut e = 0;
-        let mut push = |r: usize, c: usize| {
-            rows[e] = r;
-            cols[e] = c;
-            e += 1;
-        };
-        for k in 0..l.intervals {
-            if k >= 1 {
-                let r = l.jerk_row(k);
-                for j in 0..nu {
-                    push(r + j, l.u(k - 1) + j);
-                    push(r + j, l.u(k) + j);
-                }
-            }
-            let r = l.defect_row(k);
-            for &(i, c) in &self.stage_pattern {
-                let col = if c < nx { l.x(k) + c } else { l.u(k) + c - nx };
-                push(r + i, col);
-            }
-            for i in 0..nx {
-                push(r + i, l.x(k + 1) + i);
-            }
-        }
-        let xn = l.x(l.intervals);
-        for t in 0..l.terminal_rows {
-            for j in 0..l.state.n {
-                push(l.terminal_row() + t, xn + j);
-            }
-        }
+        self.jacobian_entries(&mut Structure { rows, cols, e: 0 });
     }
 
     fn jacobian_values(&mut self, x: &[f64], new_x: bool, values: &mut [f64]) -> bool {
         self.update(x, new_x, true);
-        let l = &self.layout;
-        let (nx, nu) = (l.nx(), l.nu());
-        let mut e = 0;
-        for k in 0..l.intervals {
-            if k >= 1 {
-                for _ in 0..nu {
-                    values[e] = -1.0;
-                    values[e + 1] = 1.0;
-                    e += 2;
-                }
-            }
-            let (dx, du) = (&self.dfdx[k], &self.dfdu[k]);
-            for &(i, c) in &self.stage_pattern {
-                values[e] = if c < nx { dx[(i, c)] } else { du[(i, c - nx)] };
-                e += 1;
-            }
-            for _ in 0..nx {
-                values[e] = -1.0;
-                e += 1;
-            }
-        }
         if self.layout.terminal_rows > 0 {
             if !self.terminal_pose(x) {
                 return false;
-            }
-            let n = self.layout.state.n;
-            if self.terminal.position {
-                for t in 0..3 {
-                    for j in 0..n {
-                        values[e] = self.kin.jacobian[(t, j)];
-                        e += 1;
-                    }
-                }
             }
             if self.terminal.orientation {
                 let jw = self.kin.jacobian.fixed_rows::<3>(3);
@@ -515,15 +445,11 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                     &jw,
                     &mut self.eo_jac,
                 );
-                for t in 0..3 {
-                    for j in 0..n {
-                        values[e] = self.eo_jac[(t, j)];
-                        e += 1;
-                    }
-                }
             }
         }
-        debug_assert_eq!(e, values.len());
+        let mut sink = Values { values, e: 0 };
+        self.jacobian_entries(&mut sink);
+        debug_assert_eq!(sink.e, sink.values.len());
         true
     }
 
@@ -532,48 +458,13 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
     }
 
     fn hessian_nnz(&self) -> usize {
-        let l = &self.layout;
-        let nz = l.nx() + l.nu();
-        let n = l.state.n;
-        l.intervals * nz * (nz + 1) / 2
-            + l.intervals.saturating_sub(1) * l.nu()
-            + if l.terminal_rows > 0 {
-                n * (n + 1) / 2
-            } else {
-                0
-            }
+        let mut count = Count(0);
+        self.hessian_entries(0.0, &mut count);
+        count.0
     }
 
     fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
-        let l = &self.layout;
-        let nz = l.nx() + l.nu();
-        let mut e = 0;
-        let mut push = |r: usize, c: usize| {
-            rows[e] = r;
-            cols[e] = c;
-            e += 1;
-        };
-        for k in 0..l.intervals {
-            let o = l.x(k);
-            for r in 0..nz {
-                for c in 0..=r {
-                    push(o + r, o + c);
-                }
-            }
-            if k >= 1 {
-                for j in 0..l.nu() {
-                    push(l.u(k) + j, l.u(k - 1) + j);
-                }
-            }
-        }
-        if l.terminal_rows > 0 {
-            let o = l.x(l.intervals);
-            for r in 0..l.state.n {
-                for c in 0..=r {
-                    push(o + r, o + c);
-                }
-            }
-        }
+        self.hessian_entries(0.0, &mut Structure { rows, cols, e: 0 });
     }
 
     fn hessian_values(
@@ -590,47 +481,25 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         }
         let l = &self.layout;
         let (nx, nu, n_int) = (l.nx(), l.nu(), l.intervals);
-        let nz = nx + nu;
         let o = &self.objective;
-        let mut e = 0;
         for k in 0..n_int {
-            self.stage_h.fill(0.0);
+            let h = &mut self.stage_h[k];
+            h.fill(0.0);
             let xk = &x[l.x(k)..l.x(k) + nx];
             let uk = &x[l.u(k)..l.u(k) + nu];
             let lk = &lambda[l.defect_row(k)..l.defect_row(k) + nx];
-            if self.curved_model
-                && !stage_hessian(
-                    &self.model,
-                    self.rk4.step,
-                    self.rk4.substeps,
-                    &mut self.hess_ws,
-                    xk,
-                    uk,
-                    lk,
-                    &mut self.stage_h,
-                )
+            if !self
+                .rk4
+                .step_hessian(&self.model, &mut self.hess_ws, xk, uk, lk, h)
             {
                 return false;
             }
             for i in 0..nx {
-                self.stage_h[(i, i)] += obj_factor * 2.0 * o.q[i];
+                h[(i, i)] += obj_factor * 2.0 * o.q[i];
             }
             let increments = usize::from(k >= 1) + usize::from(k + 1 < n_int);
             for j in 0..nu {
-                self.stage_h[(nx + j, nx + j)] +=
-                    obj_factor * 2.0 * (o.r[j] + o.rho * increments as f64);
-            }
-            for r in 0..nz {
-                for c in 0..=r {
-                    values[e] = self.stage_h[(r, c)];
-                    e += 1;
-                }
-            }
-            if k >= 1 {
-                for _ in 0..nu {
-                    values[e] = -2.0 * obj_factor * o.rho;
-                    e += 1;
-                }
+                h[(nx + j, nx + j)] += obj_factor * 2.0 * (o.r[j] + o.rho * increments as f64);
             }
         }
         if l.terminal_rows > 0 {
@@ -657,48 +526,92 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                 &lo,
                 &mut self.terminal_h,
             );
-            let n = self.layout.state.n;
-            for r in 0..n {
-                for c in 0..=r {
-                    values[e] = self.terminal_h[(r, c)];
-                    e += 1;
-                }
-            }
         }
-        debug_assert_eq!(e, values.len());
+        let mut sink = Values { values, e: 0 };
+        self.hessian_entries(obj_factor, &mut sink);
+        debug_assert_eq!(sink.e, sink.values.len());
         true
     }
 }
 
-/// ∇²_q [λ_pᵀ p(q) + λ_oᵀ e_O(q)] from the Jacobian alone.
-///
-/// With w_i = J_ω[:, i] (zero for prismatic joints) and v_i = J_v[:, i], joints
-/// ordered base to tip, a joint m ≤ M moves everything downstream of it, so
-/// ∂²p/∂q_m∂q_M = w_m × v_M and ∂²r_c/∂q_m∂q_M = w_m × (w_M × r_c) for each column
-/// r_c of R; with e_O = ½ Σ_c r_{f,c} × r_c, λ_o·∂²e_O = ½ Σ_c (λ_o × r_{f,c})·∂²r_c.
-pub(crate) fn terminal_hessian(
-    kin: &FrameKinematics,
-    r_target: &nalgebra::Matrix3<f64>,
-    lambda_p: &nalgebra::Vector3<f64>,
-    lambda_o: &nalgebra::Vector3<f64>,
-    out: &mut DMatrix<f64>,
-) {
-    let n = out.nrows();
-    let a: [nalgebra::Vector3<f64>; 3] =
-        std::array::from_fn(|c| 0.5 * lambda_o.cross(&r_target.column(c).into_owned()));
-    for big in 0..n {
-        let w_big = kin.jacobian.fixed_view::<3, 1>(3, big).into_owned();
-        let v_big = kin.jacobian.fixed_view::<3, 1>(0, big).into_owned();
-        let wr: [nalgebra::Vector3<f64>; 3] =
-            std::array::from_fn(|c| w_big.cross(&kin.rotation.column(c).into_owned()));
-        for small in 0..=big {
-            let w_small = kin.jacobian.fixed_view::<3, 1>(3, small).into_owned();
-            let mut h = lambda_p.dot(&w_small.cross(&v_big));
-            for c in 0..3 {
-                h += a[c].dot(&w_small.cross(&wr[c]));
+impl<D: Dynamics> OcpNlp<D> {
+    /// Every Jacobian entry, stage by stage: the jerk rows u_k − u_{k−1}, the
+    /// defect rows F(x_k, u_k) − x_{k+1} (stage pattern, then −I), and the
+    /// terminal rows over q_N (position, then orientation). Values read the
+    /// sensitivities, the frame Jacobian and ∂e_O/∂q at the current point.
+    fn jacobian_entries(&self, sink: &mut impl Sink) {
+        let l = &self.layout;
+        let (nx, nu) = (l.nx(), l.nu());
+        for k in 0..l.intervals {
+            if k >= 1 {
+                let r = l.jerk_row(k);
+                for j in 0..nu {
+                    sink.put(r + j, l.u(k - 1) + j, || -1.0);
+                    sink.put(r + j, l.u(k) + j, || 1.0);
+                }
             }
-            out[(big, small)] = h;
-            out[(small, big)] = h;
+            let r = l.defect_row(k);
+            let (dx, du) = (&self.dfdx[k], &self.dfdu[k]);
+            for &(i, c) in &self.stage_pattern {
+                if c < nx {
+                    sink.put(r + i, l.x(k) + c, || dx[(i, c)]);
+                } else {
+                    sink.put(r + i, l.u(k) + c - nx, || du[(i, c - nx)]);
+                }
+            }
+            for i in 0..nx {
+                sink.put(r + i, l.x(k + 1) + i, || -1.0);
+            }
+        }
+        if l.terminal_rows > 0 {
+            let (xn, n) = (l.x(l.intervals), l.state.n);
+            let mut r = l.terminal_row();
+            if self.terminal.position {
+                for t in 0..3 {
+                    for j in 0..n {
+                        sink.put(r + t, xn + j, || self.kin.jacobian[(t, j)]);
+                    }
+                }
+                r += 3;
+            }
+            if self.terminal.orientation {
+                for t in 0..3 {
+                    for j in 0..n {
+                        sink.put(r + t, xn + j, || self.eo_jac[(t, j)]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Every entry of the lower triangle of ∇²L, stage by stage: the dense stage
+    /// block over z_k = (x_k, u_k) (RK4 curvature and the objective's diagonal),
+    /// the coupling −2σρ of u_k and u_{k−1}, and the terminal block over q_N.
+    /// `obj_factor` is σ (only read by the values).
+    fn hessian_entries(&self, obj_factor: f64, sink: &mut impl Sink) {
+        let l = &self.layout;
+        let nz = l.nx() + l.nu();
+        let rho = self.objective.rho;
+        for k in 0..l.intervals {
+            let (o, h) = (l.x(k), &self.stage_h[k]);
+            for r in 0..nz {
+                for c in 0..=r {
+                    sink.put(o + r, o + c, || h[(r, c)]);
+                }
+            }
+            if k >= 1 {
+                for j in 0..l.nu() {
+                    sink.put(l.u(k) + j, l.u(k - 1) + j, || -2.0 * obj_factor * rho);
+                }
+            }
+        }
+        if l.terminal_rows > 0 {
+            let o = l.x(l.intervals);
+            for r in 0..l.state.n {
+                for c in 0..=r {
+                    sink.put(o + r, o + c, || self.terminal_h[(r, c)]);
+                }
+            }
         }
     }
 }

@@ -1,0 +1,254 @@
+//! Exact first-order sensitivities ∂F/∂x, ∂F/∂u of the RK4 step and their
+//! structural non-zeros (the recursion of the module docs).
+
+use super::propagate::{Lane, RowPattern, Stage, finish_substep, lanes, simd_available};
+use super::{Rk4, rk4};
+use crate::model::{Dynamics, JacobianPattern};
+use nalgebra::DMatrix;
+
+/// Scratch memory for [`Rk4`] with a model (allocated once).
+pub struct Rk4Workspace<W> {
+    /// The model's own workspace.
+    pub model: W,
+    nx: usize,
+    nu: usize,
+    /// State at the start of the current substep.
+    pub(super) x: Vec<f64>,
+    /// Stage state X_i.
+    pub(super) xs: Vec<f64>,
+    /// Stage derivative k_i.
+    pub(super) k: Vec<f64>,
+    /// Σ 6b_i k_i.
+    pub(super) acc: Vec<f64>,
+    /// ∂f/∂x, ∂f/∂u at the stage.
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    /// Row-major nx×(nx+nu) sensitivities in lanes (rows padded with zeros):
+    /// substep start, stage state (current and next), Σ 6b_i ∂k_i, ∂k_i.
+    s: Vec<Lane>,
+    ds: Vec<Lane>,
+    ds_next: Vec<Lane>,
+    dacc: Vec<Lane>,
+    dk: Vec<Lane>,
+    a_pattern: RowPattern,
+    b_pattern: RowPattern,
+    /// AVX2 + FMA available (detected once).
+    simd: bool,
+}
+
+impl<W> Rk4Workspace<W> {
+    pub(super) fn check(&self, x: usize, u: usize, out: usize) {
+        assert!(
+            x == self.nx && out == self.nx && u == self.nu,
+            "Rk4: x ({x}), u ({u}), x_next ({out}) do not match the model (nx = {}, nu = {}); \
+             build the workspace with the same model",
+            self.nx,
+            self.nu
+        );
+    }
+}
+
+/// What the forward pass hands to a recorder at every stage j = 4m + i:
+/// the stage state X_i, A_i = ∂f/∂x there, and ∂X_i as lanes
+/// (entry (r, c) at `[r * lanes + c / 4][c % 4]`).
+pub(super) struct StageRecord<'a> {
+    pub j: usize,
+    pub state: &'a [f64],
+    pub dfdx: &'a DMatrix<f64>,
+    pub sensitivity: &'a [Lane],
+    pub lanes: usize,
+}
+
+impl Rk4 {
+    /// Scratch memory for `model`.
+    pub fn workspace<D: Dynamics>(&self, model: &D) -> Rk4Workspace<D::Workspace> {
+        let (nx, nu) = (model.nx(), model.nu());
+        let pattern = model.jacobian_pattern();
+        let sens = vec![[0.0; 4]; nx * lanes(nx, nu)];
+        Rk4Workspace {
+            model: model.new_workspace(),
+            nx,
+            nu,
+            x: vec![0.0; nx],
+            xs: vec![0.0; nx],
+            k: vec![0.0; nx],
+            acc: vec![0.0; nx],
+            a: DMatrix::zeros(nx, nx),
+            b: DMatrix::zeros(nx, nu),
+            s: sens.clone(),
+            ds: sens.clone(),
+            ds_next: sens.clone(),
+            dacc: sens,
+            dk: vec![[0.0; 4]; nx * lanes(nx, nu)],
+            a_pattern: RowPattern::new(nx, nx, &pattern.dfdx),
+            b_pattern: RowPattern::new(nx, nu, &pattern.dfdu),
+            simd: simd_available(),
+        }
+    }
+
+    /// x⁺ = F(x, u) and ∂F/∂x (nx×nx), ∂F/∂u (nx×nu), pre-sized by the caller.
+    ///
+    /// # Panics
+    /// If the lengths or matrix sizes do not match the model the workspace was
+    /// built for.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with_sensitivities<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        x: &[f64],
+        u: &[f64],
+        x_next: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+    ) {
+        ws.check(x.len(), u.len(), x_next.len());
+        let (nx, nu) = (ws.nx, ws.nu);
+        assert!(
+            dfdx.shape() == (nx, nx) && dfdu.shape() == (nx, nu),
+            "Rk4: sensitivity matrices are {:?} and {:?}, expected ({nx}, {nx}) and ({nx}, {nu})",
+            dfdx.shape(),
+            dfdu.shape()
+        );
+        self.propagate(model, ws, x, u, |_| {});
+        x_next.copy_from_slice(&ws.x);
+        // Row-major S → column-major outputs.
+        let wl = lanes(nx, nu);
+        let entry = |r: usize, c: usize| ws.s[r * wl + c / 4][c % 4];
+        for (c, col) in dfdx.as_mut_slice().chunks_exact_mut(nx).enumerate() {
+            col.iter_mut()
+                .enumerate()
+                .for_each(|(r, v)| *v = entry(r, c));
+        }
+        for (c, col) in dfdu.as_mut_slice().chunks_exact_mut(nx).enumerate() {
+            col.iter_mut()
+                .enumerate()
+                .for_each(|(r, v)| *v = entry(r, nx + c));
+        }
+    }
+
+    /// The forward pass: F(x, u) into `ws.x` and S = ∂F/∂(x, u) into `ws.s`,
+    /// handing every stage to `record` (lengths checked by the caller).
+    pub(super) fn propagate<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        x: &[f64],
+        u: &[f64],
+        mut record: impl FnMut(StageRecord<'_>),
+    ) {
+        let Rk4Workspace {
+            model: mws,
+            nx,
+            nu,
+            x: state,
+            xs,
+            k,
+            acc,
+            a,
+            b,
+            s,
+            ds,
+            ds_next,
+            dacc,
+            dk,
+            a_pattern,
+            b_pattern,
+            simd,
+        } = ws;
+        let (nx, wl, simd) = (*nx, lanes(*nx, *nu), *simd);
+        let delta = self.substep_length();
+        state.copy_from_slice(x);
+        s.fill([0.0; 4]);
+        for i in 0..nx {
+            s[i * wl + i / 4][i % 4] = 1.0;
+        }
+        for substep in 0..self.substeps {
+            rk4::substep(delta, state, xs, k, acc, |stage, xs, k| {
+                model.eval_with_jacobians(mws, xs, u, k, a, b);
+                let src: &[Lane] = if stage == 0 { &s[..] } else { &ds[..] };
+                record(StageRecord {
+                    j: 4 * substep + stage,
+                    state: xs,
+                    dfdx: a,
+                    sensitivity: src,
+                    lanes: wl,
+                });
+                Stage {
+                    nx,
+                    a_pattern: &*a_pattern,
+                    b_pattern: &*b_pattern,
+                    a_values: a.as_slice(),
+                    b_values: b.as_slice(),
+                    src,
+                    s: &s[..],
+                    ds_next: &mut ds_next[..],
+                    dacc: &mut dacc[..],
+                    dk: &mut dk[..],
+                    stage,
+                    b: rk4::WEIGHTS[stage],
+                    next_c: if stage < 3 {
+                        rk4::NODES[stage + 1] * delta
+                    } else {
+                        0.0
+                    },
+                    identity: substep == 0 && stage == 0,
+                }
+                .run(simd);
+                std::mem::swap(ds, ds_next);
+            });
+            finish_substep(s, delta / 6.0, dacc, simd);
+        }
+    }
+
+    /// Structural non-zeros (row, column) of [∂F/∂x | ∂F/∂u] (columns nx.. are
+    /// u), row by row, for a model with nx states, nu inputs and Jacobian
+    /// `pattern`: the recursion of the sensitivities on booleans, so an entry
+    /// outside it is zero at every (x, u).
+    pub fn step_pattern(
+        &self,
+        nx: usize,
+        nu: usize,
+        pattern: &JacobianPattern,
+    ) -> Vec<(usize, usize)> {
+        let nz = nx + nu;
+        let a = RowPattern::new(nx, nx, &pattern.dfdx);
+        let b = RowPattern::new(nx, nu, &pattern.dfdu);
+        // Row-major nx×nz boolean matrices.
+        let mut s = vec![false; nx * nz];
+        for i in 0..nx {
+            s[i * nz + i] = true;
+        }
+        let (mut dx, mut dk, mut dacc) = (s.clone(), vec![false; nx * nz], vec![false; nx * nz]);
+        for _ in 0..self.substeps {
+            dx.copy_from_slice(&s);
+            dacc.fill(false);
+            for _ in 0..4 {
+                // ∂k = A ∂X + [0 | B]
+                dk.fill(false);
+                for r in 0..nx {
+                    for &col in a.row(r) {
+                        for c in 0..nz {
+                            dk[r * nz + c] |= dx[col * nz + c];
+                        }
+                    }
+                    for &col in b.row(r) {
+                        dk[r * nz + nx + col] = true;
+                    }
+                }
+                // ∂X_{i+1} = S + c δ ∂k_i, Σ b_i ∂k_i
+                for e in 0..nx * nz {
+                    dx[e] = s[e] | dk[e];
+                    dacc[e] |= dk[e];
+                }
+            }
+            for e in 0..nx * nz {
+                s[e] |= dacc[e];
+            }
+        }
+        (0..nx * nz)
+            .filter(|&e| s[e])
+            .map(|e| (e / nz, e % nz))
+            .collect()
+    }
+}
