@@ -14,6 +14,7 @@ use super::{
     DecrementOptions, EstimationError, FrankaLog, WrenchComponent, estimate_decrement,
     estimate_wrenches,
 };
+use crate::integrator::Rk4;
 use crate::kinematics::{Chain, FrameKinematics};
 use crate::model::{BeamAcceleration, BeamParams, FrameMotion, ModelError, Pendulum};
 use serde::Serialize;
@@ -187,22 +188,25 @@ fn drive(
     let mut theta = vec![0.0; samples];
     let (mut th, mut w) = (pendulum.equilibrium(&m0.rotation)?, 0.0);
     theta[0] = th;
+    // One RK4 step per sample; stage times 0, dt/2, dt/2, dt pick the frame's
+    // motion at the sample, halfway and at the next sample.
+    let rk4 = Rk4::new(dt, 1)?;
     for k in 0..samples - 1 {
         let mh = at(k, true)?;
         let m1 = at(k + 1, false)?;
-        let f = |t: f64, v: f64, m: &FrameMotion| pendulum.theta_ddot(t, v, m);
-        let (k1t, k1v) = (w, f(th, w, &m0));
-        let (k2t, k2v) = (
-            w + 0.5 * dt * k1v,
-            f(th + 0.5 * dt * k1t, w + 0.5 * dt * k1v, &mh),
-        );
-        let (k3t, k3v) = (
-            w + 0.5 * dt * k2v,
-            f(th + 0.5 * dt * k2t, w + 0.5 * dt * k2v, &mh),
-        );
-        let (k4t, k4v) = (w + dt * k3v, f(th + dt * k3t, w + dt * k3v, &m1));
-        th += dt / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
-        w += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        let mut state = [th, w];
+        rk4.step_ode(&mut state, |tau, x, xdot| {
+            let m = if tau == 0.0 {
+                &m0
+            } else if tau < dt {
+                &mh
+            } else {
+                &m1
+            };
+            xdot[0] = x[1];
+            xdot[1] = pendulum.theta_ddot(x[0], x[1], m);
+        });
+        [th, w] = state;
         if !(th.is_finite() && w.is_finite()) {
             return Err(ModelError::Diverged {
                 time: k as f64 * dt,
