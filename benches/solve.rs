@@ -2,10 +2,13 @@
 //! and aOCP, both Hessian modes, and the naive setup: the same NLP with its
 //! Jacobian by finite differences over the whole variable vector and L-BFGS.
 
+#[path = "common/naive.rs"]
+mod naive;
+
 use beam_handling::ocp::{HessianMode, OcpSettings, PaperTask, PlanModel, Planner};
-use beam_handling::solver::finite_difference::FiniteDifferenceJacobian;
 use beam_handling::solver::ipopt::IpoptSolver;
 use criterion::{Criterion, criterion_group, criterion_main};
+use naive::FiniteDifferenceJacobian;
 use std::time::Duration;
 
 fn plans(c: &mut Criterion) {

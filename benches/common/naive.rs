@@ -1,12 +1,13 @@
-//! A deliberately naive NLP wrapper: the constraint Jacobian by central finite
-//! differences over the whole variable vector (two full constraint evaluations
-//! per variable), as a setup without analytic derivatives would do. It exists to
-//! measure what the analytic sparse derivatives buy (see `benches/solve.rs`).
+//! The benches' naive baseline (not part of the library): an NLP wrapper whose
+//! constraint Jacobian is central finite differences over the whole variable
+//! vector (two full constraint evaluations per variable), as a setup without
+//! analytic derivatives would do. `benches/solve.rs` uses it to measure what the
+//! analytic sparse derivatives buy.
 
 // Index loops mirror the maths (stages, rows, columns of several arrays at once).
 #![allow(clippy::needless_range_loop)]
 
-use super::Nlp;
+use beam_handling::solver::Nlp;
 
 /// Wraps an [`Nlp`] and replaces its Jacobian values by central differences
 /// (step ε^⅓·max(1, |x_i|)); the sparsity structure is the inner one.
@@ -42,11 +43,6 @@ impl<N: Nlp> FiniteDifferenceJacobian<N> {
             g1: vec![0.0; m],
             xp: vec![0.0; n],
         }
-    }
-
-    /// The wrapped NLP.
-    pub fn into_inner(self) -> N {
-        self.inner
     }
 }
 

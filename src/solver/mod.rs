@@ -2,11 +2,10 @@
 //!
 //! min f(x) s.t. g_l ≤ g(x) ≤ g_u, x_l ≤ x ≤ x_u.
 //!
-//! CONTRACT: the [`Nlp`] trait is what the OCP builder implements.
+//! A problem implements [`Nlp`] (the OCP's [`crate::ocp::OcpNlp`] does);
 //! [`ipopt::IpoptSolver`] solves any [`Nlp`].
 
 mod error;
-pub mod finite_difference;
 pub mod ipopt;
 
 pub use error::SolverError;
