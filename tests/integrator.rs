@@ -113,6 +113,78 @@ impl Dynamics for Nonlinear {
             u[0],
         ]));
     }
+    fn hessian_contraction(
+        &self,
+        _: &mut (),
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        // z = (x0, x1, x2, u0, u1).
+        out.fill(0.0);
+        let mut add = |r: usize, c: usize, v: f64| {
+            out[(r, c)] += v;
+            if r != c {
+                out[(c, r)] += v;
+            }
+        };
+        add(1, 2, -w[0] * x[2].sin());
+        add(2, 2, -w[0] * x[1] * x[2].cos());
+        add(0, 0, w[1] * x[0].sin() * u[1]);
+        add(0, 4, -w[1] * x[0].cos());
+        add(2, 2, 2.0 * w[1]);
+        add(0, 1, w[2]);
+        add(3, 4, w[2]);
+        true
+    }
+}
+
+/// A cascade x0' = x1, x1' = x2, x2' = u0 and a decoupled x3' = −x3 + u1: the
+/// RK4 step couples x0 to x2 and u0 only through several stages.
+struct Cascade;
+
+impl Dynamics for Cascade {
+    type Workspace = ();
+    fn nx(&self) -> usize {
+        4
+    }
+    fn nu(&self) -> usize {
+        2
+    }
+    fn dof(&self) -> usize {
+        1
+    }
+    fn new_workspace(&self) {}
+    fn eval(&self, _: &mut (), x: &[f64], u: &[f64], f: &mut [f64]) {
+        f.copy_from_slice(&[x[1], x[2], u[0], -x[3] + u[1]]);
+    }
+    fn eval_with_jacobians(
+        &self,
+        ws: &mut (),
+        x: &[f64],
+        u: &[f64],
+        f: &mut [f64],
+        a: &mut DMatrix<f64>,
+        b: &mut DMatrix<f64>,
+    ) {
+        self.eval(ws, x, u, f);
+        a.fill(0.0);
+        b.fill(0.0);
+        let p = self.jacobian_pattern();
+        for &(r, c) in &p.dfdx {
+            a[(r, c)] = if r == 3 { -1.0 } else { 1.0 };
+        }
+        for &(r, c) in &p.dfdu {
+            b[(r, c)] = 1.0;
+        }
+    }
+    fn jacobian_pattern(&self) -> JacobianPattern {
+        JacobianPattern {
+            dfdx: vec![(0, 1), (1, 2), (3, 3)],
+            dfdu: vec![(2, 0), (3, 1)],
+        }
+    }
 }
 
 /// The same model with a declared sparsity pattern (the zeros of `Nonlinear`).
@@ -372,4 +444,194 @@ fn invalid_integrators_are_rejected() {
     assert!(Rk4::new(0.01, 0).is_err());
     let rk = Rk4::new(0.01, 2).unwrap();
     assert_eq!((rk.step, rk.substeps), (0.01, 2));
+}
+
+/// Non-zeros (row, column) of [fx | fu] at (x, u).
+fn nonzeros<D: Dynamics>(model: &D, rk: Rk4, x: &[f64], u: &[f64]) -> Vec<(usize, usize)> {
+    let (nx, nu) = (model.nx(), model.nu());
+    let mut ws = rk.workspace(model);
+    let mut next = vec![0.0; nx];
+    let mut fx = DMatrix::zeros(nx, nx);
+    let mut fu = DMatrix::zeros(nx, nu);
+    rk.step_with_sensitivities(model, &mut ws, x, u, &mut next, &mut fx, &mut fu);
+    let mut out = Vec::new();
+    for r in 0..nx {
+        for c in 0..nx + nu {
+            let v = if c < nx { fx[(r, c)] } else { fu[(r, c - nx)] };
+            if v != 0.0 {
+                out.push((r, c));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn step_pattern_is_the_structure_of_the_sensitivities() {
+    let rk = Rk4::new(0.02, 2).unwrap();
+    // Cascade: x0 reaches x2 and u0 through three stages; x3 is decoupled.
+    let cascade = rk.step_pattern(4, 2, &Cascade.jacobian_pattern());
+    let expected = vec![
+        (0, 0),
+        (0, 1),
+        (0, 2),
+        (0, 4),
+        (1, 1),
+        (1, 2),
+        (1, 4),
+        (2, 2),
+        (2, 4),
+        (3, 3),
+        (3, 5),
+    ];
+    assert_eq!(cascade, expected);
+    assert_eq!(
+        nonzeros(&Cascade, rk, &[0.1, 0.2, 0.3, 0.4], &[1.0, 2.0]),
+        expected
+    );
+    // Rigid arm: q_i on q_i, q̇_i, u_i; q̇_i on q̇_i, u_i.
+    let arm = RigidArm { n: 3 };
+    let pattern = rk.step_pattern(6, 3, &arm.jacobian_pattern());
+    let mut expected = Vec::new();
+    for i in 0..3 {
+        expected.extend([(i, i), (i, 3 + i), (i, 6 + i)]);
+    }
+    for i in 0..3 {
+        expected.extend([(3 + i, 3 + i), (3 + i, 6 + i)]);
+    }
+    expected.sort_unstable();
+    assert_eq!(pattern, expected);
+    let (x, u) = ([0.1, -0.2, 0.3, 1.0, -2.0, 0.5], [4.0, -3.0, 10.0]);
+    assert_eq!(nonzeros(&arm, rk, &x, &u), expected);
+    // The declared sparse model: the coupling makes the step dense, as the
+    // default (dense) declaration says.
+    let dense: Vec<_> = (0..3).flat_map(|r| (0..5).map(move |c| (r, c))).collect();
+    assert_eq!(
+        rk.step_pattern(3, 2, &SparseNonlinear.jacobian_pattern()),
+        dense
+    );
+    assert_eq!(rk.step_pattern(3, 2, &Nonlinear.jacobian_pattern()), dense);
+    assert_eq!(
+        nonzeros(&Nonlinear, rk, &[0.3, -0.1, 0.7], &[0.4, -1.2]),
+        dense
+    );
+}
+
+/// ∇_z(λᵀF) = [∂F/∂x | ∂F/∂u]ᵀ λ.
+fn adjoint_gradient<D: Dynamics>(model: &D, rk: Rk4, z: &[f64], lambda: &[f64]) -> Vec<f64> {
+    let (nx, nu) = (model.nx(), model.nu());
+    let mut ws = rk.workspace(model);
+    let mut next = vec![0.0; nx];
+    let mut fx = DMatrix::zeros(nx, nx);
+    let mut fu = DMatrix::zeros(nx, nu);
+    rk.step_with_sensitivities(
+        model,
+        &mut ws,
+        &z[..nx],
+        &z[nx..],
+        &mut next,
+        &mut fx,
+        &mut fu,
+    );
+    (0..nx + nu)
+        .map(|c| {
+            (0..nx)
+                .map(|r| lambda[r] * if c < nx { fx[(r, c)] } else { fu[(r, c - nx)] })
+                .sum()
+        })
+        .collect()
+}
+
+#[test]
+fn step_hessian_matches_finite_differences_of_the_adjoint_gradient() {
+    let z = [0.3, -0.1, 0.7, 0.4, -1.2];
+    let lambda = [0.8, -1.3, 0.5];
+    for rk in [
+        Rk4::new(0.05, 1).unwrap(),
+        Rk4::new(0.1, 3).unwrap(),
+        Rk4::new(0.3, 2).unwrap(),
+    ] {
+        let mut ws = rk.hessian_workspace(&Nonlinear);
+        // Added to `out`: start from the identity and subtract it afterwards.
+        let mut h = DMatrix::identity(5, 5);
+        assert!(rk.step_hessian(&Nonlinear, &mut ws, &z[..3], &z[3..], &lambda, &mut h));
+        h -= DMatrix::identity(5, 5);
+        assert_relative_eq!(h, h.transpose(), epsilon = 1e-14);
+        let eps = 1e-6;
+        let mut worst: f64 = 0.0;
+        for c in 0..5 {
+            let (mut zp, mut zm) = (z, z);
+            zp[c] += eps;
+            zm[c] -= eps;
+            let gp = adjoint_gradient(&Nonlinear, rk, &zp, &lambda);
+            let gm = adjoint_gradient(&Nonlinear, rk, &zm, &lambda);
+            for r in 0..5 {
+                let fd = (gp[r] - gm[r]) / (2.0 * eps);
+                let err = (fd - h[(r, c)]).abs() / (1.0 + fd.abs());
+                worst = worst.max(err);
+                assert!(
+                    err < 1e-7,
+                    "entry ({r}, {c}): analytic {}, FD {fd}",
+                    h[(r, c)]
+                );
+            }
+        }
+        println!(
+            "h={} M={}: max rel FD error of the step Hessian {worst:.2e}",
+            rk.step, rk.substeps
+        );
+    }
+    // A model without second derivatives says so.
+    let rk = Rk4::new(0.01, 2).unwrap();
+    let o = Oscillator {
+        omega: 6.0,
+        zeta: 0.05,
+    };
+    let mut ws = rk.hessian_workspace(&o);
+    let mut h = DMatrix::zeros(3, 3);
+    assert!(!rk.step_hessian(&o, &mut ws, &[0.1, 0.2], &[1.0], &[1.0, 1.0], &mut h));
+}
+
+#[test]
+fn step_hessian_does_not_allocate() {
+    let rk = Rk4::new(0.01, 2).unwrap();
+    let mut ws = rk.hessian_workspace(&Nonlinear);
+    let mut h = DMatrix::zeros(5, 5);
+    let before = allocations();
+    for _ in 0..10 {
+        assert!(rk.step_hessian(
+            &Nonlinear,
+            &mut ws,
+            &[0.3, -0.1, 0.7],
+            &[0.4, -1.2],
+            &[1.0, 2.0, 3.0],
+            &mut h
+        ));
+    }
+    assert_eq!(allocations(), before, "step_hessian allocated");
+}
+
+#[test]
+fn ode_step_is_the_model_step_and_sees_the_stage_times() {
+    // Time-invariant: the same arithmetic as the model step, bit for bit.
+    let o = Oscillator {
+        omega: 18.6,
+        zeta: 0.005,
+    };
+    let rk = Rk4::new(0.01, 3).unwrap();
+    let mut ws = rk.workspace(&o);
+    let mut next = [0.0; 2];
+    rk.step(&o, &mut ws, &[0.01, -0.3], &[2.0], &mut next);
+    let mut x = [0.01, -0.3];
+    rk.step_ode(&mut x, |_, x, xdot| {
+        let mut ws = ();
+        o.eval(&mut ws, x, &[2.0], xdot)
+    });
+    assert_eq!(x, next);
+    // ẋ = τ²: RK4 integrates cubics in time exactly, so x(h) = h³/3 checks the
+    // stage times τ = (m + c_i)δ of every substep.
+    let rk = Rk4::new(0.3, 3).unwrap();
+    let mut x = [0.0];
+    rk.step_ode(&mut x, |tau, _, xdot| xdot[0] = tau * tau);
+    assert_relative_eq!(x[0], 0.3f64.powi(3) / 3.0, max_relative = 1e-14);
 }
