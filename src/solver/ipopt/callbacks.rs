@@ -70,6 +70,25 @@ fn guarded(
     }
 }
 
+/// [`guarded`] for the callbacks that fill an output array: `fill` writes
+/// `out` (false: the NLP could not evaluate at x), then every entry must be
+/// finite.
+fn guarded_fill(
+    time: &mut Duration,
+    error: &mut Option<SolverError>,
+    name: &'static str,
+    out: &mut [f64],
+    fill: impl FnOnce(&mut [f64]) -> bool,
+) -> Bool {
+    guarded(time, error, name, || {
+        if !fill(out) {
+            return Ok(false);
+        }
+        check_finite(name, out)?;
+        Ok(true)
+    })
+}
+
 /// # Safety
 /// `user_data` is the `Context<N>` passed to `IpoptSolve`, alive and not
 /// otherwise borrowed for the duration of the callback.
@@ -168,13 +187,13 @@ pub(super) unsafe extern "C" fn eval_grad_f<N: Nlp + ?Sized>(
         return to_bool(false);
     };
     let nlp = &mut *ctx.nlp;
-    guarded(&mut ctx.callback_time, &mut ctx.error, "gradient", || {
-        if !nlp.gradient(x, from_bool(new_x), grad) {
-            return Ok(false);
-        }
-        check_finite("gradient", grad)?;
-        Ok(true)
-    })
+    guarded_fill(
+        &mut ctx.callback_time,
+        &mut ctx.error,
+        "gradient",
+        grad,
+        |grad| nlp.gradient(x, from_bool(new_x), grad),
+    )
 }
 
 pub(super) unsafe extern "C" fn eval_g<N: Nlp + ?Sized>(
@@ -192,17 +211,12 @@ pub(super) unsafe extern "C" fn eval_g<N: Nlp + ?Sized>(
         return to_bool(false);
     };
     let nlp = &mut *ctx.nlp;
-    guarded(
+    guarded_fill(
         &mut ctx.callback_time,
         &mut ctx.error,
         "constraints",
-        || {
-            if !nlp.constraints(x, from_bool(new_x), g) {
-                return Ok(false);
-            }
-            check_finite("constraints", g)?;
-            Ok(true)
-        },
+        g,
+        |g| nlp.constraints(x, from_bool(new_x), g),
     )
 }
 
@@ -231,17 +245,12 @@ pub(super) unsafe extern "C" fn eval_jac_g<N: Nlp + ?Sized>(
         return to_bool(false);
     };
     let nlp = &mut *ctx.nlp;
-    guarded(
+    guarded_fill(
         &mut ctx.callback_time,
         &mut ctx.error,
         "jacobian_values",
-        || {
-            if !nlp.jacobian_values(x, from_bool(new_x), v) {
-                return Ok(false);
-            }
-            check_finite("jacobian_values", v)?;
-            Ok(true)
-        },
+        v,
+        |v| nlp.jacobian_values(x, from_bool(new_x), v),
     )
 }
 
@@ -279,23 +288,20 @@ pub(super) unsafe extern "C" fn eval_h<N: Nlp + ?Sized>(
         return to_bool(false);
     };
     let nlp = &mut *ctx.nlp;
-    guarded(
+    guarded_fill(
         &mut ctx.callback_time,
         &mut ctx.error,
         "hessian_values",
-        || {
-            if !nlp.hessian_values(
+        v,
+        |v| {
+            nlp.hessian_values(
                 x,
                 from_bool(new_x),
                 obj_factor,
                 lambda,
                 from_bool(new_lambda),
                 v,
-            ) {
-                return Ok(false);
-            }
-            check_finite("hessian_values", v)?;
-            Ok(true)
+            )
         },
     )
 }

@@ -122,29 +122,16 @@ impl OptionPlan {
         }
 
         let w = &o.warm_start;
-        let mut warm = vec![
-            str_entry("warm_start_init_point", "yes"),
-            entry(
-                "warm_start_bound_push",
-                Value::Num(positive("warm_start_bound_push", w.bound_push)?),
-            ),
-            entry(
-                "warm_start_bound_frac",
-                Value::Num(positive("warm_start_bound_frac", w.bound_frac)?),
-            ),
-            entry(
-                "warm_start_slack_bound_push",
-                Value::Num(positive("warm_start_slack_bound_push", w.slack_bound_push)?),
-            ),
-            entry(
-                "warm_start_slack_bound_frac",
-                Value::Num(positive("warm_start_slack_bound_frac", w.slack_bound_frac)?),
-            ),
-            entry(
-                "warm_start_mult_bound_push",
-                Value::Num(positive("warm_start_mult_bound_push", w.mult_bound_push)?),
-            ),
-        ];
+        let mut warm = vec![str_entry("warm_start_init_point", "yes")];
+        for (name, value) in [
+            ("warm_start_bound_push", w.bound_push),
+            ("warm_start_bound_frac", w.bound_frac),
+            ("warm_start_slack_bound_push", w.slack_bound_push),
+            ("warm_start_slack_bound_frac", w.slack_bound_frac),
+            ("warm_start_mult_bound_push", w.mult_bound_push),
+        ] {
+            warm.push(entry(name, Value::Num(positive(name, value)?)));
+        }
         if let Some(mu) = w.mu_init {
             warm.push(entry("mu_init", Value::Num(positive("mu_init", mu)?)));
         }
