@@ -2,8 +2,8 @@
 //! examples printed them), a user's own task reaching its target pose, and bad
 //! inputs failing with a message that names the value.
 
+use beam_handling::execution::JointTrajectory;
 use beam_handling::kinematics::{Chain, FrameKinematics};
-use beam_handling::trajectory::JointTrajectory;
 use nalgebra::{Matrix3, Vector3};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -4,8 +4,9 @@
 use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{HessianMode, InitialGuess, PaperTask};
+use beam_handling::ocp::{InitialGuess, PaperTask};
 use beam_handling::shaping::ShaperKind;
+use beam_handling::solver::ipopt::HessianApproximation;
 use clap::ValueEnum;
 
 /// One of the paper's tasks (Sec. V-C).
@@ -39,11 +40,11 @@ pub enum HessianArg {
     LimitedMemory,
 }
 
-impl From<HessianArg> for HessianMode {
+impl From<HessianArg> for HessianApproximation {
     fn from(h: HessianArg) -> Self {
         match h {
-            HessianArg::Exact => HessianMode::Exact,
-            HessianArg::LimitedMemory => HessianMode::LimitedMemory,
+            HessianArg::Exact => HessianApproximation::Exact,
+            HessianArg::LimitedMemory => HessianApproximation::LimitedMemory,
         }
     }
 }

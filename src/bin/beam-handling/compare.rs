@@ -35,10 +35,7 @@ pub struct CompareArgs {
 
 /// Run `compare`.
 pub fn run(a: &CompareArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings {
-        hessian: a.hessian.into(),
-        ..OcpSettings::default()
-    })?;
+    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian.into()))?;
     let paper = PaperTask::from(a.task);
     let task = paper.task(paper.travel_times()[0]);
     let mut options = CompareOptions::paper(paper);

@@ -101,7 +101,8 @@ from_layer!(
     beam_handling::kinematics::KinematicsError,
     beam_handling::model::ModelError,
     beam_handling::ocp::OcpError,
-    beam_handling::trajectory::TrajectoryError,
+    beam_handling::execution::TrajectoryError,
+    beam_handling::execution::ExecutionError,
     beam_handling::estimation::EstimationError,
     beam_handling::shaping::ShapingError,
     beam_handling::evaluation::EvaluationError

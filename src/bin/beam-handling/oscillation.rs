@@ -5,8 +5,8 @@
 
 use crate::args::{BeamArgs, FrameArgs, check_positive, check_vector};
 use crate::error::CliResult;
+use beam_handling::execution::{SimulationOptions, free_oscillation, simulate};
 use beam_handling::model::{BeamAcceleration, Pendulum, SetupModel};
-use beam_handling::simulation::{SimulationOptions, free_oscillation, simulate};
 use clap::Args;
 use nalgebra::DMatrix;
 

@@ -8,11 +8,13 @@
 use crate::args::{AccelerationArg, GuessArg, HessianArg, TaskArg, check_positive, check_vector};
 use crate::chains;
 use crate::error::{CliError, CliResult};
+use beam_handling::execution::{Execution, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Limits;
-use beam_handling::ocp::{OcpSettings, PaperTask, Plan, PlanModel, Planner, Target, Task};
+use beam_handling::ocp::{OcpSettings, Optimum, PaperTask, PlanModel, Planner, Target, Task};
 use clap::Args;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// Options of `plan`.
 #[derive(Debug, Args)]
@@ -96,20 +98,51 @@ struct TaskFile {
     travel_time: Option<f64>,
 }
 
+/// A converged optimum executed at 1 kHz on the planning model (arm + beam,
+/// also for --arm-only, whose residual vibration is the point of comparison).
+struct Outcome {
+    optimum: Optimum,
+    execution: Execution,
+    /// Wall time of the 1 kHz execution (simulation, residual, limit check), s.
+    execute_seconds: f64,
+    /// Wall time of planning and execution, s.
+    total_seconds: f64,
+}
+
 /// Run `plan`.
 pub fn run(a: &PlanArgs) -> CliResult {
     let planner = planner(a)?;
     let task = task(a, planner.chain().dof())?;
-    let plan = planner.plan(&task, model(a))?;
+    let outcome = plan_and_execute(&planner, &task, model(a))?;
     if let Some(dir) = &a.out {
-        write_files(&plan, &planner.settings().limits, dir)?;
+        write_files(&outcome, &planner.settings().limits, dir)?;
     }
     if a.json {
-        println!("{}", json(&plan));
+        println!("{}", json(&outcome));
     } else {
-        print_summary(a, &plan, task.travel_time);
+        print_summary(a, &outcome);
     }
     Ok(())
+}
+
+/// [`beam_handling::execution::plan_and_execute`] with the execution timed on
+/// its own: plan (fails unless Ipopt converged), execute on the beam model,
+/// and fail on a hardware-limit violation before anything is written.
+fn plan_and_execute(planner: &Planner, task: &Task, model: PlanModel) -> CliResult<Outcome> {
+    let start = Instant::now();
+    let optimum = planner.plan(task, model)?;
+    let executing = Instant::now();
+    let plant = Plant::Setup(planner.setup_model()?);
+    let limits = &planner.settings().limits;
+    let execution = execute(&optimum, &plant, limits, &SimulationOptions::default())?;
+    let execute_seconds = executing.elapsed().as_secs_f64();
+    execution.checked_trajectory()?;
+    Ok(Outcome {
+        optimum,
+        execution,
+        execute_seconds,
+        total_seconds: start.elapsed().as_secs_f64(),
+    })
 }
 
 fn model(a: &PlanArgs) -> PlanModel {
@@ -123,12 +156,10 @@ fn model(a: &PlanArgs) -> PlanModel {
 /// The planner of the options: the Panda, or --urdf with the Panda's
 /// acceleration and jerk limits.
 fn planner(a: &PlanArgs) -> CliResult<Planner> {
-    let mut settings = OcpSettings {
-        hessian: a.hessian.into(),
-        acceleration: a.acceleration.into(),
-        initial_guess: a.guess.into(),
-        ..OcpSettings::default()
-    };
+    let mut settings = OcpSettings::default()
+        .with_hessian(a.hessian.into())
+        .with_acceleration(a.acceleration.into())
+        .with_initial_guess(a.guess.into());
     settings.ipopt.print_level = a.print_level;
     Ok(match (&a.urdf, &a.frame) {
         (Some(path), Some(frame)) => {
@@ -219,69 +250,71 @@ fn custom_task(
     })
 }
 
-fn write_files(plan: &Plan, limits: &Limits, dir: &Path) -> CliResult {
+fn write_files(o: &Outcome, limits: &Limits, dir: &Path) -> CliResult {
     std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
         action: "create",
         path: dir.to_path_buf(),
         source,
     })?;
-    plan.trajectory
-        .write_velocity_csv(dir.join("velocity_reference_1khz.csv"), limits)?;
-    plan.trajectory
-        .write_state_csv(dir.join("trajectory_1khz.csv"), limits)?;
-    plan.write_solution_csv(dir.join("solution.csv"))?;
+    let trajectory = &o.execution.trajectory;
+    trajectory.write_velocity_csv(dir.join("velocity_reference_1khz.csv"), limits)?;
+    trajectory.write_state_csv(dir.join("trajectory_1khz.csv"), limits)?;
+    o.optimum.write_solution_csv(dir.join("solution.csv"))?;
     Ok(())
 }
 
-fn json(plan: &Plan) -> serde_json::Value {
+fn json(o: &Outcome) -> serde_json::Value {
+    let (stats, e) = (&o.optimum.stats, &o.execution);
     serde_json::json!({
-        "status": plan.status.ipopt_name(),
-        "iterations": plan.iterations,
-        "build_seconds": plan.timings.build,
-        "solve_seconds": plan.timings.solve,
-        "total_seconds": plan.timings.total,
-        "objective": plan.objective,
-        "max_constraint_violation": plan.max_constraint_violation,
-        "theta_tf": plan.theta_tf,
-        "residual_vibration": plan.residual.integral_abs,
+        "status": stats.status.ipopt_name(),
+        "iterations": stats.iterations,
+        "build_seconds": stats.timings.build,
+        "solve_seconds": stats.timings.solve,
+        "total_seconds": o.total_seconds,
+        "objective": stats.objective,
+        "max_constraint_violation": stats.constraint_violation,
+        "theta_tf": e.theta_tf,
+        "residual_vibration": e.residual.integral_abs,
     })
 }
 
-fn print_summary(a: &PlanArgs, p: &Plan, travel_time: f64) {
+fn print_summary(a: &PlanArgs, o: &Outcome) {
     let kind = if a.arm_only {
         "aOCP (rigid arm)"
     } else {
         "OCP (11) (arm + beam)"
     };
+    let (p, stats, e) = (&o.optimum, &o.optimum.stats, &o.execution);
     println!(
         "{} {} t_f = {:.2} s, N = {}",
         p.task,
         kind,
-        travel_time,
-        p.controls.nrows()
+        p.travel_time(),
+        p.grid.intervals()
     );
     println!(
         "  status             {} in {} iterations",
-        p.status.ipopt_name(),
-        p.iterations
+        stats.status.ipopt_name(),
+        stats.iterations
     );
+    let t = &stats.timings;
     println!(
-        "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms), evaluate {:.1} ms, total {:.1} ms",
-        1e3 * p.timings.build,
-        1e3 * p.timings.solve,
-        1e3 * p.timings.callbacks,
-        1e3 * p.timings.evaluate,
-        1e3 * p.timings.total
+        "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms), execute {:.1} ms, total {:.1} ms",
+        1e3 * t.build,
+        1e3 * t.solve,
+        1e3 * t.callbacks,
+        1e3 * o.execute_seconds,
+        1e3 * o.total_seconds
     );
-    println!("  objective          {:.9}", p.objective);
-    println!("  max violation      {:.2e}", p.max_constraint_violation);
+    println!("  objective          {:.9}", stats.objective);
+    println!("  max violation      {:.2e}", stats.constraint_violation);
     println!(
         "  residual vibration ∫|θ−θ*| over 5 s = {:.3e} rad·s, peak {:.3e} rad (θ* = {:.6} rad, θ(t_f) = {:.6} rad)",
-        p.residual.integral_abs, p.residual.peak_abs, p.residual.theta_eq, p.theta_tf
+        e.residual.integral_abs, e.residual.peak_abs, e.residual.theta_eq, e.theta_tf
     );
     println!("  limit use per joint (max |value| / hardware limit, %):");
     println!("    joint   position  velocity  accel.    jerk");
-    let u = &p.limit_usage;
+    let u = &e.limit_usage;
     for j in 0..u.velocity.len() {
         println!(
             "    {:>5}   {:>7.1}   {:>7.1}   {:>7.1}   {:>7.1}",

@@ -74,10 +74,7 @@ fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
 
 /// Run `sweep`.
 pub fn run(a: &SweepArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings {
-        hessian: a.hessian.into(),
-        ..OcpSettings::default()
-    })?;
+    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian.into()))?;
     let paper = PaperTask::from(a.task);
     let [t1, _, t3] = paper.travel_times();
     let from = a.from.unwrap_or((t1 - 0.14).max(0.05));
