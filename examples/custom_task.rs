@@ -10,13 +10,22 @@
 use beam_handling::execution::{SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::FrameKinematics;
 use beam_handling::ocp::{OcpSettings, PlanModel, Planner, Target, Task};
+use std::f64::consts::PI;
 
 fn main() -> Result<(), beam_handling::Error> {
     // The data: a start configuration of the Panda's seven joints (rad; here
     // the paper's q_O3), the final beam-frame position (m) and URDF
     // roll-pitch-yaw (rad, R = R_z(yaw)·R_y(pitch)·R_x(roll)), and t_f (s, a
     // whole number of h = 0.01 s).
-    let q0 = vec![-1.5708, -0.5236, 0.0, -2.0944, -1.5708, 1.5708, 0.7854];
+    let q0 = vec![
+        -PI / 2.0,
+        -PI / 6.0,
+        0.0,
+        -2.0 * PI / 3.0,
+        -PI / 2.0,
+        PI / 2.0,
+        PI / 4.0,
+    ];
     let task = Task {
         name: "my task".into(),
         q0,
