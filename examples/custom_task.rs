@@ -9,23 +9,14 @@
 
 use beam_handling::execution::{SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::FrameKinematics;
-use beam_handling::ocp::{OcpSettings, PlanModel, Planner, Target, Task};
-use std::f64::consts::PI;
+use beam_handling::ocp::{OcpSettings, PlanModel, Planner, Q_O3, Target, Task};
 
 fn main() -> Result<(), beam_handling::Error> {
     // The data: a start configuration of the Panda's seven joints (rad; here
-    // the paper's q_O3), the final beam-frame position (m) and URDF
-    // roll-pitch-yaw (rad, R = R_z(yaw)·R_y(pitch)·R_x(roll)), and t_f (s, a
-    // whole number of h = 0.01 s).
-    let q0 = vec![
-        -PI / 2.0,
-        -PI / 6.0,
-        0.0,
-        -2.0 * PI / 3.0,
-        -PI / 2.0,
-        PI / 2.0,
-        PI / 4.0,
-    ];
+    // the paper's q_O3, or your own seven numbers), the final beam-frame
+    // position (m) and URDF roll-pitch-yaw (rad, R = R_z(yaw)·R_y(pitch)·R_x(roll)),
+    // and t_f (s, a whole number of h = 0.01 s).
+    let q0 = Q_O3.to_vec();
     let task = Task {
         name: "my task".into(),
         q0,
