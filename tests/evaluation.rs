@@ -4,8 +4,8 @@
 use approx::assert_relative_eq;
 use beam_handling::evaluation::{
     CompareOptions, Comparison, EntryKind, EvaluationError, Feasibility, Mismatch, Planned,
-    ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time, plot_tradeoff,
-    shape_plan, sweep, travel_time_grid, try_plan,
+    ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time, shape_plan, sweep,
+    travel_time_grid, try_plan,
 };
 use beam_handling::execution::{Motion, Plant, residual_of};
 use beam_handling::execution::{SimulationOptions, simulate};
@@ -15,7 +15,6 @@ use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, TimeGrid};
 use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use beam_handling::solver::ipopt::HessianApproximation;
 use nalgebra::Vector3;
-use std::path::PathBuf;
 use std::sync::OnceLock;
 
 fn planner() -> Planner {
@@ -56,7 +55,8 @@ fn t1_comparison() -> &'static Comparison {
     })
 }
 
-fn out_dir(name: &str) -> PathBuf {
+#[cfg(feature = "plot")]
+fn out_dir(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("beam_handling_eval_{}_{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -428,6 +428,7 @@ fn compare_and_sweep_use_the_time_grid_rule() {
     off_grid(sweep(&planner, &PaperTask::T1.task(0.44), &sweep_options).map(|_| ()));
 }
 
+#[cfg(feature = "plot")]
 fn assert_svg(path: &std::path::Path, labels: &[&str]) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(
@@ -456,6 +457,7 @@ fn assert_svg(path: &std::path::Path, labels: &[&str]) {
     }
 }
 
+#[cfg(feature = "plot")]
 #[test]
 fn comparison_plots_are_valid_svg() {
     let c = t1_comparison();
@@ -539,21 +541,24 @@ fn small_sweep_and_tradeoff_plot() {
     assert!(s.locked_seconds() > 0.0 && s.plan_seconds() >= s.locked_seconds());
     let table = s.table();
     assert!(table.contains("plant: ω_n +5 %"), "{table}");
-    let dir = out_dir("sweep");
-    let file = dir.join("t1_tradeoff.svg");
-    plot_tradeoff(&file, &s).unwrap();
-    assert_svg(
-        &file,
-        &[
-            "OCP (11)",
-            "aOCP",
-            "ZV IS (joint) of the aOCP",
-            "ZVD IS (joint)",
-            "motion duration [s]",
-            "plant: nominal",
-        ],
-    );
-    std::fs::remove_dir_all(&dir).ok();
+    #[cfg(feature = "plot")]
+    {
+        let dir = out_dir("sweep");
+        let file = dir.join("t1_tradeoff.svg");
+        beam_handling::evaluation::plot_tradeoff(&file, &s).unwrap();
+        assert_svg(
+            &file,
+            &[
+                "OCP (11)",
+                "aOCP",
+                "ZV IS (joint) of the aOCP",
+                "ZVD IS (joint)",
+                "motion duration [s]",
+                "plant: nominal",
+            ],
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
 
 /// The evaluation does not simulate a plan on the nominal plant again: its

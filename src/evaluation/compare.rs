@@ -7,6 +7,7 @@ use super::{EvaluationError, Mismatch, ShapedMotion, ShapingSpace, design_freque
 use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
 use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -193,8 +194,7 @@ pub fn compare(
     let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
         .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
         .collect();
-    let solved: Vec<Result<Feasibility, EvaluationError>> = jobs
-        .par_iter()
+    let solved: Vec<Result<Feasibility, EvaluationError>> = super::par::jobs(&jobs)
         .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
         .collect();
     let mut solved = solved.into_iter();
@@ -212,9 +212,7 @@ pub fn compare(
     let t_plan = start.elapsed().as_secs_f64();
 
     let t_shape0 = Instant::now();
-    let shaped: Vec<ShapedMotion> = options
-        .spaces
-        .par_iter()
+    let shaped: Vec<ShapedMotion> = super::par::jobs(&options.spaces)
         .map(|&space| {
             shape_plan(
                 planner,

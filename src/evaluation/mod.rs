@@ -33,7 +33,8 @@
 //! overrides it, and [`travel_time_grid`] snaps its points with the same rule.
 //!
 //! # Parallelism
-//! Independent solves and simulations run on rayon's pool. Ipopt is serialised
+//! Independent solves and simulations run on rayon's pool (feature `parallel`;
+//! without it, one after another). Ipopt is serialised
 //! by the solver adapter's process-wide lock, which also covers the NLP
 //! callbacks (model evaluation inside the solve), so the solves themselves do
 //! not overlap; building, the 1 kHz execution of each plan, shaping and the
@@ -47,6 +48,8 @@ mod error;
 mod minimum;
 mod mismatch;
 mod outcome;
+mod par;
+#[cfg(feature = "plot")]
 mod plot;
 mod sweep;
 
@@ -56,6 +59,7 @@ pub use error::EvaluationError;
 pub use minimum::{MinimumTravelTime, minimum_travel_time, model_name};
 pub use mismatch::{DEFAULT_LAGS, Mismatch};
 pub use outcome::{Executable, Feasibility, Infeasibility, Planned, execute_all, plants, try_plan};
+#[cfg(feature = "plot")]
 pub use plot::{
     ThetaSeries, plot_joint_trajectory, plot_residual_comparison, plot_theta, plot_tradeoff,
 };

@@ -7,6 +7,7 @@ use crate::kinematics::Limits;
 use crate::model::SetupModel;
 use crate::ocp::{Optimum, PlanModel, Planner, Task, TimeGrid};
 use crate::solver::ipopt::SolveStatus;
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt;
 use std::sync::Arc;
@@ -163,8 +164,7 @@ pub fn execute_all(
     let jobs: Vec<(usize, usize)> = (0..rows.len())
         .flat_map(|i| (0..plants.len()).map(move |j| (i, j)))
         .collect();
-    let results: Vec<Result<Option<Arc<Execution>>, EvaluationError>> = jobs
-        .par_iter()
+    let results: Vec<Result<Option<Arc<Execution>>, EvaluationError>> = super::par::jobs(&jobs)
         .map(|&(i, j)| match rows[i] {
             Executable::Planned(p) if mismatches[j] == Mismatch::Nominal => {
                 Ok(Some(Arc::clone(&p.execution)))

@@ -6,6 +6,7 @@ use super::{EvaluationError, Mismatch, ShapingSpace, design_frequency, shape_pla
 use crate::execution::{Motion, SimulationOptions};
 use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, ShaperKind};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -26,7 +27,8 @@ pub struct SweepOptions {
     pub cartesian: CartesianOptions,
     /// Simulation step and settle time.
     pub simulation: SimulationOptions,
-    /// Worker threads (0: rayon's default, one per core).
+    /// Worker threads (0: rayon's default, one per core; 1 without the
+    /// `parallel` feature).
     pub threads: usize,
 }
 
@@ -300,20 +302,12 @@ pub fn sweep(
         .collect::<Result<_, _>>()?;
     let omega = design_frequency(planner, &task.q0)?;
     let plants = plants(&planner.setup_model()?, &options.mismatches)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.threads)
-        .build()
-        .map_err(|e| EvaluationError::ThreadPool {
-            threads: options.threads,
-            reason: e.to_string(),
-        })?;
-    let threads = pool.current_num_threads();
-    let mut points: Vec<SweepPoint> = pool.install(|| {
-        grids
-            .par_iter()
+    let (points, threads) = super::par::with_threads(options.threads, || {
+        super::par::jobs(&grids)
             .map(|&g| point(planner, task, g, omega, &plants, options))
-            .collect::<Result<_, _>>()
+            .collect::<Result<Vec<SweepPoint>, _>>()
     })?;
+    let mut points = points?;
     points.sort_by(|a, b| a.travel_time.total_cmp(&b.travel_time));
     Ok(Sweep {
         task: task.name.clone(),
