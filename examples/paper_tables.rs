@@ -130,7 +130,7 @@ fn wrenches_of(
     chain: &Chain,
     paths: &[PathBuf],
     options: &LogOptions,
-) -> Result<Vec<Wrenches>, EstimationError> {
+) -> beam_handling::Result<Vec<Wrenches>> {
     paths
         .par_iter()
         .map(|p| estimate_wrenches(chain, &read_log(p, options)?))
@@ -284,7 +284,7 @@ fn table_ii_values(
         .flat_map(|(_, c)| c.iter())
         .filter_map(|(s, tf, _)| s.map(|s| (s, *tf)))
         .collect();
-    let values: Vec<Result<(&'static str, f64), EstimationError>> = cells
+    let values: Vec<beam_handling::Result<(&'static str, f64)>> = cells
         .par_iter()
         .map(|&(stem, tf)| {
             let path = dir.join(format!("{stem}.csv.gz"));

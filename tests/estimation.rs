@@ -3,8 +3,10 @@
 //! for bad logs. The logs are parsed once per test binary (OnceLock).
 
 use approx::assert_abs_diff_eq;
+use beam_handling::Error;
 use beam_handling::estimation::*;
 use beam_handling::kinematics::Chain;
+use beam_handling::model::ModelError;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
@@ -620,12 +622,15 @@ fn replay_explains_the_ring_down_up_to_the_observer_lag() {
     };
     assert!(matches!(
         replay(&chain, &log, p, &window),
-        Err(EstimationError::InvalidWindow { .. })
+        Err(Error::Estimation(EstimationError::InvalidWindow { .. }))
     ));
     let bad = BeamParams { omega_n: -1.0, ..p };
     assert!(matches!(
         replay(&chain, &log, bad, &ReplayOptions::default()),
-        Err(EstimationError::Model(_))
+        Err(Error::Model(ModelError::InvalidParameter {
+            name: "omega_n [rad/s]",
+            ..
+        }))
     ));
     let rest = ReplayOptions {
         rest_speed: f64::NAN,

@@ -2,6 +2,7 @@
 //! the travel-time sweep and bisection, and the SVG plots (T1, exact Hessian).
 
 use approx::assert_relative_eq;
+use beam_handling::Error;
 use beam_handling::evaluation::{
     CompareOptions, Comparison, EntryKind, EvaluationError, Feasibility, Mismatch, Planned,
     ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time, shape_plan, sweep,
@@ -383,11 +384,13 @@ fn bisection_finds_the_shortest_feasible_aocp() {
     // Errors: a bad bracket, and an infeasible upper bound.
     assert!(matches!(
         minimum_travel_time(&planner, &task, PlanModel::RigidArm, 10, 10),
-        Err(EvaluationError::InvalidOptions(_))
+        Err(Error::Evaluation(EvaluationError::InvalidOptions(_)))
     ));
     assert!(matches!(
         minimum_travel_time(&planner, &task, PlanModel::RigidArm, 20, n - 1),
-        Err(EvaluationError::NoFeasibleTravelTime { .. })
+        Err(Error::Evaluation(
+            EvaluationError::NoFeasibleTravelTime { .. }
+        ))
     ));
 }
 
@@ -414,8 +417,8 @@ fn compare_and_sweep_use_the_time_grid_rule() {
     let planner = planner();
     let mut options = CompareOptions::paper(PaperTask::T1);
     options.travel_times = vec![0.445];
-    let off_grid = |r: Result<_, EvaluationError>| match r {
-        Err(EvaluationError::Ocp(OcpError::TravelTimeGrid { nearest, .. })) => {
+    let off_grid = |r: Result<_, Error>| match r {
+        Err(Error::Ocp(OcpError::TravelTimeGrid { nearest, .. })) => {
             assert_relative_eq!(nearest, 0.45, max_relative = 1e-12);
         }
         Err(e) => panic!("expected TravelTimeGrid, got {e}"),

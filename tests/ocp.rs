@@ -2,6 +2,7 @@
 //! (`tests/data/`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
+use beam_handling::Error;
 use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, FrameKinematics, KinematicsError, Limits};
 use beam_handling::model::BeamAcceleration;
@@ -34,7 +35,6 @@ fn plan(planner: &Planner, task: &Task, model: PlanModel) -> Plan {
         plan_and_execute(planner, task, model, &SimulationOptions::default()).unwrap();
     Plan { optimum, execution }
 }
-
 
 /// A planner on the authors' URDF (frame `pendulum_rod`) with its position limits, as the reference used.
 fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Planner {
@@ -274,23 +274,23 @@ fn bad_tasks_give_typed_errors() {
     task.q0[2] = f64::NAN;
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::NonFinite { .. })
+        Err(Error::Ocp(OcpError::NonFinite { .. }))
     ));
     // wrong length
     let mut task = PaperTask::T1.task(0.44);
     task.q0.pop();
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::WrongLength { .. })
+        Err(Error::Ocp(OcpError::WrongLength { .. }))
     ));
     // travel time not on the grid / non-positive
     assert!(matches!(
         planner.plan(&PaperTask::T1.task(0.445), PlanModel::Beam),
-        Err(OcpError::TravelTimeGrid { .. })
+        Err(Error::Ocp(OcpError::TravelTimeGrid { .. }))
     ));
     assert!(matches!(
         planner.plan(&PaperTask::T1.task(-1.0), PlanModel::Beam),
-        Err(OcpError::InvalidTask(_))
+        Err(Error::Ocp(OcpError::InvalidTask(_)))
     ));
     // unreachable: 3 m away
     let task = Task {
@@ -302,9 +302,7 @@ fn bad_tasks_give_typed_errors() {
     };
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::Kinematics(
-            KinematicsError::UnreachablePose { .. }
-        ))
+        Err(Error::Kinematics(KinematicsError::UnreachablePose { .. }))
     ));
     // reachable only outside the joint limits: every joint boxed to q0 ± 0.01 rad
     let q0 = PaperTask::T1.task(0.44).q0;
@@ -320,14 +318,17 @@ fn bad_tasks_give_typed_errors() {
     let tight = Planner::panda(OcpSettings::default().with_limits(boxed)).unwrap();
     assert!(matches!(
         tight.plan(&PaperTask::T1.task(0.44), PlanModel::Beam),
-        Err(OcpError::Kinematics(
+        Err(Error::Kinematics(
             KinematicsError::OutsideJointLimits { .. }
         ))
     ));
     // travel time far too short for the limits
     let task = PaperTask::T2.task(0.05);
     let err = planner.plan(&task, PlanModel::RigidArm).unwrap_err();
-    assert!(matches!(err, OcpError::NotConverged { .. }), "{err}");
+    assert!(
+        matches!(err, Error::Ocp(OcpError::NotConverged { .. })),
+        "{err}"
+    );
 }
 
 #[test]
@@ -403,7 +404,7 @@ fn settings_are_validated_when_the_planner_is_built() {
     let settings = OcpSettings::default().with_weights(w);
     assert!(matches!(
         settings.validate(7),
-        Err(OcpError::InvalidSettings(_))
+        Err(Error::Ocp(OcpError::InvalidSettings(_)))
     ));
     let mut d = beam_handling::ocp::Derating::default();
     d.acceleration_margin = 1e9;

@@ -3,6 +3,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use approx::{assert_abs_diff_eq, assert_relative_eq};
+use beam_handling::Error;
 use beam_handling::execution::{JointTrajectory, TrajectoryError};
 use beam_handling::kinematics::{Chain, Limits};
 use beam_handling::shaping::{
@@ -537,11 +538,11 @@ fn joint_space_shaping_reports_infeasible_without_panicking() {
     assert!(
         matches!(
             e,
-            ShapingError::NotAtRest {
+            Error::Shaping(ShapingError::NotAtRest {
                 which: "start",
                 joint: 2,
                 ..
-            }
+            })
         ),
         "{e}"
     );
@@ -687,6 +688,6 @@ fn cartesian_shaping_reports_infeasibility() {
     };
     assert!(matches!(
         shape_cartesian_trajectory(&chain, &original, &zv, &panda(), &bad),
-        Err(ShapingError::InvalidParameter(_))
+        Err(Error::Shaping(ShapingError::InvalidParameter(_)))
     ));
 }

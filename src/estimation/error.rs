@@ -7,6 +7,7 @@ use thiserror::Error;
 /// Line numbers are 1-based lines of the (decompressed) CSV text; the header is
 /// line 1.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum EstimationError {
     /// The log file could not be opened or read.
     #[error("cannot read log '{path}': {source}; check the path and permissions")]
@@ -172,10 +173,4 @@ pub enum EstimationError {
         /// The frequency that should be smaller, rad/s.
         omega_low: f64,
     },
-    /// Kinematics failed (URDF, frame or joint count).
-    #[error(transparent)]
-    Kinematics(#[from] crate::kinematics::KinematicsError),
-    /// The beam model or simulation failed (replay).
-    #[error(transparent)]
-    Model(#[from] crate::model::ModelError),
 }

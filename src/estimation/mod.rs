@@ -51,12 +51,14 @@ pub fn estimate_condition(
     component: WrenchComponent,
     window: (f64, f64),
     options: &DecrementOptions,
-) -> Result<DecrementEstimate, EstimationError> {
+) -> crate::Result<DecrementEstimate> {
     let wrenches = logs
         .iter()
         .map(|l| estimate_wrenches(chain, l))
         .collect::<Result<Vec<_>, _>>()?;
-    estimate_condition_from_wrenches(&wrenches, component, window, options)
+    Ok(estimate_condition_from_wrenches(
+        &wrenches, component, window, options,
+    )?)
 }
 
 /// As [`estimate_condition`], from wrenches already computed.
@@ -91,12 +93,12 @@ pub fn log_residual_vibration(
     log: &FrankaLog,
     travel_time: f64,
     options: &VibrationOptions,
-) -> Result<ResidualVibration, EstimationError> {
+) -> crate::Result<ResidualVibration> {
     let w = estimate_wrenches(chain, log)?;
-    residual_vibration(
+    Ok(residual_vibration(
         w.component(WrenchComponent::BEAM_TORQUE_Z)?,
         w.dt,
         travel_time,
         options,
-    )
+    )?)
 }

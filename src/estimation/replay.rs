@@ -169,12 +169,12 @@ fn drive(
     log: &FrankaLog,
     ddq: &nalgebra::DMatrix<f64>,
     variant: BeamAcceleration,
-) -> Result<Vec<f64>, EstimationError> {
+) -> crate::Result<Vec<f64>> {
     let (n, samples, dt) = (log.dof(), log.len(), log.dt);
     let mut kin = FrameKinematics::new(n);
     let (mut q, mut dq, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     // Kinematics at sample k, or halfway between k and k+1 (`half`).
-    let mut at = |k: usize, half: bool| -> Result<FrameMotion, EstimationError> {
+    let mut at = |k: usize, half: bool| -> crate::Result<FrameMotion> {
         let k1 = if half { k + 1 } else { k };
         for i in 0..n {
             q[i] = 0.5 * (log.q[(k, i)] + log.q[(k1, i)]);
@@ -257,7 +257,7 @@ pub fn replay_signals(
     log: &FrankaLog,
     params: BeamParams,
     options: &ReplayOptions,
-) -> Result<ReplaySignals, EstimationError> {
+) -> crate::Result<ReplaySignals> {
     check_dt(log.dt)?;
     check_options(options)?;
     let pendulum = Pendulum::new(params, options.acceleration)?;
@@ -291,7 +291,7 @@ pub fn replay(
     log: &FrankaLog,
     params: BeamParams,
     options: &ReplayOptions,
-) -> Result<ReplayReport, EstimationError> {
+) -> crate::Result<ReplayReport> {
     let sig = replay_signals(chain, log, params, options)?;
     let (samples, dt) = (log.len(), log.dt);
     let duration = samples as f64 * dt;
@@ -305,7 +305,8 @@ pub fn replay(
             start: window.0,
             end: window.1,
             duration,
-        });
+        }
+        .into());
     }
     let mut kin = FrameKinematics::new(log.dof());
     let q0: Vec<f64> = (0..log.dof()).map(|i| log.q[(i0, i)]).collect();

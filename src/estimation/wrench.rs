@@ -143,7 +143,7 @@ impl LeastSquares6 {
 /// Wrench at the beam frame for every sample of `log`, with `chain` the
 /// kinematics from the base to the beam frame (e.g.
 /// `Chain::from_urdf_file(urdf, "panda_link0", "pendulum_rod")`).
-pub fn estimate_wrenches(chain: &Chain, log: &FrankaLog) -> Result<Wrenches, EstimationError> {
+pub fn estimate_wrenches(chain: &Chain, log: &FrankaLog) -> crate::Result<Wrenches> {
     let n = chain.dof();
     if n != log.dof() {
         return Err(EstimationError::Mismatch {
@@ -152,13 +152,15 @@ pub fn estimate_wrenches(chain: &Chain, log: &FrankaLog) -> Result<Wrenches, Est
                 "the chain has {n} joints but the log {}; load the chain of the logged robot",
                 log.dof()
             ),
-        });
+        }
+        .into());
     }
     if n < 6 {
         return Err(EstimationError::Mismatch {
             what: "chain",
             reason: format!("{n} joints cannot determine a 6-D wrench; at least 6 are needed"),
-        });
+        }
+        .into());
     }
     let samples = log.len();
     let mut fk = FrameKinematics::new(n);

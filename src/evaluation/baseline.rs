@@ -87,7 +87,7 @@ impl ShapedMotion {
 /// The design frequency of the shapers: the beam's undamped frequency
 /// linearised at its rest angle in the orientation R_b(q0) of the task's
 /// start ([`crate::model::Pendulum::linearized_frequency`]), rad/s.
-pub fn design_frequency(planner: &Planner, q0: &[f64]) -> Result<f64, EvaluationError> {
+pub fn design_frequency(planner: &Planner, q0: &[f64]) -> crate::Result<f64> {
     Ok(planner.setup_model()?.linearized_frequency_at(q0)?)
 }
 
@@ -102,7 +102,7 @@ pub fn shape_plan(
     omega: f64,
     space: ShapingSpace,
     cartesian: &CartesianOptions,
-) -> Result<ShapedMotion, EvaluationError> {
+) -> crate::Result<ShapedMotion> {
     let shaper = Shaper::design(kind, omega, planner.settings().beam.zeta)?;
     let limits = &planner.settings().limits;
     let (trajectory, snapped, infeasible_reason, limit_usage, tracking_error) = match space {

@@ -143,11 +143,12 @@ pub struct Comparison {
 }
 
 /// The OCP travel-time grids: the options' override, else the task's t_f.
-fn grids(task: &Task, options: &CompareOptions, h: f64) -> Result<Vec<TimeGrid>, EvaluationError> {
+fn grids(task: &Task, options: &CompareOptions, h: f64) -> crate::Result<Vec<TimeGrid>> {
     if options.mismatches.is_empty() {
         return Err(EvaluationError::InvalidOptions(
             "no plants given; pass at least Mismatch::Nominal".into(),
-        ));
+        )
+        .into());
     }
     if options.travel_times.is_empty() {
         return Ok(vec![TimeGrid::new(task.travel_time, h)?]);
@@ -171,7 +172,7 @@ pub fn compare(
     planner: &Planner,
     task: &Task,
     options: &CompareOptions,
-) -> Result<Comparison, EvaluationError> {
+) -> crate::Result<Comparison> {
     let start = Instant::now();
     let h = planner.settings().step;
     let mut grids = grids(task, options, h)?;
@@ -194,7 +195,7 @@ pub fn compare(
     let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
         .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
         .collect();
-    let solved: Vec<Result<Feasibility, EvaluationError>> = super::par::jobs(&jobs)
+    let solved: Vec<crate::Result<Feasibility>> = super::par::jobs(&jobs)
         .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
         .collect();
     let mut solved = solved.into_iter();
@@ -205,7 +206,8 @@ pub fn compare(
                 task: task.name.clone(),
                 travel_time: t1,
                 reason: Box::new(reason),
-            });
+            }
+            .into());
         }
     };
     let ocps: Vec<Feasibility> = solved.collect::<Result<_, _>>()?;

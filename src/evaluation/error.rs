@@ -65,22 +65,4 @@ pub enum EvaluationError {
         /// Why.
         reason: String,
     },
-    /// Planning failed for a reason other than infeasibility.
-    #[error(transparent)]
-    Ocp(#[from] crate::ocp::OcpError),
-    /// A model could not be built or a simulation diverged.
-    #[error(transparent)]
-    Model(#[from] crate::model::ModelError),
-    /// A shaper could not be designed or applied.
-    #[error(transparent)]
-    Shaping(#[from] crate::shaping::ShapingError),
-    /// A trajectory is malformed.
-    #[error(transparent)]
-    Trajectory(#[from] crate::execution::TrajectoryError),
-    /// A motion could not be executed.
-    #[error(transparent)]
-    Execution(#[from] crate::execution::ExecutionError),
-    /// Kinematics failed.
-    #[error(transparent)]
-    Kinematics(#[from] crate::kinematics::KinematicsError),
 }

@@ -43,17 +43,18 @@ pub fn minimum_travel_time(
     model: PlanModel,
     lower: usize,
     upper: usize,
-) -> Result<MinimumTravelTime, EvaluationError> {
+) -> crate::Result<MinimumTravelTime> {
     let start = Instant::now();
     let h = planner.settings().step;
     if !(3 <= lower && lower < upper) {
         return Err(EvaluationError::InvalidOptions(format!(
             "bisection bracket [{lower}, {upper}] intervals; need 3 ≤ lower < upper"
-        )));
+        ))
+        .into());
     }
     let mut evaluations = Vec::new();
     let simulation = SimulationOptions::default();
-    let mut eval = |n: usize| -> Result<Result<Box<Planned>, Infeasibility>, EvaluationError> {
+    let mut eval = |n: usize| -> crate::Result<Result<Box<Planned>, Infeasibility>> {
         let grid = TimeGrid::from_intervals(n, h)?;
         let r = match try_plan(planner, task, model, grid, &simulation)? {
             Feasibility::Feasible(p) => Ok(p),
@@ -71,7 +72,8 @@ pub fn minimum_travel_time(
                 intervals: upper,
                 travel_time: upper as f64 * h,
                 reason: Box::new(reason),
-            });
+            }
+            .into());
         }
     };
     let (mut lo, mut lo_reason) = (lower, None);

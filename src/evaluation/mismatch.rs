@@ -81,12 +81,13 @@ impl Mismatch {
     }
 
     /// The plant of this mismatch around the planning model `nominal`.
-    pub fn plant(&self, nominal: &SetupModel) -> Result<Plant, EvaluationError> {
+    pub fn plant(&self, nominal: &SetupModel) -> crate::Result<Plant> {
         let mut pendulum = nominal.pendulum;
         let bad = |what: &str, v: f64| {
-            Err(EvaluationError::InvalidOptions(format!(
-                "{what} {v} must be finite and > 0"
-            )))
+            Err(
+                EvaluationError::InvalidOptions(format!("{what} {v} must be finite and > 0"))
+                    .into(),
+            )
         };
         match *self {
             Mismatch::Nominal => {}

@@ -91,7 +91,7 @@ pub fn try_plan(
     model: PlanModel,
     grid: TimeGrid,
     simulation: &SimulationOptions,
-) -> Result<Feasibility, EvaluationError> {
+) -> crate::Result<Feasibility> {
     let mut t = task.clone();
     t.travel_time = grid.travel_time();
     let optimum = planner.solve(&t, model)?;
@@ -115,10 +115,7 @@ pub fn try_plan(
 }
 
 /// The plants of `mismatches` around the planning model.
-pub fn plants(
-    nominal: &SetupModel,
-    mismatches: &[Mismatch],
-) -> Result<Vec<Plant>, EvaluationError> {
+pub fn plants(nominal: &SetupModel, mismatches: &[Mismatch]) -> crate::Result<Vec<Plant>> {
     mismatches.iter().map(|m| m.plant(nominal)).collect()
 }
 
@@ -153,18 +150,19 @@ pub fn execute_all(
     mismatches: &[Mismatch],
     limits: &Limits,
     options: &SimulationOptions,
-) -> Result<Vec<Vec<Option<Arc<Execution>>>>, EvaluationError> {
+) -> crate::Result<Vec<Vec<Option<Arc<Execution>>>>> {
     if plants.len() != mismatches.len() {
         return Err(EvaluationError::InvalidOptions(format!(
             "{} plants for {} mismatches; build them with evaluation::plants",
             plants.len(),
             mismatches.len()
-        )));
+        ))
+        .into());
     }
     let jobs: Vec<(usize, usize)> = (0..rows.len())
         .flat_map(|i| (0..plants.len()).map(move |j| (i, j)))
         .collect();
-    let results: Vec<Result<Option<Arc<Execution>>, EvaluationError>> = super::par::jobs(&jobs)
+    let results: Vec<crate::Result<Option<Arc<Execution>>>> = super::par::jobs(&jobs)
         .map(|&(i, j)| match rows[i] {
             Executable::Planned(p) if mismatches[j] == Mismatch::Nominal => {
                 Ok(Some(Arc::clone(&p.execution)))

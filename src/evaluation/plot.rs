@@ -224,7 +224,7 @@ pub fn plot_joint_trajectory(
     traj: &JointTrajectory,
     limits: &Limits,
     title: &str,
-) -> Result<(), EvaluationError> {
+) -> crate::Result<()> {
     let path = path.as_ref();
     traj.validate()?;
     let n = traj.dof();
@@ -232,7 +232,8 @@ pub fn plot_joint_trajectory(
         return Err(EvaluationError::InvalidOptions(format!(
             "limits for {} joints but the trajectory has {n}",
             limits.dof()
-        )));
+        ))
+        .into());
     }
     let t_end = traj.duration().max(traj.dt);
     let col = |m: &nalgebra::DMatrix<f64>, j: usize| -> Vec<(f64, f64)> {
@@ -256,7 +257,7 @@ pub fn plot_joint_trajectory(
         .map(|(&a, &b)| (a, b))
         .collect();
     let labels: Vec<String> = (1..=n).map(|j| format!("joint {j}")).collect();
-    render(path, (1000, 1340), |root| {
+    Ok(render(path, (1000, 1340), |root| {
         let (top, rest) = root.split_vertically(80);
         top.draw(&Text::new(
             title.to_string(),
@@ -302,7 +303,7 @@ pub fn plot_joint_trajectory(
             &jerk,
             &sym(&limits.jerk),
         )
-    })
+    })?)
 }
 
 /// θ(t) of one simulation, for [`plot_theta`].
@@ -662,7 +663,7 @@ impl Comparison {
         &self,
         dir: impl AsRef<Path>,
         limits: &Limits,
-    ) -> Result<Vec<PathBuf>, EvaluationError> {
+    ) -> crate::Result<Vec<PathBuf>> {
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(|source| EvaluationError::Io {
             path: dir.display().to_string(),

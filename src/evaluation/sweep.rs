@@ -56,23 +56,19 @@ impl SweepOptions {
 /// Travel times from `from` to `to` (s, inclusive) every `step` s, each
 /// snapped to the grid of `h` ([`TimeGrid::snap`]: a whole number ≥ 3 of
 /// intervals); duplicates removed.
-pub fn travel_time_grid(
-    from: f64,
-    to: f64,
-    step: f64,
-    h: f64,
-) -> Result<Vec<f64>, EvaluationError> {
+pub fn travel_time_grid(from: f64, to: f64, step: f64, h: f64) -> crate::Result<Vec<f64>> {
     let ok = |v: f64| v.is_finite() && v > 0.0;
     if !(ok(from) && ok(to) && ok(step) && ok(h) && to >= from) {
         return Err(EvaluationError::InvalidOptions(format!(
             "travel-time grid from {from} to {to} step {step} (h = {h}); need 0 < from ≤ to, step > 0"
-        )));
+        )).into());
     }
     let count = ((to - from) / step + 1e-9).floor() as usize + 1;
     if count > 10_000 {
         return Err(EvaluationError::InvalidOptions(format!(
             "travel-time grid has {count} points; use a coarser step"
-        )));
+        ))
+        .into());
     }
     let mut grids: Vec<TimeGrid> = (0..count)
         .map(|i| TimeGrid::snap(from + i as f64 * step, h))
@@ -188,7 +184,7 @@ fn timed_plan(
     model: PlanModel,
     grid: TimeGrid,
     options: &SweepOptions,
-) -> Result<(Feasibility, f64), EvaluationError> {
+) -> crate::Result<(Feasibility, f64)> {
     let t = Instant::now();
     let r = try_plan(planner, task, model, grid, &options.simulation)?;
     Ok((r, t.elapsed().as_secs_f64()))
@@ -201,7 +197,7 @@ fn point(
     omega: f64,
     plants: &[crate::execution::Plant],
     options: &SweepOptions,
-) -> Result<SweepPoint, EvaluationError> {
+) -> crate::Result<SweepPoint> {
     let travel_time = grid.travel_time();
     let np = plants.len();
     let (ocp, t_ocp) = timed_plan(planner, task, PlanModel::Beam, grid, options)?;
@@ -283,16 +279,13 @@ fn point(
 /// Ipopt's process-wide lock serialises the solves themselves (their
 /// callbacks included), so only the rest — building, the 1 kHz evaluation
 /// of each plan, shaping and the simulations — overlaps.
-pub fn sweep(
-    planner: &Planner,
-    task: &Task,
-    options: &SweepOptions,
-) -> Result<Sweep, EvaluationError> {
+pub fn sweep(planner: &Planner, task: &Task, options: &SweepOptions) -> crate::Result<Sweep> {
     let start = Instant::now();
     if options.travel_times.is_empty() || options.mismatches.is_empty() {
         return Err(EvaluationError::InvalidOptions(
             "a sweep needs at least one travel time and one plant".into(),
-        ));
+        )
+        .into());
     }
     let h = planner.settings().step;
     let grids: Vec<TimeGrid> = options

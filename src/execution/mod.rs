@@ -29,26 +29,9 @@ pub use trajectory::{
 };
 
 use crate::kinematics::Limits;
-use crate::model::{BeamPlant, LaggedSetup, ModelError, SetupModel};
-use crate::ocp::{OcpError, Optimum, PlanModel, Planner, Task};
+use crate::model::{BeamPlant, LaggedSetup, SetupModel};
+use crate::ocp::{Optimum, PlanModel, Planner, Task};
 use nalgebra::DMatrix;
-use thiserror::Error;
-
-/// What can go wrong when executing a motion.
-#[derive(Debug, Error)]
-#[non_exhaustive]
-pub enum ExecutionError {
-    /// The plant rejected the motion or the simulation diverged.
-    #[error(transparent)]
-    Model(#[from] ModelError),
-    /// The trajectory is malformed, or violates a limit where that is an error
-    /// ([`plan_and_execute`]).
-    #[error(transparent)]
-    Trajectory(#[from] TrajectoryError),
-    /// Planning failed ([`plan_and_execute`]).
-    #[error(transparent)]
-    Ocp(#[from] OcpError),
-}
 
 /// A motion from rest at `q0`: joint accelerations held on intervals of `step`.
 #[derive(Debug, Clone, PartialEq)]
@@ -150,7 +133,7 @@ impl Plant {
         motion: &Motion,
         limits: &Limits,
         options: &SimulationOptions,
-    ) -> Result<Execution, ExecutionError> {
+    ) -> crate::Result<Execution> {
         match self {
             Plant::Setup(m) => run(m, &m.rest_state(&motion.q0)?, motion, limits, options),
             Plant::Lagged(m) => run(m, &m.rest_state(&motion.q0)?, motion, limits, options),
@@ -164,20 +147,20 @@ pub fn execute(
     plant: &Plant,
     limits: &Limits,
     options: &SimulationOptions,
-) -> Result<Execution, ExecutionError> {
+) -> crate::Result<Execution> {
     plant.execute(&Motion::from_optimum(optimum), limits, options)
 }
 
 /// Plan `task` and execute it on the planning model at `options`' step: the
 /// one call of a command line. Errors if Ipopt did not converge
-/// ([`OcpError::NotConverged`]) or the trajectory violates a hardware limit
+/// ([`OcpError::NotConverged`](crate::ocp::OcpError::NotConverged)) or the trajectory violates a hardware limit
 /// ([`TrajectoryError::LimitViolation`], which names joint, time and excess).
 pub fn plan_and_execute(
     planner: &Planner,
     task: &Task,
     model: PlanModel,
     options: &SimulationOptions,
-) -> Result<(Optimum, Execution), ExecutionError> {
+) -> crate::Result<(Optimum, Execution)> {
     let optimum = planner.plan(task, model)?;
     let plant = Plant::Setup(planner.setup_model()?);
     let execution = execute(&optimum, &plant, &planner.settings().limits, options)?;
@@ -191,7 +174,7 @@ fn run<P: BeamPlant>(
     motion: &Motion,
     limits: &Limits,
     options: &SimulationOptions,
-) -> Result<Execution, ExecutionError> {
+) -> crate::Result<Execution> {
     let simulation = simulate(plant, x0, &motion.controls, motion.step, options)?;
     let residual = residual_of(plant, &simulation)?;
     let (n, end) = (plant.dof(), simulation.motion_end);

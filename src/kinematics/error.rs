@@ -4,6 +4,7 @@ use thiserror::Error;
 
 /// What can go wrong when loading a URDF or evaluating kinematics.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum KinematicsError {
     /// The URDF file could not be read.
     #[error("cannot read URDF file '{path}': {source}; check the path")]

@@ -139,7 +139,7 @@ impl Chain {
     }
 
     /// Pose and J only; the rate quantities are set to zero.
-    pub(super) fn pose_jacobian_unchecked(&self, q: &[f64], out: &mut FrameKinematics) {
+    pub(crate) fn pose_jacobian_unchecked(&self, q: &[f64], out: &mut FrameKinematics) {
         self.pose_pass::<false>(q, &[], &[], out);
         let p = out.position;
         for j in 0..self.joints.len() {

@@ -4,6 +4,7 @@ use thiserror::Error;
 
 /// Invalid model parameters or a failed model computation.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum ModelError {
     /// A parameter is NaN, infinite or outside its range.
     #[error("invalid parameter {name} = {value}: {reason}")]
@@ -47,7 +48,4 @@ pub enum ModelError {
     /// A signal does not oscillate enough to measure a period.
     #[error("no oscillation to measure: {0}")]
     NoOscillation(String),
-    /// Propagated kinematics error.
-    #[error(transparent)]
-    Kinematics(#[from] crate::kinematics::KinematicsError),
 }

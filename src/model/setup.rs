@@ -156,8 +156,10 @@ pub(crate) fn rotation_on_chain(chain: &Chain, q: &[f64]) -> Result<Matrix3<f64>
             index,
         });
     }
+    // q is checked above and `kin` is sized for the chain, so the checked
+    // call could not fail; the model reports its own error for a bad q.
     let mut kin = FrameKinematics::new(n);
-    chain.pose_jacobian(q, &mut kin)?;
+    chain.pose_jacobian_unchecked(q, &mut kin);
     Ok(kin.rotation)
 }
 

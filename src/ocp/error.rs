@@ -74,17 +74,6 @@ pub enum OcpError {
         #[source]
         source: std::io::Error,
     },
-    /// Propagated kinematics error; among them the target checks before a
-    /// solve: [`KinematicsError::UnreachablePose`](crate::kinematics::KinematicsError::UnreachablePose)
-    /// and [`KinematicsError::OutsideJointLimits`](crate::kinematics::KinematicsError::OutsideJointLimits).
-    #[error(transparent)]
-    Kinematics(#[from] crate::kinematics::KinematicsError),
-    /// Propagated model error.
-    #[error(transparent)]
-    Model(#[from] crate::model::ModelError),
-    /// Propagated solver error.
-    #[error(transparent)]
-    Solver(#[from] crate::solver::SolverError),
 }
 
 impl OcpError {

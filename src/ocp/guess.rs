@@ -11,7 +11,6 @@
 //! its null space (on T3 joint 7 runs into its limit and the guess ends far
 //! from rest), which makes the guess a poor start for the solver.
 
-use super::OcpError;
 use super::task::ResolvedTarget;
 use crate::kinematics::{Chain, FrameKinematics, damped_least_squares, orientation_error};
 use nalgebra::{DMatrix, Rotation3, Vector6};
@@ -49,7 +48,7 @@ pub fn cartesian_quintic_guess(
     target: &ResolvedTarget,
     intervals: usize,
     h: f64,
-) -> Result<JointGuess, OcpError> {
+) -> Result<JointGuess, crate::kinematics::KinematicsError> {
     let n = chain.dof();
     let tf = intervals as f64 * h;
     let mut kin = FrameKinematics::new(n);

@@ -169,7 +169,7 @@ pub struct Planner {
 impl Planner {
     /// A planner for `chain` (base to the beam frame {b}).
     /// Errors: the settings do not fit the chain ([`OcpSettings::validate`]).
-    pub fn new(chain: Chain, settings: OcpSettings) -> Result<Self, OcpError> {
+    pub fn new(chain: Chain, settings: OcpSettings) -> crate::Result<Self> {
         settings.validate(chain.dof())?;
         let bounds = settings.bounds(chain.dof())?;
         Ok(Self {
@@ -180,7 +180,7 @@ impl Planner {
     }
 
     /// A planner for the Franka Panda with the beam frame of `robots/panda_beam.urdf`.
-    pub fn panda(settings: OcpSettings) -> Result<Self, OcpError> {
+    pub fn panda(settings: OcpSettings) -> crate::Result<Self> {
         Self::new(
             Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "beam")?,
             settings,
@@ -198,7 +198,7 @@ impl Planner {
     }
 
     /// The beam setup model of these settings (for simulation and equilibria).
-    pub fn setup_model(&self) -> Result<SetupModel, OcpError> {
+    pub fn setup_model(&self) -> crate::Result<SetupModel> {
         let pendulum = Pendulum {
             params: self.settings.beam,
             acceleration: self.settings.acceleration,
@@ -213,13 +213,13 @@ impl Planner {
     }
 
     /// Build the NLP of `task` for the beam model.
-    pub fn build_beam(&self, task: &Task) -> Result<OcpNlp<SetupModel>, OcpError> {
+    pub fn build_beam(&self, task: &Task) -> crate::Result<OcpNlp<SetupModel>> {
         let setup = self.setup_model()?;
         self.build(task, setup, true)
     }
 
     /// Build the NLP of `task` for the rigid arm (aOCP).
-    pub fn build_rigid(&self, task: &Task) -> Result<OcpNlp<RigidArm>, OcpError> {
+    pub fn build_rigid(&self, task: &Task) -> crate::Result<OcpNlp<RigidArm>> {
         self.build(
             task,
             RigidArm {
@@ -229,7 +229,7 @@ impl Planner {
         )
     }
 
-    fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> Result<OcpNlp<D>, OcpError> {
+    fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> crate::Result<OcpNlp<D>> {
         let n = self.chain.dof();
         task.validate(&self.chain)?;
         let grid = self.grid(task)?;
@@ -241,7 +241,8 @@ impl Planner {
                 return Err(OcpError::InvalidTask(format!(
                     "q0[{j}] = {} rad is outside the joint limits [{}, {}]",
                     task.q0[j], b.q_lower[j], b.q_upper[j]
-                )));
+                ))
+                .into());
             }
         }
         let q_final = crate::kinematics::inverse_kinematics(
@@ -336,7 +337,7 @@ impl Planner {
         &self,
         task: &Task,
         target: &super::task::ResolvedTarget,
-    ) -> Result<(Vec<f64>, Option<f64>), OcpError> {
+    ) -> crate::Result<(Vec<f64>, Option<f64>)> {
         let p = Pendulum {
             params: self.settings.beam,
             acceleration: self.settings.acceleration,
@@ -351,7 +352,7 @@ impl Planner {
     }
 
     /// A copy of this planner with other beam parameters (validated).
-    pub fn with_beam(&self, beam: crate::model::BeamParams) -> Result<Planner, OcpError> {
+    pub fn with_beam(&self, beam: crate::model::BeamParams) -> crate::Result<Planner> {
         crate::model::BeamParams::new(beam.omega_n, beam.zeta, beam.length)?;
         let mut p = self.clone();
         p.settings.beam = beam;
@@ -368,7 +369,7 @@ impl Planner {
         task: &Task,
         nlp: &mut OcpNlp<SetupModel>,
         previous: &Solution,
-    ) -> Result<Optimum, OcpError> {
+    ) -> crate::Result<Optimum> {
         let start = Instant::now();
         let target = task.resolve(&self.chain)?;
         let (x0, theta_f) = self.beam_boundary(task, &target)?;
@@ -384,7 +385,7 @@ impl Planner {
     /// Build and solve `task` with the beam model (OCP 11) or the rigid arm
     /// (aOCP). `Ok` for every finished solve, converged or not (see the
     /// module docs).
-    pub fn solve(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
+    pub fn solve(&self, task: &Task, model: PlanModel) -> crate::Result<Optimum> {
         let start = Instant::now();
         match model {
             PlanModel::Beam => {
@@ -400,8 +401,8 @@ impl Planner {
 
     /// [`Planner::solve`], with a solve that did not converge turned into
     /// [`OcpError::NotConverged`].
-    pub fn plan(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
-        self.solve(task, model)?.converged()
+    pub fn plan(&self, task: &Task, model: PlanModel) -> crate::Result<Optimum> {
+        Ok(self.solve(task, model)?.converged()?)
     }
 
     /// Solve a built NLP of `task` (warm-started if `warm` is given, with
@@ -414,7 +415,7 @@ impl Planner {
         nlp: &mut OcpNlp<D>,
         start: Instant,
         warm: Option<&WarmStart>,
-    ) -> Result<Optimum, OcpError> {
+    ) -> crate::Result<Optimum> {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
         let mut options = self.settings.ipopt.clone();

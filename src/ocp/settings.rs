@@ -229,7 +229,7 @@ impl OcpSettings {
     /// limits and derating (the derated bounds must stay positive) and beam
     /// parameters. [`super::Planner::new`] calls it, so a planner never holds
     /// invalid settings.
-    pub fn validate(&self, n: usize) -> Result<(), OcpError> {
+    pub fn validate(&self, n: usize) -> crate::Result<()> {
         self.bounds(n)?;
         self.weights.control_weights(n)?;
         crate::model::BeamParams::new(self.beam.omega_n, self.beam.zeta, self.beam.length)?;

@@ -209,7 +209,7 @@ impl Task {
     }
 
     /// The final pose of {b} for `chain`.
-    pub fn resolve(&self, chain: &Chain) -> Result<ResolvedTarget, OcpError> {
+    pub fn resolve(&self, chain: &Chain) -> crate::Result<ResolvedTarget> {
         self.validate(chain)?;
         let mut kin = FrameKinematics::new(chain.dof());
         match &self.target {

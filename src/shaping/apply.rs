@@ -30,7 +30,7 @@ impl ShapedTrajectory {
 }
 
 /// Check that `traj` starts and ends at rest (see [`REST_TOLERANCE`]).
-pub(crate) fn check_rest(traj: &JointTrajectory) -> Result<(), ShapingError> {
+pub(crate) fn check_rest(traj: &JointTrajectory) -> crate::Result<()> {
     traj.validate()?;
     let last = traj.len() - 1;
     for j in 0..traj.dof() {
@@ -50,7 +50,8 @@ pub(crate) fn check_rest(traj: &JointTrajectory) -> Result<(), ShapingError> {
                     } else {
                         value
                     },
-                });
+                }
+                .into());
             }
         }
     }
@@ -93,7 +94,7 @@ pub(crate) fn convolve_rows(
 pub fn convolve_trajectory(
     traj: &JointTrajectory,
     shaper: &Shaper,
-) -> Result<(JointTrajectory, SnappedShaper), ShapingError> {
+) -> crate::Result<(JointTrajectory, SnappedShaper)> {
     check_rest(traj)?;
     let snapped = shaper.snap(traj.dt)?;
     let n = traj.dof();
@@ -115,7 +116,7 @@ pub fn shape_joint_trajectory(
     traj: &JointTrajectory,
     shaper: &Shaper,
     limits: &Limits,
-) -> Result<ShapedTrajectory, ShapingError> {
+) -> crate::Result<ShapedTrajectory> {
     let (trajectory, snapped) = convolve_trajectory(traj, shaper)?;
     let limit_check = trajectory.check_limits(limits);
     if let Err(e) = &limit_check

@@ -107,7 +107,7 @@ fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
 fn beam_samples(
     chain: &Chain,
     traj: &JointTrajectory,
-) -> Result<(DMatrix<f64>, Matrix3<f64>), ShapingError> {
+) -> crate::Result<(DMatrix<f64>, Matrix3<f64>)> {
     let n = traj.dof();
     let mut fk = FrameKinematics::new(n);
     let zeros = vec![0.0; n];
@@ -134,7 +134,7 @@ fn beam_samples(
         }
     }
     if worst > 0.9 * std::f64::consts::PI {
-        return Err(ShapingError::RotationTooLarge { angle: worst });
+        return Err(ShapingError::RotationTooLarge { angle: worst }.into());
     }
     Ok((out, r0))
 }
@@ -220,14 +220,15 @@ pub fn track_beam_reference(
     posture: Option<&DMatrix<f64>>,
     limits: &Limits,
     options: &CartesianOptions,
-) -> Result<BeamTracking, ShapingError> {
+) -> crate::Result<BeamTracking> {
     let n = chain.dof();
     let rows = reference.position.len();
     let dt = reference.dt;
     if !(dt.is_finite() && dt > 0.0) {
         return Err(ShapingError::InvalidParameter(format!(
             "reference dt = {dt} s must be positive"
-        )));
+        ))
+        .into());
     }
     if rows == 0 || reference.rotation.len() != rows || reference.twist.len() != rows {
         return Err(ShapingError::InvalidParameter(format!(
@@ -235,7 +236,8 @@ pub fn track_beam_reference(
             rows,
             reference.rotation.len(),
             reference.twist.len()
-        )));
+        ))
+        .into());
     }
     if q0.len() != n || limits.velocity.len() != n {
         return Err(KinematicsError::WrongLength {
@@ -256,7 +258,8 @@ pub fn track_beam_reference(
             "posture reference is {}x{}, need {rows}x{n}",
             p.nrows(),
             p.ncols()
-        )));
+        ))
+        .into());
     }
     validate_options(options, dt)?;
     let mut fk = FrameKinematics::new(n);
@@ -301,12 +304,15 @@ pub fn track_beam_reference(
         }
         let null_space = posture.is_some().then_some(&z[..]);
         damped_least_squares(&fk.jacobian, &w, options.damping, null_space, &mut v_next).map_err(
-            |e| match e {
-                KinematicsError::NotPositiveDefinite { .. } => ShapingError::InvalidParameter(
-                    "J Jᵀ + λ²I is not positive definite; increase CartesianOptions::damping"
-                        .into(),
-                ),
-                e => e.into(),
+            |e| -> crate::Error {
+                match e {
+                    KinematicsError::NotPositiveDefinite { .. } => ShapingError::InvalidParameter(
+                        "J Jᵀ + λ²I is not positive definite; increase CartesianOptions::damping"
+                            .into(),
+                    )
+                    .into(),
+                    e => e.into(),
+                }
             },
         )?;
         let scale = v_next
@@ -362,7 +368,7 @@ pub fn shape_cartesian_trajectory(
     shaper: &Shaper,
     limits: &Limits,
     options: &CartesianOptions,
-) -> Result<CartesianShaped, ShapingError> {
+) -> crate::Result<CartesianShaped> {
     check_rest(traj)?;
     let n = traj.dof();
     if chain.dof() != n {
@@ -457,10 +463,10 @@ pub fn beam_path_deviation(
     chain: &Chain,
     original: &JointTrajectory,
     shaped: &JointTrajectory,
-) -> Result<f64, ShapingError> {
+) -> crate::Result<f64> {
     original.validate()?;
     shaped.validate()?;
-    let points = |t: &JointTrajectory| -> Result<Vec<Vector3<f64>>, ShapingError> {
+    let points = |t: &JointTrajectory| -> crate::Result<Vec<Vector3<f64>>> {
         let mut fk = FrameKinematics::new(t.dof());
         let mut q = vec![0.0; t.dof()];
         let mut pts = Vec::with_capacity(t.len());

@@ -71,6 +71,7 @@ use thiserror::Error;
 
 /// Errors of shaper design and application.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum ShapingError {
     /// A design parameter (ω_n, ζ, tolerance, dt, option) is out of range.
     #[error("invalid shaping parameter: {0}")]
@@ -115,10 +116,4 @@ pub enum ShapingError {
         /// Largest rotation angle, rad.
         angle: f64,
     },
-    /// The input trajectory is invalid.
-    #[error(transparent)]
-    Trajectory(#[from] crate::execution::TrajectoryError),
-    /// Kinematics failed (chain and trajectory disagree, NaN).
-    #[error(transparent)]
-    Kinematics(#[from] crate::kinematics::KinematicsError),
 }

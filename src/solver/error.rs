@@ -15,6 +15,7 @@ use super::ipopt::SolveStatus;
 /// for callers that want to turn such a status into an error
 /// ([`Solution::require_success`](super::ipopt::Solution::require_success)).
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum SolverError {
     /// An option failed the adapter's own checks (bad value, a name that a
     /// typed field of `IpoptOptions` controls, a value that would kill the

@@ -98,6 +98,7 @@ impl From<&Solution> for WarmStart {
 
 /// Which problem Ipopt is iterating on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum AlgorithmPhase {
     /// The original problem.
     Regular,

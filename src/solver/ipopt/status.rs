@@ -6,6 +6,7 @@ use std::fmt;
 /// Ipopt 3.11 (plus `Maximum_WallTime_Exceeded` of 3.12+ and a catch-all for
 /// codes of future versions).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum SolveStatus {
     /// `Solve_Succeeded` (0): converged to the desired tolerance `tol`.
     SolveSucceeded,
