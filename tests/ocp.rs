@@ -461,3 +461,42 @@ fn execution_of_an_optimum_matches_a_direct_simulation() {
             .unwrap()
     );
 }
+
+/// The result types serialise with serde: a solve's statistics (the status as
+/// Ipopt names it) and an execution's residual, with the fields' values.
+#[test]
+fn stats_and_residual_serialise_to_json() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let p = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
+    let stats = serde_json::to_value(p.stats).unwrap();
+    assert_eq!(stats["status"], "Solve_Succeeded");
+    assert_eq!(stats["iterations"], p.stats.iterations as u64);
+    assert_eq!(stats["objective"].as_f64(), Some(p.stats.objective));
+    assert_eq!(
+        stats["constraint_violation"].as_f64(),
+        Some(p.stats.constraint_violation)
+    );
+    let timings = &stats["timings"];
+    for key in ["build", "solve", "callbacks"] {
+        assert!(timings[key].as_f64().is_some_and(|t| t >= 0.0), "{key}");
+    }
+    assert_eq!(timings["solve"].as_f64(), Some(p.stats.timings.solve));
+
+    let r = p.execution.residual;
+    let residual = serde_json::to_value(r).unwrap();
+    let obj = residual.as_object().unwrap();
+    let mut keys: Vec<&str> = obj.keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["integral_abs", "peak_abs", "theta_eq"]);
+    assert_eq!(residual["theta_eq"].as_f64(), Some(r.theta_eq));
+    assert_eq!(residual["integral_abs"].as_f64(), Some(r.integral_abs));
+    assert_eq!(residual["peak_abs"].as_f64(), Some(r.peak_abs));
+    assert!(r.integral_abs > 0.0);
+    // Limit usage and kinds serialise too (fractions per joint).
+    let usage = serde_json::to_value(&p.execution.limit_usage).unwrap();
+    assert_eq!(usage["velocity"].as_array().unwrap().len(), 7);
+    assert_eq!(
+        serde_json::to_value(beam_handling::execution::LimitKind::Jerk).unwrap(),
+        "Jerk"
+    );
+}

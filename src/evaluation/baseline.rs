@@ -12,7 +12,7 @@ use crate::shaping::{
 use std::fmt;
 
 /// Where the shaper is applied.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum ShapingSpace {
     /// Convolve the joint trajectory ([`shape_joint_trajectory`]).
     Joint,

@@ -57,7 +57,7 @@ impl CompareOptions {
 }
 
 /// Which planner produced an entry.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum EntryKind {
     /// The rigid-arm plan (the reference, 100 %).
     Aocp,
@@ -73,7 +73,7 @@ pub enum EntryKind {
 }
 
 /// One row of the comparison.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct Entry {
     /// e.g. "OCP (11)", "ZV IS (Cartesian)".
     pub label: String,
@@ -97,8 +97,10 @@ pub struct Entry {
     /// Largest distance of the beam-frame origin from the aOCP's path, m
     /// (shaped entries).
     pub path_deviation: Option<f64>,
+    #[serde(skip)]
     /// The 1 kHz joint trajectory.
     pub trajectory: Option<JointTrajectory>,
+    #[serde(skip)]
     /// The execution on the nominal plant (for θ(t) plots), if it was among
     /// the mismatches; for planned entries, the very execution that decided
     /// their feasibility.
@@ -113,7 +115,7 @@ impl Entry {
 }
 
 /// Wall-clock time of a comparison, s.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct CompareTimings {
     /// Planning (parallel solves; Ipopt itself is serialised).
     pub plan: f64,
@@ -126,7 +128,7 @@ pub struct CompareTimings {
 }
 
 /// The result of [`compare`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct Comparison {
     /// Task name.
     pub task: String,

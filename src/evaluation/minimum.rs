@@ -7,7 +7,7 @@ use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use std::time::Instant;
 
 /// The result of [`minimum_travel_time`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct MinimumTravelTime {
     /// Planning model searched.
     pub model: PlanModel,
@@ -18,6 +18,7 @@ pub struct MinimumTravelTime {
     /// Why N − 1 is infeasible (`None` if N is the smallest grid the OCP
     /// accepts, 3).
     pub infeasible_below: Option<Infeasibility>,
+    #[serde(skip)]
     /// The feasible plan at N.
     pub plan: Box<Planned>,
     /// Every N tried, in order, with its feasibility.

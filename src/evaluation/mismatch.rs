@@ -10,7 +10,7 @@ use std::fmt;
 pub const DEFAULT_LAGS: [f64; 3] = [0.005, 0.010, 0.020];
 
 /// How the simulated plant differs from the planning model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub enum Mismatch {
     /// The planning model itself.
     Nominal,

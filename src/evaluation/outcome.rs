@@ -13,7 +13,7 @@ use std::fmt;
 use std::sync::Arc;
 
 /// Why a planning attempt gives no executable motion at its travel time.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[non_exhaustive]
 pub enum Infeasibility {
     /// Ipopt finished without converging (infeasible problem, iteration limit, …).

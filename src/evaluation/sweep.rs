@@ -78,7 +78,7 @@ pub fn travel_time_grid(from: f64, to: f64, step: f64, h: f64) -> crate::Result<
 }
 
 /// One planner at one grid point.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepOutcome {
     /// Why it is infeasible, or `None`.
     pub infeasible_reason: Option<String>,
@@ -116,7 +116,7 @@ impl SweepOutcome {
 }
 
 /// All planners at one travel time.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepPoint {
     /// t_f, s.
     pub travel_time: f64,
@@ -131,7 +131,7 @@ pub struct SweepPoint {
 }
 
 /// The result of [`sweep`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Sweep {
     /// Task name.
     pub task: String,

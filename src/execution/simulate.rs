@@ -63,7 +63,7 @@ impl Simulation {
 }
 
 /// Residual vibration of the beam after the motion, in simulation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Residual {
     /// θ* the deviation is measured about, rad.
     pub theta_eq: f64,

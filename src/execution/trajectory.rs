@@ -42,7 +42,7 @@ pub struct JointTrajectory {
 }
 
 /// Which quantity a limit applies to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum LimitKind {
     /// Joint position.
     Position,
@@ -55,7 +55,7 @@ pub enum LimitKind {
 }
 
 /// Worst use of each limit, as a fraction of the limit (1.0 = at the limit).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LimitUsage {
     /// Per joint: max |q − mid| / half-range, with mid and half-range of
     /// [lower, upper] (1.0 = at a position bound).

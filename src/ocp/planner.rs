@@ -29,7 +29,7 @@ use std::time::Instant;
 pub const PANDA_BEAM_URDF: &str = include_str!("../../robots/panda_beam.urdf");
 
 /// Which model the OCP plans with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum PlanModel {
     /// OCP (11): arm + beam pendulum.
     Beam,
@@ -39,7 +39,7 @@ pub enum PlanModel {
 }
 
 /// Where the time of a solve went, s.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 #[non_exhaustive]
 pub struct Timings {
     /// Building the NLP (target, reachability, guess, sparsity).
@@ -52,7 +52,7 @@ pub struct Timings {
 }
 
 /// How the solve ended.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[non_exhaustive]
 pub struct SolveStats {
     /// Ipopt's status.

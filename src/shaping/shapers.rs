@@ -17,7 +17,7 @@ pub const DEFAULT_TOLERANCE: f64 = 0.05;
 
 /// The shaper families. See the [module documentation](super) for the formula
 /// and source of each.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum ShaperKind {
     /// Zero vibration, 2 impulses (Singer & Seering 1990).
     Zv,
@@ -122,7 +122,7 @@ impl FromStr for ShaperKind {
 /// Convolving a command with it (Σ A_i u(t − t_i)) delays the end of the
 /// motion by [`Shaper::duration`]. Amplitudes sum to 1 for every kind, so the
 /// shaped command reaches the same final value.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Shaper {
     /// Family.
     pub kind: ShaperKind,
@@ -139,7 +139,7 @@ pub struct Shaper {
 }
 
 /// One point of a sensitivity curve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SensitivityPoint {
     /// ω/ω_n (dimensionless).
     pub ratio: f64,
@@ -148,7 +148,7 @@ pub struct SensitivityPoint {
 }
 
 /// A shaper whose impulse times were rounded to a sampling grid.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SnappedShaper {
     /// The snapped shaper (times are multiples of `dt`; impulses that rounded
     /// to the same sample are merged by adding their amplitudes).

@@ -12,7 +12,7 @@ pub const DEFAULT_LIMIT_TOLERANCE: f64 = 1e-9;
 
 /// The worst violation of a limit check (the content of
 /// [`TrajectoryError::LimitViolation`]): which joint, when, by how much.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, serde::Serialize)]
 #[error(
     "joint {joint} exceeds its {kind:?} limit at t = {time:.3} s: {value:.6} vs limit {limit:.6} \
      (excess {excess:.3e}); {count} violating sample(s), the first at t = {first_time:.3} s; \

@@ -147,6 +147,14 @@ impl SolveStatus {
     }
 }
 
+/// Serialised as Ipopt's name of the status ([`SolveStatus::ipopt_name`],
+/// e.g. `"Solve_Succeeded"`), the form Ipopt's own output uses.
+impl serde::Serialize for SolveStatus {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.ipopt_name())
+    }
+}
+
 impl fmt::Display for SolveStatus {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
