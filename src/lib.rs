@@ -62,6 +62,7 @@ pub mod estimation;
 pub mod evaluation;
 pub mod execution;
 pub mod integrator;
+mod io;
 pub mod kinematics;
 pub mod model;
 pub mod ocp;

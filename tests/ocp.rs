@@ -500,3 +500,43 @@ fn stats_and_residual_serialise_to_json() {
         "Jerk"
     );
 }
+
+/// `write_solution_csv`: header `t, q, dq, u`, one row per node with the
+/// states as solved, and NaN for the u of the last node.
+#[test]
+fn solution_csv_has_one_row_per_node() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let p = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
+    let dir = std::env::temp_dir().join(format!("beam_handling_sol_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("solution.csv");
+    p.write_solution_csv(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 7 + 7 + 7);
+    assert_eq!(
+        (header[0], header[1], header[8], header[15]),
+        ("t", "q1", "dq1", "u1")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), p.states.nrows());
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], p.grid.time(k));
+        for i in 0..14 {
+            assert_eq!(r[1 + i], p.states[(k, i)], "row {k} state {i}");
+        }
+    }
+    assert_eq!(rows[0][15], p.controls[(0, 0)]);
+    assert!(rows.last().unwrap()[15..].iter().all(|u| u.is_nan()));
+    let e = p
+        .write_solution_csv(dir.join("no_such_dir").join("s.csv"))
+        .unwrap_err();
+    assert!(
+        matches!(e, OcpError::Io { .. }) && e.to_string().contains("no_such_dir"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -439,3 +439,63 @@ fn state_csv_round_trips_and_violations_are_not_written() {
         Err(TrajectoryError::Io { .. })
     ));
 }
+
+/// Files are written atomically: a write that fails (here the rename onto a
+/// target that is a non-empty directory) leaves the old content as it was
+/// and no temporary file behind; a missing directory is a typed error that
+/// names the path; a rewrite replaces the old file in full.
+#[test]
+fn csv_writes_are_atomic() {
+    let t = sine_motion(&AMP, 0.3);
+    let dir = std::env::temp_dir().join(format!("beam_handling_atomic_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let entries = || {
+        let mut v: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+
+    // A rewrite replaces a longer old file completely.
+    let path = dir.join("state.csv");
+    std::fs::write(&path, "old content\n".repeat(100_000)).unwrap();
+    t.write_state_csv(&path, &panda()).unwrap();
+    assert_eq!(JointTrajectory::read_state_csv(&path).unwrap(), t);
+    assert_eq!(entries(), ["state.csv"]);
+
+    // The target is a non-empty directory: the write fails at the rename.
+    let blocked = dir.join("blocked.csv");
+    std::fs::create_dir(&blocked).unwrap();
+    std::fs::write(blocked.join("old.txt"), "old").unwrap();
+    let e = t.write_state_csv(&blocked, &panda()).unwrap_err();
+    match &e {
+        TrajectoryError::Io { path, .. } => assert_eq!(path, &blocked.display().to_string()),
+        other => panic!("expected TrajectoryError::Io, got {other}"),
+    }
+    assert!(
+        e.to_string().contains(&blocked.display().to_string()),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(blocked.join("old.txt")).unwrap(),
+        "old"
+    );
+    assert_eq!(entries(), ["blocked.csv", "state.csv"]);
+
+    // A missing directory: typed, with the path, and nothing created.
+    let missing = dir.join("no_such_dir").join("x.csv");
+    let e = t.write_velocity_csv(&missing, &panda()).unwrap_err();
+    match &e {
+        TrajectoryError::Io { path, source } => {
+            assert_eq!(path, &missing.display().to_string());
+            assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        }
+        other => panic!("expected TrajectoryError::Io, got {other}"),
+    }
+    assert!(e.to_string().contains("no_such_dir"), "{e}");
+    assert_eq!(entries(), ["blocked.csv", "state.csv"]);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -40,7 +40,8 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> EvaluationError {
     }
 }
 
-/// Draw into an SVG string of `size` px and write it to `path`.
+/// Draw into an SVG string of `size` px and write it to `path` atomically
+/// ([`crate::io::write_atomic`]).
 fn render(
     path: &Path,
     size: (u32, u32),
@@ -53,10 +54,12 @@ fn render(
         draw(&root)?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    std::fs::write(path, svg).map_err(|source| EvaluationError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    crate::io::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes())).map_err(
+        |source| EvaluationError::Io {
+            path: path.display().to_string(),
+            source,
+        },
+    )
 }
 
 /// (min, max) of finite values, padded by 5 % (a unit range if empty or flat).

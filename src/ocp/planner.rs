@@ -121,7 +121,6 @@ impl Optimum {
     /// Write the solution at h: `t, q1..qn, [theta,] dq1..dqn, [dtheta,] u1..un`
     /// (row k is node k; `u` of row k is held on [t_k, t_{k+1}); the last row's u is `nan`).
     pub fn write_solution_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), OcpError> {
-        use std::fmt::Write as _;
         let path = path.as_ref();
         let (l, nx) = (self.layout, self.layout.nx());
         let mut header = vec!["t".to_string()];
@@ -134,24 +133,28 @@ impl Optimum {
             header.push("dtheta".into());
         }
         header.extend((1..=l.n).map(|j| format!("u{j}")));
-        let mut text = header.join(",");
-        text.push('\n');
-        for k in 0..self.states.nrows() {
-            let _ = write!(text, "{}", self.grid.time(k));
-            for i in 0..nx {
-                let _ = write!(text, ",{}", self.states[(k, i)]);
-            }
-            for j in 0..l.n {
-                let u = if k < self.controls.nrows() {
-                    self.controls[(k, j)]
-                } else {
-                    f64::NAN
-                };
-                let _ = write!(text, ",{u}");
-            }
-            text.push('\n');
-        }
-        std::fs::write(path, text).map_err(|source| OcpError::Io {
+        let rows = self.states.nrows();
+        crate::io::write_csv(
+            path,
+            header.iter().map(String::as_str),
+            rows,
+            |k, record| {
+                record.field(self.grid.time(k))?;
+                for i in 0..nx {
+                    record.field(self.states[(k, i)])?;
+                }
+                for j in 0..l.n {
+                    let u = if k < self.controls.nrows() {
+                        self.controls[(k, j)]
+                    } else {
+                        f64::NAN
+                    };
+                    record.field(u)?;
+                }
+                Ok(())
+            },
+        )
+        .map_err(|source| OcpError::Io {
             path: path.display().to_string(),
             source,
         })

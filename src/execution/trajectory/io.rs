@@ -7,40 +7,21 @@ use super::{JointTrajectory, TrajectoryError};
 use crate::kinematics::Limits;
 use nalgebra::DMatrix;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
-/// Shortest round-trip text of `x`; exponent form only for very small or large
-/// magnitudes, where the plain form would be long.
-fn push_number(line: &mut String, x: f64) {
-    let a = x.abs();
-    if a == 0.0 || (1e-5..1e16).contains(&a) {
-        let _ = write!(line, "{x}");
-    } else {
-        let _ = write!(line, "{x:e}");
-    }
-}
+/// Shortest round-trip text of a number; exponent form only for very small or
+/// large magnitudes, where the plain form would be long.
+struct Shortest(f64);
 
-fn write_rows(
-    path: &Path,
-    header: &str,
-    rows: usize,
-    mut fill: impl FnMut(usize, &mut String),
-) -> Result<(), TrajectoryError> {
-    let io_err = |source| TrajectoryError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let file = std::fs::File::create(path).map_err(io_err)?;
-    let mut w = std::io::BufWriter::new(file);
-    writeln!(w, "{header}").map_err(io_err)?;
-    let mut line = String::new();
-    for k in 0..rows {
-        line.clear();
-        fill(k, &mut line);
-        writeln!(w, "{line}").map_err(io_err)?;
+impl std::fmt::Display for Shortest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (x, a) = (self.0, self.0.abs());
+        if a == 0.0 || (1e-5..1e16).contains(&a) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
     }
-    w.flush().map_err(io_err)
 }
 
 fn header(prefixes: &[&str], n: usize) -> String {
@@ -90,14 +71,19 @@ impl JointTrajectory {
     ) -> Result<(), TrajectoryError> {
         self.check_limits(limits)?;
         let n = self.dof();
-        write_rows(path, &header(prefixes, n), self.len(), |k, line| {
-            push_number(line, self.time(k));
+        let header = header(prefixes, n);
+        crate::io::write_csv(path, header.split(','), self.len(), |k, record| {
+            record.field(Shortest(self.time(k)))?;
             for m in columns {
                 for j in 0..n {
-                    line.push(',');
-                    push_number(line, m[(k, j)]);
+                    record.field(Shortest(m[(k, j)]))?;
                 }
             }
+            Ok(())
+        })
+        .map_err(|source| TrajectoryError::Io {
+            path: path.display().to_string(),
+            source,
         })
     }
 
