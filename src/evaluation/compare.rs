@@ -7,6 +7,7 @@ use super::{EvaluationError, Mismatch, ShapedMotion, ShapingSpace, design_freque
 use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
 use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -56,7 +57,7 @@ impl CompareOptions {
 }
 
 /// Which planner produced an entry.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum EntryKind {
     /// The rigid-arm plan (the reference, 100 %).
     Aocp,
@@ -72,7 +73,7 @@ pub enum EntryKind {
 }
 
 /// One row of the comparison.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct Entry {
     /// e.g. "OCP (11)", "ZV IS (Cartesian)".
     pub label: String,
@@ -96,8 +97,10 @@ pub struct Entry {
     /// Largest distance of the beam-frame origin from the aOCP's path, m
     /// (shaped entries).
     pub path_deviation: Option<f64>,
+    #[serde(skip)]
     /// The 1 kHz joint trajectory.
     pub trajectory: Option<JointTrajectory>,
+    #[serde(skip)]
     /// The execution on the nominal plant (for θ(t) plots), if it was among
     /// the mismatches; for planned entries, the very execution that decided
     /// their feasibility.
@@ -112,7 +115,7 @@ impl Entry {
 }
 
 /// Wall-clock time of a comparison, s.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct CompareTimings {
     /// Planning (parallel solves; Ipopt itself is serialised).
     pub plan: f64,
@@ -125,7 +128,7 @@ pub struct CompareTimings {
 }
 
 /// The result of [`compare`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct Comparison {
     /// Task name.
     pub task: String,
@@ -142,11 +145,12 @@ pub struct Comparison {
 }
 
 /// The OCP travel-time grids: the options' override, else the task's t_f.
-fn grids(task: &Task, options: &CompareOptions, h: f64) -> Result<Vec<TimeGrid>, EvaluationError> {
+fn grids(task: &Task, options: &CompareOptions, h: f64) -> crate::Result<Vec<TimeGrid>> {
     if options.mismatches.is_empty() {
         return Err(EvaluationError::InvalidOptions(
             "no plants given; pass at least Mismatch::Nominal".into(),
-        ));
+        )
+        .into());
     }
     if options.travel_times.is_empty() {
         return Ok(vec![TimeGrid::new(task.travel_time, h)?]);
@@ -170,7 +174,7 @@ pub fn compare(
     planner: &Planner,
     task: &Task,
     options: &CompareOptions,
-) -> Result<Comparison, EvaluationError> {
+) -> crate::Result<Comparison> {
     let start = Instant::now();
     let h = planner.settings().step;
     let mut grids = grids(task, options, h)?;
@@ -193,8 +197,7 @@ pub fn compare(
     let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
         .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
         .collect();
-    let solved: Vec<Result<Feasibility, EvaluationError>> = jobs
-        .par_iter()
+    let solved: Vec<crate::Result<Feasibility>> = super::par::jobs(&jobs)
         .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
         .collect();
     let mut solved = solved.into_iter();
@@ -205,16 +208,15 @@ pub fn compare(
                 task: task.name.clone(),
                 travel_time: t1,
                 reason: Box::new(reason),
-            });
+            }
+            .into());
         }
     };
     let ocps: Vec<Feasibility> = solved.collect::<Result<_, _>>()?;
     let t_plan = start.elapsed().as_secs_f64();
 
     let t_shape0 = Instant::now();
-    let shaped: Vec<ShapedMotion> = options
-        .spaces
-        .par_iter()
+    let shaped: Vec<ShapedMotion> = super::par::jobs(&options.spaces)
         .map(|&space| {
             shape_plan(
                 planner,

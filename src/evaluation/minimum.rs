@@ -7,7 +7,7 @@ use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use std::time::Instant;
 
 /// The result of [`minimum_travel_time`].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct MinimumTravelTime {
     /// Planning model searched.
     pub model: PlanModel,
@@ -18,6 +18,7 @@ pub struct MinimumTravelTime {
     /// Why N − 1 is infeasible (`None` if N is the smallest grid the OCP
     /// accepts, 3).
     pub infeasible_below: Option<Infeasibility>,
+    #[serde(skip)]
     /// The feasible plan at N.
     pub plan: Box<Planned>,
     /// Every N tried, in order, with its feasibility.
@@ -43,17 +44,18 @@ pub fn minimum_travel_time(
     model: PlanModel,
     lower: usize,
     upper: usize,
-) -> Result<MinimumTravelTime, EvaluationError> {
+) -> crate::Result<MinimumTravelTime> {
     let start = Instant::now();
     let h = planner.settings().step;
     if !(3 <= lower && lower < upper) {
         return Err(EvaluationError::InvalidOptions(format!(
             "bisection bracket [{lower}, {upper}] intervals; need 3 ≤ lower < upper"
-        )));
+        ))
+        .into());
     }
     let mut evaluations = Vec::new();
     let simulation = SimulationOptions::default();
-    let mut eval = |n: usize| -> Result<Result<Box<Planned>, Infeasibility>, EvaluationError> {
+    let mut eval = |n: usize| -> crate::Result<Result<Box<Planned>, Infeasibility>> {
         let grid = TimeGrid::from_intervals(n, h)?;
         let r = match try_plan(planner, task, model, grid, &simulation)? {
             Feasibility::Feasible(p) => Ok(p),
@@ -71,7 +73,8 @@ pub fn minimum_travel_time(
                 intervals: upper,
                 travel_time: upper as f64 * h,
                 reason: Box::new(reason),
-            });
+            }
+            .into());
         }
     };
     let (mut lo, mut lo_reason) = (lower, None);

@@ -40,7 +40,8 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> EvaluationError {
     }
 }
 
-/// Draw into an SVG string of `size` px and write it to `path`.
+/// Draw into an SVG string of `size` px and write it to `path` atomically
+/// ([`crate::io::write_atomic`]).
 fn render(
     path: &Path,
     size: (u32, u32),
@@ -53,10 +54,12 @@ fn render(
         draw(&root)?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    std::fs::write(path, svg).map_err(|source| EvaluationError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    crate::io::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes())).map_err(
+        |source| EvaluationError::Io {
+            path: path.display().to_string(),
+            source,
+        },
+    )
 }
 
 /// (min, max) of finite values, padded by 5 % (a unit range if empty or flat).
@@ -224,7 +227,7 @@ pub fn plot_joint_trajectory(
     traj: &JointTrajectory,
     limits: &Limits,
     title: &str,
-) -> Result<(), EvaluationError> {
+) -> crate::Result<()> {
     let path = path.as_ref();
     traj.validate()?;
     let n = traj.dof();
@@ -232,7 +235,8 @@ pub fn plot_joint_trajectory(
         return Err(EvaluationError::InvalidOptions(format!(
             "limits for {} joints but the trajectory has {n}",
             limits.dof()
-        )));
+        ))
+        .into());
     }
     let t_end = traj.duration().max(traj.dt);
     let col = |m: &nalgebra::DMatrix<f64>, j: usize| -> Vec<(f64, f64)> {
@@ -256,7 +260,7 @@ pub fn plot_joint_trajectory(
         .map(|(&a, &b)| (a, b))
         .collect();
     let labels: Vec<String> = (1..=n).map(|j| format!("joint {j}")).collect();
-    render(path, (1000, 1340), |root| {
+    Ok(render(path, (1000, 1340), |root| {
         let (top, rest) = root.split_vertically(80);
         top.draw(&Text::new(
             title.to_string(),
@@ -302,7 +306,7 @@ pub fn plot_joint_trajectory(
             &jerk,
             &sym(&limits.jerk),
         )
-    })
+    })?)
 }
 
 /// θ(t) of one simulation, for [`plot_theta`].
@@ -662,7 +666,7 @@ impl Comparison {
         &self,
         dir: impl AsRef<Path>,
         limits: &Limits,
-    ) -> Result<Vec<PathBuf>, EvaluationError> {
+    ) -> crate::Result<Vec<PathBuf>> {
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(|source| EvaluationError::Io {
             path: dir.display().to_string(),

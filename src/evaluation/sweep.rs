@@ -6,6 +6,7 @@ use super::{EvaluationError, Mismatch, ShapingSpace, design_frequency, shape_pla
 use crate::execution::{Motion, SimulationOptions};
 use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, ShaperKind};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -26,7 +27,8 @@ pub struct SweepOptions {
     pub cartesian: CartesianOptions,
     /// Simulation step and settle time.
     pub simulation: SimulationOptions,
-    /// Worker threads (0: rayon's default, one per core).
+    /// Worker threads (0: rayon's default, one per core; 1 without the
+    /// `parallel` feature).
     pub threads: usize,
 }
 
@@ -54,23 +56,19 @@ impl SweepOptions {
 /// Travel times from `from` to `to` (s, inclusive) every `step` s, each
 /// snapped to the grid of `h` ([`TimeGrid::snap`]: a whole number ≥ 3 of
 /// intervals); duplicates removed.
-pub fn travel_time_grid(
-    from: f64,
-    to: f64,
-    step: f64,
-    h: f64,
-) -> Result<Vec<f64>, EvaluationError> {
+pub fn travel_time_grid(from: f64, to: f64, step: f64, h: f64) -> crate::Result<Vec<f64>> {
     let ok = |v: f64| v.is_finite() && v > 0.0;
     if !(ok(from) && ok(to) && ok(step) && ok(h) && to >= from) {
         return Err(EvaluationError::InvalidOptions(format!(
             "travel-time grid from {from} to {to} step {step} (h = {h}); need 0 < from ≤ to, step > 0"
-        )));
+        )).into());
     }
     let count = ((to - from) / step + 1e-9).floor() as usize + 1;
     if count > 10_000 {
         return Err(EvaluationError::InvalidOptions(format!(
             "travel-time grid has {count} points; use a coarser step"
-        )));
+        ))
+        .into());
     }
     let mut grids: Vec<TimeGrid> = (0..count)
         .map(|i| TimeGrid::snap(from + i as f64 * step, h))
@@ -80,7 +78,7 @@ pub fn travel_time_grid(
 }
 
 /// One planner at one grid point.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepOutcome {
     /// Why it is infeasible, or `None`.
     pub infeasible_reason: Option<String>,
@@ -118,7 +116,7 @@ impl SweepOutcome {
 }
 
 /// All planners at one travel time.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepPoint {
     /// t_f, s.
     pub travel_time: f64,
@@ -133,7 +131,7 @@ pub struct SweepPoint {
 }
 
 /// The result of [`sweep`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Sweep {
     /// Task name.
     pub task: String,
@@ -186,7 +184,7 @@ fn timed_plan(
     model: PlanModel,
     grid: TimeGrid,
     options: &SweepOptions,
-) -> Result<(Feasibility, f64), EvaluationError> {
+) -> crate::Result<(Feasibility, f64)> {
     let t = Instant::now();
     let r = try_plan(planner, task, model, grid, &options.simulation)?;
     Ok((r, t.elapsed().as_secs_f64()))
@@ -199,7 +197,7 @@ fn point(
     omega: f64,
     plants: &[crate::execution::Plant],
     options: &SweepOptions,
-) -> Result<SweepPoint, EvaluationError> {
+) -> crate::Result<SweepPoint> {
     let travel_time = grid.travel_time();
     let np = plants.len();
     let (ocp, t_ocp) = timed_plan(planner, task, PlanModel::Beam, grid, options)?;
@@ -281,16 +279,13 @@ fn point(
 /// Ipopt's process-wide lock serialises the solves themselves (their
 /// callbacks included), so only the rest — building, the 1 kHz evaluation
 /// of each plan, shaping and the simulations — overlaps.
-pub fn sweep(
-    planner: &Planner,
-    task: &Task,
-    options: &SweepOptions,
-) -> Result<Sweep, EvaluationError> {
+pub fn sweep(planner: &Planner, task: &Task, options: &SweepOptions) -> crate::Result<Sweep> {
     let start = Instant::now();
     if options.travel_times.is_empty() || options.mismatches.is_empty() {
         return Err(EvaluationError::InvalidOptions(
             "a sweep needs at least one travel time and one plant".into(),
-        ));
+        )
+        .into());
     }
     let h = planner.settings().step;
     let grids: Vec<TimeGrid> = options
@@ -300,20 +295,12 @@ pub fn sweep(
         .collect::<Result<_, _>>()?;
     let omega = design_frequency(planner, &task.q0)?;
     let plants = plants(&planner.setup_model()?, &options.mismatches)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.threads)
-        .build()
-        .map_err(|e| EvaluationError::ThreadPool {
-            threads: options.threads,
-            reason: e.to_string(),
-        })?;
-    let threads = pool.current_num_threads();
-    let mut points: Vec<SweepPoint> = pool.install(|| {
-        grids
-            .par_iter()
+    let (points, threads) = super::par::with_threads(options.threads, || {
+        super::par::jobs(&grids)
             .map(|&g| point(planner, task, g, omega, &plants, options))
-            .collect::<Result<_, _>>()
+            .collect::<Result<Vec<SweepPoint>, _>>()
     })?;
+    let mut points = points?;
     points.sort_by(|a, b| a.travel_time.total_cmp(&b.travel_time));
     Ok(Sweep {
         task: task.name.clone(),

@@ -29,7 +29,7 @@ use std::time::Instant;
 pub const PANDA_BEAM_URDF: &str = include_str!("../../robots/panda_beam.urdf");
 
 /// Which model the OCP plans with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum PlanModel {
     /// OCP (11): arm + beam pendulum.
     Beam,
@@ -39,7 +39,7 @@ pub enum PlanModel {
 }
 
 /// Where the time of a solve went, s.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 #[non_exhaustive]
 pub struct Timings {
     /// Building the NLP (target, reachability, guess, sparsity).
@@ -52,7 +52,7 @@ pub struct Timings {
 }
 
 /// How the solve ended.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[non_exhaustive]
 pub struct SolveStats {
     /// Ipopt's status.
@@ -121,7 +121,6 @@ impl Optimum {
     /// Write the solution at h: `t, q1..qn, [theta,] dq1..dqn, [dtheta,] u1..un`
     /// (row k is node k; `u` of row k is held on [t_k, t_{k+1}); the last row's u is `nan`).
     pub fn write_solution_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), OcpError> {
-        use std::fmt::Write as _;
         let path = path.as_ref();
         let (l, nx) = (self.layout, self.layout.nx());
         let mut header = vec!["t".to_string()];
@@ -134,24 +133,28 @@ impl Optimum {
             header.push("dtheta".into());
         }
         header.extend((1..=l.n).map(|j| format!("u{j}")));
-        let mut text = header.join(",");
-        text.push('\n');
-        for k in 0..self.states.nrows() {
-            let _ = write!(text, "{}", self.grid.time(k));
-            for i in 0..nx {
-                let _ = write!(text, ",{}", self.states[(k, i)]);
-            }
-            for j in 0..l.n {
-                let u = if k < self.controls.nrows() {
-                    self.controls[(k, j)]
-                } else {
-                    f64::NAN
-                };
-                let _ = write!(text, ",{u}");
-            }
-            text.push('\n');
-        }
-        std::fs::write(path, text).map_err(|source| OcpError::Io {
+        let rows = self.states.nrows();
+        crate::io::write_csv(
+            path,
+            header.iter().map(String::as_str),
+            rows,
+            |k, record| {
+                record.field(self.grid.time(k))?;
+                for i in 0..nx {
+                    record.field(self.states[(k, i)])?;
+                }
+                for j in 0..l.n {
+                    let u = if k < self.controls.nrows() {
+                        self.controls[(k, j)]
+                    } else {
+                        f64::NAN
+                    };
+                    record.field(u)?;
+                }
+                Ok(())
+            },
+        )
+        .map_err(|source| OcpError::Io {
             path: path.display().to_string(),
             source,
         })
@@ -169,7 +172,7 @@ pub struct Planner {
 impl Planner {
     /// A planner for `chain` (base to the beam frame {b}).
     /// Errors: the settings do not fit the chain ([`OcpSettings::validate`]).
-    pub fn new(chain: Chain, settings: OcpSettings) -> Result<Self, OcpError> {
+    pub fn new(chain: Chain, settings: OcpSettings) -> crate::Result<Self> {
         settings.validate(chain.dof())?;
         let bounds = settings.bounds(chain.dof())?;
         Ok(Self {
@@ -180,7 +183,7 @@ impl Planner {
     }
 
     /// A planner for the Franka Panda with the beam frame of `robots/panda_beam.urdf`.
-    pub fn panda(settings: OcpSettings) -> Result<Self, OcpError> {
+    pub fn panda(settings: OcpSettings) -> crate::Result<Self> {
         Self::new(
             Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "beam")?,
             settings,
@@ -198,7 +201,7 @@ impl Planner {
     }
 
     /// The beam setup model of these settings (for simulation and equilibria).
-    pub fn setup_model(&self) -> Result<SetupModel, OcpError> {
+    pub fn setup_model(&self) -> crate::Result<SetupModel> {
         let pendulum = Pendulum {
             params: self.settings.beam,
             acceleration: self.settings.acceleration,
@@ -213,13 +216,13 @@ impl Planner {
     }
 
     /// Build the NLP of `task` for the beam model.
-    pub fn build_beam(&self, task: &Task) -> Result<OcpNlp<SetupModel>, OcpError> {
+    pub fn build_beam(&self, task: &Task) -> crate::Result<OcpNlp<SetupModel>> {
         let setup = self.setup_model()?;
         self.build(task, setup, true)
     }
 
     /// Build the NLP of `task` for the rigid arm (aOCP).
-    pub fn build_rigid(&self, task: &Task) -> Result<OcpNlp<RigidArm>, OcpError> {
+    pub fn build_rigid(&self, task: &Task) -> crate::Result<OcpNlp<RigidArm>> {
         self.build(
             task,
             RigidArm {
@@ -229,7 +232,7 @@ impl Planner {
         )
     }
 
-    fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> Result<OcpNlp<D>, OcpError> {
+    fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> crate::Result<OcpNlp<D>> {
         let n = self.chain.dof();
         task.validate(&self.chain)?;
         let grid = self.grid(task)?;
@@ -241,7 +244,8 @@ impl Planner {
                 return Err(OcpError::InvalidTask(format!(
                     "q0[{j}] = {} rad is outside the joint limits [{}, {}]",
                     task.q0[j], b.q_lower[j], b.q_upper[j]
-                )));
+                ))
+                .into());
             }
         }
         let q_final = crate::kinematics::inverse_kinematics(
@@ -336,7 +340,7 @@ impl Planner {
         &self,
         task: &Task,
         target: &super::task::ResolvedTarget,
-    ) -> Result<(Vec<f64>, Option<f64>), OcpError> {
+    ) -> crate::Result<(Vec<f64>, Option<f64>)> {
         let p = Pendulum {
             params: self.settings.beam,
             acceleration: self.settings.acceleration,
@@ -351,7 +355,7 @@ impl Planner {
     }
 
     /// A copy of this planner with other beam parameters (validated).
-    pub fn with_beam(&self, beam: crate::model::BeamParams) -> Result<Planner, OcpError> {
+    pub fn with_beam(&self, beam: crate::model::BeamParams) -> crate::Result<Planner> {
         crate::model::BeamParams::new(beam.omega_n, beam.zeta, beam.length)?;
         let mut p = self.clone();
         p.settings.beam = beam;
@@ -368,7 +372,7 @@ impl Planner {
         task: &Task,
         nlp: &mut OcpNlp<SetupModel>,
         previous: &Solution,
-    ) -> Result<Optimum, OcpError> {
+    ) -> crate::Result<Optimum> {
         let start = Instant::now();
         let target = task.resolve(&self.chain)?;
         let (x0, theta_f) = self.beam_boundary(task, &target)?;
@@ -384,7 +388,7 @@ impl Planner {
     /// Build and solve `task` with the beam model (OCP 11) or the rigid arm
     /// (aOCP). `Ok` for every finished solve, converged or not (see the
     /// module docs).
-    pub fn solve(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
+    pub fn solve(&self, task: &Task, model: PlanModel) -> crate::Result<Optimum> {
         let start = Instant::now();
         match model {
             PlanModel::Beam => {
@@ -400,8 +404,8 @@ impl Planner {
 
     /// [`Planner::solve`], with a solve that did not converge turned into
     /// [`OcpError::NotConverged`].
-    pub fn plan(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
-        self.solve(task, model)?.converged()
+    pub fn plan(&self, task: &Task, model: PlanModel) -> crate::Result<Optimum> {
+        Ok(self.solve(task, model)?.converged()?)
     }
 
     /// Solve a built NLP of `task` (warm-started if `warm` is given, with
@@ -414,7 +418,7 @@ impl Planner {
         nlp: &mut OcpNlp<D>,
         start: Instant,
         warm: Option<&WarmStart>,
-    ) -> Result<Optimum, OcpError> {
+    ) -> crate::Result<Optimum> {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
         let mut options = self.settings.ipopt.clone();

@@ -6,6 +6,7 @@ use std::fmt;
 /// Ipopt 3.11 (plus `Maximum_WallTime_Exceeded` of 3.12+ and a catch-all for
 /// codes of future versions).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum SolveStatus {
     /// `Solve_Succeeded` (0): converged to the desired tolerance `tol`.
     SolveSucceeded,
@@ -143,6 +144,14 @@ impl SolveStatus {
             self,
             SolveStatus::SolveSucceeded | SolveStatus::SolvedToAcceptableLevel
         )
+    }
+}
+
+/// Serialised as Ipopt's name of the status ([`SolveStatus::ipopt_name`],
+/// e.g. `"Solve_Succeeded"`), the form Ipopt's own output uses.
+impl serde::Serialize for SolveStatus {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.ipopt_name())
     }
 }
 
