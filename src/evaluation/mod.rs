@@ -27,6 +27,11 @@
 //! ([`ShapingSpace::paper_choice`]). Every shaped trajectory goes through the
 //! limit check; an infeasible one is still simulated and marked.
 //!
+//! # Insensitivity
+//! [`insensitivity`] gives V against ω_n,plant / ω_n,planning on a grid
+//! ([`ratio_grid`]) for any motions (aOCP, OCP, robust OCP, shaped aOCP) as a
+//! plain table; [`plot_insensitivity`] draws it.
+//!
 //! # Travel times
 //! Every t_f goes through [`crate::ocp::TimeGrid`] (a whole number ≥ 3 of h):
 //! [`compare`] takes the task's t_f unless [`CompareOptions::travel_times`]
@@ -44,6 +49,7 @@
 mod baseline;
 mod compare;
 mod error;
+mod insensitivity;
 mod minimum;
 mod mismatch;
 mod outcome;
@@ -53,10 +59,12 @@ mod sweep;
 pub use baseline::{ShapedMotion, ShapingSpace, design_frequency, shape_plan};
 pub use compare::{CompareOptions, CompareTimings, Comparison, Entry, EntryKind, compare};
 pub use error::EvaluationError;
+pub use insensitivity::{Insensitivity, InsensitivityCurve, insensitivity, ratio_grid};
 pub use minimum::{MinimumTravelTime, minimum_travel_time, model_name};
 pub use mismatch::{DEFAULT_LAGS, Mismatch};
 pub use outcome::{Executable, Feasibility, Infeasibility, Planned, execute_all, plants, try_plan};
 pub use plot::{
-    ThetaSeries, plot_joint_trajectory, plot_residual_comparison, plot_theta, plot_tradeoff,
+    ThetaSeries, plot_insensitivity, plot_joint_trajectory, plot_residual_comparison, plot_theta,
+    plot_tradeoff,
 };
 pub use sweep::{Sweep, SweepOptions, SweepOutcome, SweepPoint, sweep, travel_time_grid};

@@ -5,7 +5,7 @@
 //! `<text>` elements, which the viewer renders with its own sans-serif font.
 //! Labels may therefore be a little wider or narrower than plotters assumed.
 
-use super::{Comparison, EntryKind, EvaluationError, Sweep};
+use super::{Comparison, EntryKind, EvaluationError, Insensitivity, Sweep};
 use crate::execution::JointTrajectory;
 use crate::execution::Simulation;
 use crate::kinematics::Limits;
@@ -650,6 +650,64 @@ pub fn plot_tradeoff(path: impl AsRef<Path>, sweep: &Sweep) -> Result<(), Evalua
             tradeoff_panel(area, path, sweep, m, x0..x1, y)?;
         }
         Ok(())
+    })
+}
+
+/// Insensitivity curves: V / V_ref (%, log scale) against ω_n,plant /
+/// ω_n,planning, one line per motion ([`super::insensitivity`]).
+pub fn plot_insensitivity(
+    path: impl AsRef<Path>,
+    curves: &Insensitivity,
+    title: &str,
+) -> Result<(), EvaluationError> {
+    let path = path.as_ref();
+    if curves.ratios.is_empty() || curves.curves.is_empty() {
+        return Err(EvaluationError::InvalidOptions(
+            "empty insensitivity table: nothing to plot".into(),
+        ));
+    }
+    let (x0, x1) = padded_range(curves.ratios.iter().copied());
+    let y = log_range(curves.curves.iter().flat_map(|c| c.percent.iter().copied()));
+    render(path, (760, 520), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 19))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(75)
+            .build_cartesian_2d(x0..x1, (y.0..y.1).log_scale())
+            .map_err(|e| plot_error(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("ω_n of the plant / ω_n of the planning model")
+            .y_desc("V / V_ref [%]")
+            .y_label_formatter(&tick)
+            .label_style(("sans-serif", TICK_FONT))
+            .axis_desc_style(("sans-serif", DESC_FONT))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        for (i, c) in curves.curves.iter().enumerate() {
+            let colour = colour(i);
+            let pts: Vec<(f64, f64)> = curves
+                .ratios
+                .iter()
+                .copied()
+                .zip(c.percent.iter().copied())
+                .filter(|p| p.1.is_finite() && p.1 > 0.0)
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|e| plot_error(path, e))?
+                .label(format!("{} ({:.2} s)", c.label, c.duration))
+                .legend(legend_line(colour));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| plot_error(path, e))
     })
 }
 

@@ -1,12 +1,15 @@
 //! Models of the setup: the beam as a pendulum on a spring-damper joint at the
 //! beam frame {b} (paper eq. 6), the arm as a double integrator q̈ = u (eq. 1),
 //! and their combination x = [q, θ, q̇, θ̇] (eq. 10); plus a plant with a lagging
-//! velocity loop ([`LaggedSetup`]) for model-mismatch studies.
+//! velocity loop ([`LaggedSetup`]) for model-mismatch studies, and K copies of
+//! the beam at perturbed ω_n driven by one arm ([`ScenarioSetup`]) for robust
+//! planning.
 
 mod arm;
 mod beam;
 mod error;
 mod lagged;
+mod scenarios;
 mod second_order;
 mod setup;
 mod state;
@@ -15,6 +18,7 @@ pub use arm::RigidArm;
 pub use beam::{BeamAcceleration, BeamParams, FrameMotion, GRAVITY, Pendulum, PendulumPartials};
 pub use error::ModelError;
 pub use lagged::LaggedSetup;
+pub use scenarios::{ScenarioSetup, ScenarioWorkspace};
 pub use second_order::{PendulumHessian, PendulumPoint};
 pub use setup::{SetupModel, SetupWorkspace};
 pub use state::{StateLayout, rest_state};

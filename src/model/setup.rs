@@ -88,6 +88,27 @@ pub(crate) fn theta_ddot_gradient_on_chain(
     theta: f64,
     theta_dot: f64,
 ) -> (f64, f64, f64) {
+    if chain
+        .forward_with_derivatives(q, dq, ddq, &mut ws.kinematics, &mut ws.derivatives)
+        .is_err()
+    {
+        for g in [&mut ws.grad_q, &mut ws.grad_dq, &mut ws.grad_ddq] {
+            g.fill(f64::NAN);
+        }
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    theta_ddot_gradient_at(pendulum, ws, theta, theta_dot)
+}
+
+/// [`theta_ddot_gradient_on_chain`] after the kinematics: the chain rule from
+/// `ws.kinematics` and `ws.derivatives` (already evaluated at (q, q̇, q̈)), so
+/// that several pendulums on one frame share one kinematics evaluation.
+pub(crate) fn theta_ddot_gradient_at(
+    pendulum: &Pendulum,
+    ws: &mut SetupWorkspace,
+    theta: f64,
+    theta_dot: f64,
+) -> (f64, f64, f64) {
     let SetupWorkspace {
         kinematics: kin,
         derivatives: der,
@@ -96,15 +117,6 @@ pub(crate) fn theta_ddot_gradient_on_chain(
         grad_ddq,
         ..
     } = ws;
-    if chain
-        .forward_with_derivatives(q, dq, ddq, kin, der)
-        .is_err()
-    {
-        for g in [grad_q, grad_dq, grad_ddq] {
-            g.fill(f64::NAN);
-        }
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
     let motion = FrameMotion::from_kinematics(kin, pendulum.acceleration);
     let (value, p) = pendulum.theta_ddot_with_partials(theta, theta_dot, &motion);
     let PendulumPartials {

@@ -1,36 +1,57 @@
 //! The state layout of the models, x = [q, θ, q̇, θ̇] (eq. 10) for the beam
-//! setup and x = [q, q̇] for the rigid arm, and the rest state every motion
-//! starts from.
+//! setup, x = [q, θ_1..θ_K, q̇, θ̇_1..θ̇_K] for K beam copies driven by the same
+//! arm ([`super::ScenarioSetup`]) and x = [q, q̇] for the rigid arm, and the
+//! rest state every motion starts from.
 //!
-//! With n joints: q = x[0..n] (rad), θ = x[n] (rad), q̇ = x[n+1..2n+1] (rad/s),
-//! θ̇ = x[2n+1] (rad/s), nx = 2n + 2; the rigid arm drops θ and θ̇ (nx = 2n).
+//! With n joints and K beams: q = x[0..n] (rad), θ_j = x[n + j] (rad),
+//! q̇ = x[n+K..2n+K] (rad/s), θ̇_j = x[2n+K+j] (rad/s), nx = 2n + 2K. K = 1 is
+//! the beam setup (θ = x[n], θ̇ = x[2n+1]); K = 0 the rigid arm (nx = 2n).
 //! [`super::LaggedSetup`] appends its reference velocity after this layout.
 
 use super::{ModelError, Pendulum};
 use crate::kinematics::Chain;
 use std::ops::Range;
 
-/// Where q, θ, q̇ and θ̇ live in a state x.
+/// Where q, θ_j, q̇ and θ̇_j live in a state x.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StateLayout {
     /// Number of joints n.
     pub n: usize,
-    /// Whether x carries the beam angle: x = [q, θ, q̇, θ̇] (else x = [q, q̇]).
-    pub beam: bool,
+    /// Number of beam angles K carried by x: 1 for x = [q, θ, q̇, θ̇], 0 for
+    /// x = [q, q̇], K for the scenario copies [q, θ_1..θ_K, q̇, θ̇_1..θ̇_K].
+    pub beams: usize,
 }
 
 impl StateLayout {
     /// x = [q, θ, q̇, θ̇] for `n` joints.
     pub const fn beam(n: usize) -> Self {
-        Self { n, beam: true }
+        Self { n, beams: 1 }
     }
     /// x = [q, q̇] for `n` joints.
     pub const fn rigid(n: usize) -> Self {
-        Self { n, beam: false }
+        Self { n, beams: 0 }
     }
-    /// State dimension nx (2n + 2 with the beam, 2n without).
+    /// x = [q, θ_1..θ_K, q̇, θ̇_1..θ̇_K] for `n` joints and K = `beams` copies.
+    pub const fn scenarios(n: usize, beams: usize) -> Self {
+        Self { n, beams }
+    }
+    /// Whether x carries at least one beam angle.
+    pub const fn has_beam(&self) -> bool {
+        self.beams > 0
+    }
+    /// State dimension nx = 2n + 2K.
     pub const fn nx(&self) -> usize {
-        2 * self.n + if self.beam { 2 } else { 0 }
+        2 * (self.n + self.beams)
+    }
+    /// Index of θ_j in x (j < K), rad.
+    pub const fn theta_of(&self, j: usize) -> usize {
+        debug_assert!(j < self.beams);
+        self.n + j
+    }
+    /// Index of θ̇_j in x (j < K), rad/s.
+    pub const fn dtheta_of(&self, j: usize) -> usize {
+        debug_assert!(j < self.beams);
+        2 * self.n + self.beams + j
     }
     /// Indices of q in x.
     pub const fn q(&self) -> Range<usize> {
@@ -38,20 +59,24 @@ impl StateLayout {
     }
     /// Offset of q̇ in x.
     pub const fn dq(&self) -> usize {
-        self.n + if self.beam { 1 } else { 0 }
+        self.n + self.beams
     }
     /// Indices of q̇ in x.
     pub const fn dq_range(&self) -> Range<usize> {
         self.dq()..self.dq() + self.n
     }
-    /// Index of θ in x (beam layouts).
+    /// Index of θ (the first beam, θ_1) in x (beam layouts).
     pub const fn theta(&self) -> Option<usize> {
-        if self.beam { Some(self.n) } else { None }
+        if self.has_beam() {
+            Some(self.n)
+        } else {
+            None
+        }
     }
-    /// Index of θ̇ in x (beam layouts).
+    /// Index of θ̇ (the first beam's) in x (beam layouts).
     pub const fn dtheta(&self) -> Option<usize> {
-        if self.beam {
-            Some(2 * self.n + 1)
+        if self.has_beam() {
+            Some(2 * self.n + self.beams)
         } else {
             None
         }
@@ -60,7 +85,7 @@ impl StateLayout {
     pub const fn theta_index(&self) -> usize {
         self.n
     }
-    /// Index of θ̇ in a beam layout (2n + 1).
+    /// Index of θ̇ in a one-beam layout (2n + 1).
     pub const fn dtheta_index(&self) -> usize {
         2 * self.n + 1
     }
@@ -105,5 +130,11 @@ mod tests {
         let r = StateLayout::rigid(7);
         assert_eq!(r.nx(), 14);
         assert_eq!((r.theta(), r.dq(), r.dtheta()), (None, 7, None));
+        assert_eq!(StateLayout::scenarios(7, 1), b);
+        let s = StateLayout::scenarios(7, 3);
+        assert_eq!(s.nx(), 20);
+        assert_eq!((s.theta_of(0), s.theta_of(2), s.dq()), (7, 9, 10));
+        assert_eq!(s.dq_range(), 10..17);
+        assert_eq!((s.dtheta_of(0), s.dtheta_of(2)), (17, 19));
     }
 }

@@ -29,7 +29,7 @@ pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
 pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};
 pub use settings::{
-    Bounds, Derating, InitialGuess, OcpSettings, TerminalConstraints, Weights,
-    default_ipopt_options, parse_hessian,
+    Bounds, Derating, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
+    TerminalConstraints, Weights, default_ipopt_options, parse_hessian,
 };
 pub use task::{PaperTask, Q_O1, Q_O2, Q_O3, ResolvedTarget, Target, TargetOrientation, Task};

@@ -48,6 +48,25 @@ pub struct Terminal {
     pub theta: Option<f64>,
 }
 
+/// How one beam copy of a scenario model ends at t_f (robust planning,
+/// [`super::RobustMethod::Scenarios`]): its indices in x, its rest angle
+/// θ*_j(R_f) and frequency ω_{n,j}, and whether its rest is imposed or its
+/// oscillation energy penalised.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CopyTerminal {
+    /// Index of θ_j in x.
+    pub theta: usize,
+    /// Index of θ̇_j in x.
+    pub dtheta: usize,
+    /// θ*_j(R_f), rad.
+    pub rest_angle: f64,
+    /// ω_{n,j}, rad/s.
+    pub omega: f64,
+    /// `None`: θ_{j,N} = θ*_j, θ̇_{j,N} = 0 as bounds; `Some(w)`:
+    /// w·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) added to the objective.
+    pub penalty: Option<f64>,
+}
+
 /// The OCP's NLP for a model `D` (the beam setup or the rigid arm).
 pub struct OcpNlp<D: Dynamics> {
     model: D,
@@ -80,6 +99,10 @@ pub struct OcpNlp<D: Dynamics> {
     /// ∇²_z of the Lagrangian's terms of each stage (nz × nz, full symmetric).
     stage_h: Vec<DMatrix<f64>>,
     terminal_h: DMatrix<f64>,
+    /// Beam copies' terminal conditions (scenario models only).
+    copies: Vec<CopyTerminal>,
+    /// The penalties' constant Hessian on x_N: (index in x, ∂²/∂x_i² without σ).
+    penalty_h: Vec<(usize, f64)>,
 }
 
 /// Where a block emitter puts each sparse entry (row, column, value): the value
@@ -150,6 +173,8 @@ impl<D: Dynamics> OcpNlp<D> {
             hess_ws,
             stage_h: (0..n_int).map(|_| DMatrix::zeros(nz, nz)).collect(),
             terminal_h: DMatrix::zeros(n, n),
+            copies: Vec::new(),
+            penalty_h: Vec::new(),
             kin: FrameKinematics::new(n),
             eo_jac: Matrix3xX::zeros(n),
             var_lower: vec![f64::NEG_INFINITY; layout.num_variables()],
@@ -182,6 +207,44 @@ impl<D: Dynamics> OcpNlp<D> {
                 .hessian_contraction(&mut mws, &xs, &us, &vec![1.0; nx], &mut w)
         };
         nlp
+    }
+
+    /// Impose the terminal conditions of a scenario model's beam copies: rest
+    /// as bounds on x_N, penalties as objective terms (their constant Hessian
+    /// on x_N is computed here, once).
+    pub(crate) fn set_copy_terminals(&mut self, copies: Vec<CopyTerminal>) {
+        let xn = self.layout.x(self.layout.intervals);
+        self.penalty_h.clear();
+        for c in &copies {
+            match c.penalty {
+                None => {
+                    self.var_lower[xn + c.theta] = c.rest_angle;
+                    self.var_upper[xn + c.theta] = c.rest_angle;
+                    self.var_lower[xn + c.dtheta] = 0.0;
+                    self.var_upper[xn + c.dtheta] = 0.0;
+                }
+                Some(w) => {
+                    self.penalty_h.push((c.theta, 2.0 * w * c.omega * c.omega));
+                    self.penalty_h.push((c.dtheta, 2.0 * w));
+                }
+            }
+        }
+        self.copies = copies;
+    }
+
+    /// The penalised beam copies' terminal energy Σ_j w_j (ω_j² (θ_{j,N} − θ*_j)²
+    /// + θ̇_{j,N}²) at the variables `x`.
+    fn terminal_penalty(&self, x: &[f64]) -> f64 {
+        let xn = self.layout.x(self.layout.intervals);
+        self.copies
+            .iter()
+            .filter_map(|c| {
+                let w = c.penalty?;
+                let d = x[xn + c.theta] - c.rest_angle;
+                let v = x[xn + c.dtheta];
+                Some(w * (c.omega * c.omega * d * d + v * v))
+            })
+            .sum()
     }
 
     /// The layout.
@@ -357,7 +420,7 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                 }
             }
         }
-        Some(f)
+        Some(f + self.terminal_penalty(x))
     }
 
     fn gradient(&mut self, x: &[f64], _new_x: bool, grad: &mut [f64]) -> bool {
@@ -381,6 +444,13 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                     grad[uo + j] += d;
                     grad[po + j] -= d;
                 }
+            }
+        }
+        let xn = l.x(l.intervals);
+        for c in &self.copies {
+            if let Some(w) = c.penalty {
+                grad[xn + c.theta] += 2.0 * w * c.omega * c.omega * (x[xn + c.theta] - c.rest_angle);
+                grad[xn + c.dtheta] += 2.0 * w * x[xn + c.dtheta];
             }
         }
         true
@@ -586,8 +656,9 @@ impl<D: Dynamics> OcpNlp<D> {
 
     /// Every entry of the lower triangle of ∇²L, stage by stage: the dense stage
     /// block over z_k = (x_k, u_k) (RK4 curvature and the objective's diagonal),
-    /// the coupling −2σρ of u_k and u_{k−1}, and the terminal block over q_N.
-    /// `obj_factor` is σ (only read by the values).
+    /// the coupling −2σρ of u_k and u_{k−1}, the terminal block over q_N and
+    /// the beam copies' penalty diagonal on x_N. `obj_factor` is σ (only read by
+    /// the values).
     fn hessian_entries(&self, obj_factor: f64, sink: &mut impl Sink) {
         let l = &self.layout;
         let nz = l.nx() + l.nu();
@@ -612,6 +683,10 @@ impl<D: Dynamics> OcpNlp<D> {
                     sink.put(o + r, o + c, || self.terminal_h[(r, c)]);
                 }
             }
+        }
+        let o = l.x(l.intervals);
+        for &(i, h) in &self.penalty_h {
+            sink.put(o + i, o + i, || obj_factor * h);
         }
     }
 }

@@ -14,12 +14,14 @@ use super::OcpError;
 use super::grid::TimeGrid;
 use super::guess::{cartesian_quintic_guess, joint_quintic_guess};
 use super::layout::Layout;
-use super::nlp::{Objective, OcpNlp, Terminal};
-use super::settings::{Bounds, InitialGuess, OcpSettings};
+use super::nlp::{CopyTerminal, Objective, OcpNlp, Terminal};
+use super::settings::{
+    Bounds, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
+};
 use super::task::Task;
 use crate::integrator::Rk4;
 use crate::kinematics::Chain;
-use crate::model::{Dynamics, Pendulum, RigidArm, SetupModel, StateLayout};
+use crate::model::{Dynamics, Pendulum, RigidArm, ScenarioSetup, SetupModel, StateLayout};
 use crate::solver::ipopt::{IpoptSolver, Solution, SolveStatus, WarmStart};
 use nalgebra::DMatrix;
 use std::time::Instant;
@@ -125,14 +127,15 @@ impl Optimum {
         let path = path.as_ref();
         let (l, nx) = (self.layout, self.layout.nx());
         let mut header = vec!["t".to_string()];
+        // One beam: `theta`, `dtheta`; K scenario copies: `theta1`..`thetaK`.
+        let beam_name = |base: &str, j: usize| match l.beams {
+            1 => base.to_string(),
+            _ => format!("{base}{}", j + 1),
+        };
         header.extend((1..=l.n).map(|j| format!("q{j}")));
-        if l.beam {
-            header.push("theta".into());
-        }
+        header.extend((0..l.beams).map(|j| beam_name("theta", j)));
         header.extend((1..=l.n).map(|j| format!("dq{j}")));
-        if l.beam {
-            header.push("dtheta".into());
-        }
+        header.extend((0..l.beams).map(|j| beam_name("dtheta", j)));
         header.extend((1..=l.n).map(|j| format!("u{j}")));
         let mut text = header.join(",");
         text.push('\n');
@@ -155,6 +158,26 @@ impl Optimum {
             path: path.display().to_string(),
             source,
         })
+    }
+}
+
+/// The beams of the model an NLP is built for: none (the rigid arm), one
+/// (OCP 11) or the scenario copies, with the nominal copy's index and how the
+/// other copies end.
+#[derive(Clone, Copy)]
+struct Beams<'a> {
+    pendulums: &'a [Pendulum],
+    nominal: usize,
+    others: Option<ScenarioTerminal>,
+}
+
+impl<'a> Beams<'a> {
+    fn copies(pendulums: &'a [Pendulum], nominal: usize, others: Option<ScenarioTerminal>) -> Self {
+        Self {
+            pendulums,
+            nominal,
+            others,
+        }
     }
 }
 
@@ -212,10 +235,12 @@ impl Planner {
         TimeGrid::new(task.travel_time, self.settings.step)
     }
 
-    /// Build the NLP of `task` for the beam model.
+    /// Build the NLP of `task` for the beam model: OCP (11) with the nominal
+    /// beam (whatever [`OcpSettings::robust`] says; see [`Planner::build_robust`]).
     pub fn build_beam(&self, task: &Task) -> Result<OcpNlp<SetupModel>, OcpError> {
         let setup = self.setup_model()?;
-        self.build(task, setup, true)
+        let copies = [setup.pendulum];
+        self.build(task, setup, Beams::copies(&copies, 0, None))
     }
 
     /// Build the NLP of `task` for the rigid arm (aOCP).
@@ -225,11 +250,45 @@ impl Planner {
             RigidArm {
                 n: self.chain.dof(),
             },
-            false,
+            Beams::copies(&[], 0, None),
         )
     }
 
-    fn build<D: Dynamics>(&self, task: &Task, model: D, beam: bool) -> Result<OcpNlp<D>, OcpError> {
+    /// The scenario model of robust settings `robust`: the beam copies at
+    /// ω_n(1 + δ_j) ([`RobustSettings::offsets`]).
+    pub fn scenario_model(&self, robust: &RobustSettings) -> Result<ScenarioSetup, OcpError> {
+        robust.validate()?;
+        let nominal = self.setup_model()?.pendulum;
+        Ok(ScenarioSetup::new(
+            self.chain.clone(),
+            nominal,
+            &robust.offsets(),
+        )?)
+    }
+
+    /// Build the robust NLP of `task` ([`OcpSettings::robust`], required):
+    /// the scenario model's copies with the nominal (middle) one ending at
+    /// rest as in OCP (11), the others as [`RobustMethod::Scenarios`]'s
+    /// `terminal` says.
+    pub fn build_robust(&self, task: &Task) -> Result<OcpNlp<ScenarioSetup>, OcpError> {
+        let robust = self.settings.robust.ok_or_else(|| {
+            OcpError::InvalidSettings(
+                "robust planning needs OcpSettings::robust; set it with with_robust".into(),
+            )
+        })?;
+        let model = self.scenario_model(&robust)?;
+        let RobustMethod::Scenarios { terminal, .. } = robust.method;
+        let pendulums = model.pendulums().to_vec();
+        let nominal = model.nominal_copy();
+        self.build(task, model, Beams::copies(&pendulums, nominal, Some(terminal)))
+    }
+
+    fn build<D: Dynamics>(
+        &self,
+        task: &Task,
+        model: D,
+        beams: Beams<'_>,
+    ) -> Result<OcpNlp<D>, OcpError> {
         let n = self.chain.dof();
         task.validate(&self.chain)?;
         let grid = self.grid(task)?;
@@ -253,11 +312,8 @@ impl Planner {
             &b.q_upper,
         )?;
 
-        let state = if beam {
-            StateLayout::beam(n)
-        } else {
-            StateLayout::rigid(n)
-        };
+        let k_beams = beams.pendulums.len();
+        let state = StateLayout::scenarios(n, k_beams);
         let t = &self.settings.terminal;
         let terminal_rows = 3 * usize::from(t.position) + 3 * usize::from(t.orientation);
         let layout = Layout {
@@ -265,35 +321,63 @@ impl Planner {
             intervals,
             terminal_rows,
         };
-        let (x0, theta_f) = if beam {
-            self.beam_boundary(task, &target)?
-        } else {
-            let mut x0 = vec![0.0; state.nx()];
-            x0[state.q()].copy_from_slice(&task.q0);
-            (x0, None)
-        };
+        let mut x0 = vec![0.0; state.nx()];
+        x0[state.q()].copy_from_slice(&task.q0);
+        // θ_j,0 = θ*_j(R_b(q0)) and θ*_j(R_f) of each copy.
+        let mut rest_angles = Vec::with_capacity(k_beams);
+        for (j, p) in beams.pendulums.iter().enumerate() {
+            x0[state.theta_of(j)] =
+                crate::model::rest_state(&self.chain, p, &task.q0)?[state.theta_index()];
+            rest_angles.push(if t.beam_at_rest {
+                Some(p.equilibrium(&target.rotation)?)
+            } else {
+                None
+            });
+        }
 
+        // Only the nominal copy carries the stage weights of θ and θ̇.
         let w = &self.settings.weights;
+        let beam_weights = |weight: f64| {
+            (0..k_beams).map(move |j| if j == beams.nominal { weight } else { 0.0 })
+        };
         let mut q = vec![w.q; n];
-        if beam {
-            q.push(w.theta);
-        }
+        q.extend(beam_weights(w.theta));
         q.extend(std::iter::repeat_n(w.dq, n));
-        if beam {
-            q.push(w.dtheta);
-        }
+        q.extend(beam_weights(w.dtheta));
         let objective = Objective {
             q,
             r: w.control_weights(n)?,
             rho: w.rho,
         };
+        // One beam: θ_N through `Terminal::theta` (as OCP 11, re-solvable with
+        // new beam parameters); copies: each through its `CopyTerminal`.
+        let single = k_beams == 1;
         let terminal = Terminal {
             target,
             position: t.position,
             orientation: t.orientation,
             rest: t.rest,
-            theta: theta_f,
+            theta: if single { rest_angles[0] } else { None },
         };
+        let mut copies = Vec::new();
+        if !single {
+            for (j, p) in beams.pendulums.iter().enumerate() {
+                let penalty = match (j == beams.nominal, beams.others) {
+                    (false, Some(ScenarioTerminal::Penalty { weight })) => Some(weight),
+                    _ => None,
+                };
+                let Some(rest_angle) = rest_angles[j] else {
+                    continue;
+                };
+                copies.push(CopyTerminal {
+                    theta: state.theta_of(j),
+                    dtheta: state.dtheta_of(j),
+                    rest_angle,
+                    omega: p.params.omega_n,
+                    penalty,
+                });
+            }
+        }
 
         let guess = match self.settings.initial_guess {
             InitialGuess::JointQuintic => {
@@ -318,7 +402,7 @@ impl Planner {
             }
         }
         let rk4 = Rk4::new(self.settings.step, self.settings.substeps)?;
-        Ok(OcpNlp::new(
+        let mut nlp = OcpNlp::new(
             model,
             rk4,
             self.chain.clone(),
@@ -328,7 +412,9 @@ impl Planner {
             terminal,
             b,
             start,
-        ))
+        );
+        nlp.set_copy_terminals(copies);
+        Ok(nlp)
     }
 
     /// x_0 = [q0, θ*(R_b(q0)), 0, 0] and θ_N = θ*(R_{b,t_f}) (if imposed) for the beam model.
@@ -381,12 +467,17 @@ impl Planner {
         self.solve_nlp(task, PlanModel::Beam, nlp, start, Some(&warm))
     }
 
-    /// Build and solve `task` with the beam model (OCP 11) or the rigid arm
-    /// (aOCP). `Ok` for every finished solve, converged or not (see the
-    /// module docs).
+    /// Build and solve `task` with the beam model (OCP 11; the robust OCP of
+    /// [`Planner::build_robust`] if [`OcpSettings::robust`] is set, whose
+    /// optimum's states carry every beam copy) or the rigid arm (aOCP). `Ok`
+    /// for every finished solve, converged or not (see the module docs).
     pub fn solve(&self, task: &Task, model: PlanModel) -> Result<Optimum, OcpError> {
         let start = Instant::now();
         match model {
+            PlanModel::Beam if self.settings.robust.is_some() => {
+                let mut nlp = self.build_robust(task)?;
+                self.solve_nlp(task, model, &mut nlp, start, None)
+            }
             PlanModel::Beam => {
                 let mut nlp = self.build_beam(task)?;
                 self.solve_nlp(task, model, &mut nlp, start, None)

@@ -126,6 +126,130 @@ impl Default for TerminalConstraints {
     }
 }
 
+/// Robust planning against an uncertain beam natural frequency: the plan
+/// should leave little residual vibration for every ω_n in
+/// [ω_n(1 − δ), ω_n(1 + δ)] around the planning model's.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobustSettings {
+    /// Relative half-width δ of the ω_n band, dimensionless, 0 < δ < 1
+    /// (default 0.1, i.e. ±10 %).
+    pub half_width: f64,
+    /// How the band enters the OCP (default [`RobustMethod::default`]).
+    pub method: RobustMethod,
+}
+
+impl Default for RobustSettings {
+    fn default() -> Self {
+        Self {
+            half_width: 0.1,
+            method: RobustMethod::default(),
+        }
+    }
+}
+
+impl RobustSettings {
+    /// ±`half_width` (relative) with the default method.
+    pub fn band(half_width: f64) -> Self {
+        Self {
+            half_width,
+            ..Self::default()
+        }
+    }
+
+    /// These settings with the method `method`.
+    pub fn with_method(mut self, method: RobustMethod) -> Self {
+        self.method = method;
+        self
+    }
+
+    /// Check δ and the method's parameters.
+    pub fn validate(&self) -> Result<(), OcpError> {
+        let d = self.half_width;
+        if !(d.is_finite() && d > 0.0 && d < 1.0) {
+            return Err(OcpError::InvalidSettings(format!(
+                "robust band half-width δ = {d} must be finite with 0 < δ < 1 \
+                 (e.g. 0.1 for ω_n ± 10 %)"
+            )));
+        }
+        match self.method {
+            RobustMethod::Scenarios { copies, terminal } => {
+                if copies < 3 || copies % 2 == 0 {
+                    return Err(OcpError::InvalidSettings(format!(
+                        "robust scenarios: {copies} beam copies; use an odd number ≥ 3 \
+                         (the middle copy is the nominal beam, e.g. 3 at −δ, 0, +δ)"
+                    )));
+                }
+                if let ScenarioTerminal::Penalty { weight } = terminal {
+                    if !(weight.is_finite() && weight > 0.0) {
+                        return Err(OcpError::InvalidSettings(format!(
+                            "robust scenarios: penalty weight {weight} must be finite and > 0"
+                        )));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Relative offsets δ_j of the copies' ω_n (the nominal copy, 0, in the
+    /// middle): `copies` points evenly spaced over [−δ, δ].
+    pub fn offsets(&self) -> Vec<f64> {
+        match self.method {
+            RobustMethod::Scenarios { copies, .. } => {
+                let half = (copies / 2) as f64;
+                (0..copies)
+                    .map(|j| self.half_width * (j as f64 - half) / half)
+                    .collect()
+            }
+        }
+    }
+}
+
+/// How the ω_n band enters the OCP. More methods (e.g. penalising the
+/// sensitivity of the terminal state to ω_n) may be added later, hence
+/// `#[non_exhaustive]`.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RobustMethod {
+    /// Beam copies at ω_n(1 + δ_j) driven by the same arm
+    /// ([`crate::model::ScenarioSetup`]), δ_j evenly spaced over [−δ, δ]. The
+    /// middle (nominal) copy keeps the terminal constraints θ_N = θ*(R_f),
+    /// θ̇_N = 0; the others end as `terminal` says. Only the nominal copy has
+    /// stage weights (Q_θ, Q_θ̇); the other copies enter the OCP only at t_f,
+    /// so the robust objective is the nominal one plus the terminal penalties.
+    Scenarios {
+        /// Number of copies K, odd and ≥ 3 (default 3: −δ, 0, +δ).
+        copies: usize,
+        /// How the off-nominal copies end (default a penalty of weight 1e8).
+        terminal: ScenarioTerminal,
+    },
+}
+
+impl Default for RobustMethod {
+    fn default() -> Self {
+        RobustMethod::Scenarios {
+            copies: 3,
+            terminal: ScenarioTerminal::Penalty { weight: 1e8 },
+        }
+    }
+}
+
+/// How an off-nominal beam copy j ends at t_f.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ScenarioTerminal {
+    /// At rest: θ_{j,N} = θ*_j(R_f) (its own equilibrium at ω_{n,j}), θ̇_{j,N} = 0.
+    /// Infeasible at short travel times.
+    Hard,
+    /// Its terminal oscillation energy w·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²)
+    /// (rad²/s², times `weight`) is added to the objective.
+    Penalty {
+        /// w, dimensionless (> 0).
+        weight: f64,
+    },
+}
+
 /// How the NLP's starting point is made.
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -175,6 +299,9 @@ pub struct OcpSettings {
     /// Warm-start options of [`super::Planner::resolve_beam_warm`] (default
     /// [`WarmStartOptions::for_resolve`]); cold solves use `ipopt.warm_start`.
     pub resolve_warm_start: WarmStartOptions,
+    /// Robust planning of the beam model against an ω_n band (default `None`:
+    /// OCP (11) as in the paper). The aOCP ignores it.
+    pub robust: Option<RobustSettings>,
 }
 
 /// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
@@ -204,6 +331,7 @@ impl Default for OcpSettings {
             initial_guess: InitialGuess::CartesianQuintic,
             ipopt: default_ipopt_options(),
             resolve_warm_start: WarmStartOptions::for_resolve(),
+            robust: None,
         }
     }
 }
@@ -233,6 +361,9 @@ impl OcpSettings {
         self.bounds(n)?;
         self.weights.control_weights(n)?;
         crate::model::BeamParams::new(self.beam.omega_n, self.beam.zeta, self.beam.length)?;
+        if let Some(r) = &self.robust {
+            r.validate()?;
+        }
         Ok(())
     }
 
@@ -293,6 +424,12 @@ impl OcpSettings {
     /// These settings with the starting point `initial_guess`.
     pub fn with_initial_guess(mut self, initial_guess: InitialGuess) -> Self {
         self.initial_guess = initial_guess;
+        self
+    }
+
+    /// These settings with robust planning `robust` (`None`: the nominal OCP).
+    pub fn with_robust(mut self, robust: Option<RobustSettings>) -> Self {
+        self.robust = robust;
         self
     }
 
