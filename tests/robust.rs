@@ -1,0 +1,384 @@
+//! Robust planning against the beam's natural frequency (scenario copies):
+//! the scenario model's derivatives, the robust settings' validation, and the
+//! robust plan of T1 on perturbed beams.
+
+use beam_handling::evaluation::{ShapingSpace, insensitivity, ratio_grid, shape_plan};
+use beam_handling::execution::{Motion, Plant, SimulationOptions, execute};
+use beam_handling::kinematics::Chain;
+use beam_handling::model::{
+    BeamAcceleration, BeamParams, Dynamics, Pendulum, ScenarioSetup, SetupModel,
+};
+use beam_handling::ocp::{
+    OcpError, OcpSettings, Optimum, PANDA_BEAM_URDF, PaperTask, PlanModel, Planner, RobustMethod,
+    RobustSettings, ScenarioTerminal,
+};
+use beam_handling::shaping::{CartesianOptions, ShaperKind};
+use nalgebra::DMatrix;
+
+const VARIANTS: [BeamAcceleration; 2] = [BeamAcceleration::Classical, BeamAcceleration::Spatial];
+
+fn chain() -> Chain {
+    Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "beam").unwrap()
+}
+
+fn pendulum(variant: BeamAcceleration) -> Pendulum {
+    Pendulum::new(BeamParams::estimated(), variant).unwrap()
+}
+
+/// Small deterministic generator (xorshift64*), uniform in [lo, hi).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let r = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+        lo + (hi - lo) * (r as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A random state and input of a model with `n` joints and `k` beams.
+fn random_point(rng: &mut Rng, n: usize, k: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
+    x.extend((0..k).map(|_| rng.uniform(-0.3, 0.3)));
+    x.extend((0..n).map(|_| rng.uniform(-2.0, 2.0)));
+    x.extend((0..k).map(|_| rng.uniform(-3.0, 3.0)));
+    let u = (0..n).map(|_| rng.uniform(-15.0, 15.0)).collect();
+    (x, u)
+}
+
+/// (ẋ, ∂f/∂x, ∂f/∂u) of a model.
+fn jacobians<D: Dynamics>(
+    m: &D,
+    ws: &mut D::Workspace,
+    x: &[f64],
+    u: &[f64],
+) -> (Vec<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let (nx, nu) = (m.nx(), m.nu());
+    let mut f = vec![0.0; nx];
+    let mut a = DMatrix::from_element(nx, nx, f64::NAN);
+    let mut b = DMatrix::from_element(nx, nu, f64::NAN);
+    m.eval_with_jacobians(ws, x, u, &mut f, &mut a, &mut b);
+    (f, a, b)
+}
+
+#[test]
+fn one_nominal_copy_equals_the_setup_model_bit_for_bit() {
+    let mut rng = Rng(11);
+    for variant in VARIANTS {
+        let setup = SetupModel::new(chain(), pendulum(variant)).unwrap();
+        let scen = ScenarioSetup::new(chain(), pendulum(variant), &[0.0]).unwrap();
+        assert_eq!(scen.layout(), setup.layout());
+        assert_eq!(scen.jacobian_pattern(), setup.jacobian_pattern());
+        let (mut w1, mut w2) = (setup.new_workspace(), scen.new_workspace());
+        for _ in 0..5 {
+            let (x, u) = random_point(&mut rng, 7, 1);
+            let (f1, a1, b1) = jacobians(&setup, &mut w1, &x, &u);
+            let (f2, a2, b2) = jacobians(&scen, &mut w2, &x, &u);
+            assert_eq!((f1, a1, b1), (f2, a2, b2));
+            let (mut e1, mut e2) = (vec![0.0; 16], vec![0.0; 16]);
+            setup.eval(&mut w1, &x, &u, &mut e1);
+            scen.eval(&mut w2, &x, &u, &mut e2);
+            assert_eq!(e1, e2);
+            let weights: Vec<f64> = (0..16).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let (mut h1, mut h2) = (DMatrix::zeros(23, 23), DMatrix::zeros(23, 23));
+            assert!(setup.hessian_contraction(&mut w1, &x, &u, &weights, &mut h1));
+            assert!(scen.hessian_contraction(&mut w2, &x, &u, &weights, &mut h2));
+            assert_eq!(h1, h2);
+            assert_eq!(
+                scen.rest_state(&x[..7]).unwrap(),
+                setup.rest_state(&x[..7]).unwrap()
+            );
+        }
+    }
+}
+
+#[test]
+fn scenario_jacobians_and_hessian_match_central_differences() {
+    let mut rng = Rng(5);
+    for variant in VARIANTS {
+        let m = ScenarioSetup::new(chain(), pendulum(variant), &[-0.1, 0.0, 0.1]).unwrap();
+        let (nx, nu) = (m.nx(), m.nu());
+        assert_eq!(nx, 20);
+        let mut ws = m.new_workspace();
+        let pattern = m.jacobian_pattern();
+        for _ in 0..4 {
+            let (x, u) = random_point(&mut rng, 7, 3);
+            let (f, a, b) = jacobians(&m, &mut ws, &x, &u);
+            let mut fe = vec![0.0; nx];
+            m.eval(&mut ws, &x, &u, &mut fe);
+            assert_eq!(f, fe, "eval and eval_with_jacobians disagree");
+            // Structural zeros outside the declared pattern.
+            let (mut ma, mut mb) = (a.clone(), b.clone());
+            pattern.dfdx.iter().for_each(|&(r, c)| ma[(r, c)] = 0.0);
+            pattern.dfdu.iter().for_each(|&(r, c)| mb[(r, c)] = 0.0);
+            assert!(ma.iter().chain(mb.iter()).all(|v| *v == 0.0));
+            // First derivatives.
+            let eps = 1e-6;
+            let shifted = |j: usize, s: f64| {
+                let (mut xs, mut us) = (x.clone(), u.clone());
+                if j < nx {
+                    xs[j] += s;
+                } else {
+                    us[j - nx] += s;
+                }
+                (xs, us)
+            };
+            let (mut fp, mut fm) = (vec![0.0; nx], vec![0.0; nx]);
+            for j in 0..nx + nu {
+                let (xp, up) = shifted(j, eps);
+                let (xm, um) = shifted(j, -eps);
+                m.eval(&mut ws, &xp, &up, &mut fp);
+                m.eval(&mut ws, &xm, &um, &mut fm);
+                for i in 0..nx {
+                    let fd = (fp[i] - fm[i]) / (2.0 * eps);
+                    let an = if j < nx { a[(i, j)] } else { b[(i, j - nx)] };
+                    assert!(
+                        (an - fd).abs() < 1e-6 * (1.0 + an.abs()),
+                        "∂f[{i}]/∂z[{j}]: analytic {an}, FD {fd}"
+                    );
+                }
+            }
+            // Second derivatives: ∇(wᵀ ∂f/∂z) by central differences of the Jacobians.
+            let w: Vec<f64> = (0..nx).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let mut h = DMatrix::zeros(nx + nu, nx + nu);
+            assert!(m.hessian_contraction(&mut ws, &x, &u, &w, &mut h));
+            let grad = |ws: &mut _, xs: &[f64], us: &[f64]| -> Vec<f64> {
+                let (_, a, b) = jacobians(&m, ws, xs, us);
+                (0..nx + nu)
+                    .map(|c| {
+                        (0..nx)
+                            .map(|r| w[r] * if c < nx { a[(r, c)] } else { b[(r, c - nx)] })
+                            .sum()
+                    })
+                    .collect()
+            };
+            let eps = 1e-5;
+            for j in 0..nx + nu {
+                let (xp, up) = shifted(j, eps);
+                let (xm, um) = shifted(j, -eps);
+                let (gp, gm) = (grad(&mut ws, &xp, &up), grad(&mut ws, &xm, &um));
+                for i in 0..nx + nu {
+                    let fd = (gp[i] - gm[i]) / (2.0 * eps);
+                    assert!(
+                        (h[(i, j)] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "∇²[{i}, {j}]: exact {}, FD {fd}",
+                        h[(i, j)]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn scenario_model_rejects_bad_offsets() {
+    let p = pendulum(BeamAcceleration::Classical);
+    assert!(ScenarioSetup::new(chain(), p, &[]).is_err());
+    assert!(ScenarioSetup::new(chain(), p, &[0.0, -1.0]).is_err());
+    assert!(ScenarioSetup::new(chain(), p, &[f64::NAN]).is_err());
+}
+
+fn invalid(robust: RobustSettings) -> String {
+    let settings = OcpSettings::default().with_robust(Some(robust));
+    match Planner::panda(settings) {
+        Err(OcpError::InvalidSettings(msg)) => msg,
+        other => panic!("expected InvalidSettings, got {:?}", other.map(|_| ())),
+    }
+}
+
+#[test]
+fn robust_settings_are_validated() {
+    for d in [0.0, -0.1, 1.0, 1.5, f64::NAN, f64::INFINITY] {
+        let msg = invalid(RobustSettings::band(d));
+        assert!(msg.contains("half-width"), "{msg}");
+    }
+    let scenarios = |copies, terminal| RobustMethod::Scenarios { copies, terminal };
+    for copies in [0, 1, 2, 4] {
+        let r = RobustSettings::band(0.1).with_method(scenarios(copies, ScenarioTerminal::Hard));
+        assert!(invalid(r).contains("odd"));
+    }
+    for weight in [0.0, -1.0, f64::NAN] {
+        let r = RobustSettings::band(0.1)
+            .with_method(scenarios(3, ScenarioTerminal::Penalty { weight }));
+        assert!(invalid(r).contains("weight"));
+    }
+    let five = RobustSettings::band(0.1).with_method(scenarios(5, ScenarioTerminal::Hard));
+    assert!(Planner::panda(OcpSettings::default().with_robust(Some(five))).is_ok());
+    assert_eq!(five.offsets(), vec![-0.1, -0.05, 0.0, 0.05, 0.1]);
+    assert_eq!(RobustSettings::default().offsets(), vec![-0.1, 0.0, 0.1]);
+    // build_robust needs the setting.
+    let plain = Planner::panda(OcpSettings::default()).unwrap();
+    assert!(matches!(
+        plain.build_robust(&PaperTask::T1.task(0.5)),
+        Err(OcpError::InvalidSettings(_))
+    ));
+}
+
+/// Residual V (rad·s) of an optimum on the beam with ω_n × `factor`.
+fn residual(planner: &Planner, optimum: &Optimum, factor: f64) -> f64 {
+    let mut beam = planner.settings().beam;
+    beam.omega_n *= factor;
+    let plant = Plant::Setup(planner.with_beam(beam).unwrap().setup_model().unwrap());
+    execute(
+        optimum,
+        &plant,
+        &planner.settings().limits,
+        &SimulationOptions::default(),
+    )
+    .unwrap()
+    .residual
+    .integral_abs
+}
+
+#[test]
+fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
+    let nominal = Planner::panda(OcpSettings::default()).unwrap();
+    let robust = Planner::panda(OcpSettings::default().with_robust(Some(RobustSettings::default())))
+        .unwrap();
+    let aocp = nominal
+        .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
+        .unwrap();
+    let reference = residual(&nominal, &aocp, 1.0);
+    let task = PaperTask::T1.task(0.54);
+    let ocp = nominal.plan(&task, PlanModel::Beam).unwrap();
+    let rob = robust.plan(&task, PlanModel::Beam).unwrap();
+    assert_eq!(rob.layout.beams, 3);
+    assert_eq!(rob.states.ncols(), 20);
+    let worst = |o: &Optimum| {
+        [0.9, 1.1]
+            .iter()
+            .map(|&f| residual(&nominal, o, f))
+            .fold(0.0, f64::max)
+    };
+    let (w_ocp, w_rob) = (worst(&ocp), worst(&rob));
+    assert!(
+        w_rob < 0.5 * w_ocp,
+        "robust worst edge residual {w_rob} rad·s vs nominal OCP's {w_ocp}"
+    );
+    // On the nominal beam it stays (nearly) at rest.
+    let v_nominal = residual(&nominal, &rob, 1.0);
+    assert!(
+        v_nominal <= 0.01 * reference,
+        "robust plan on the nominal beam: {v_nominal} rad·s vs aOCP {reference}"
+    );
+    // Its 1 kHz execution respects every hardware limit.
+    let plant = Plant::Setup(nominal.setup_model().unwrap());
+    let exe = execute(
+        &rob,
+        &plant,
+        &nominal.settings().limits,
+        &SimulationOptions::default(),
+    )
+    .unwrap();
+    assert!(exe.checked_trajectory().is_ok(), "{:?}", exe.limit_violation);
+}
+
+/// The figures of issue #13: worst residual over ω_n ∈ {0.9, 0.95, 1, 1.05, 1.1}·ω_n
+/// (% of the aOCP's on the nominal beam at the shortest t_f) of the nominal
+/// OCP, the robust OCP (hard, penalty) and the ZVD-shaped aOCP. Slow: run with
+/// `cargo test --release --test robust -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn measure_robustness_table() {
+    let tasks: &[(PaperTask, &[f64])] = &[
+        (PaperTask::T1, &[0.44, 0.47, 0.50, 0.54, 0.61]),
+        (PaperTask::T2, &[0.46, 0.49, 0.52, 0.56, 0.63]),
+        (PaperTask::T3, &[0.81, 0.84, 0.87, 0.91, 0.98]),
+    ];
+    let only: Option<String> = std::env::var("ROBUST_TASK").ok();
+    let nominal = Planner::panda(OcpSettings::default()).unwrap();
+    let methods: Vec<(String, RobustSettings)> = {
+        let m = |copies, terminal| {
+            RobustSettings::band(0.1).with_method(RobustMethod::Scenarios { copies, terminal })
+        };
+        let mut v = vec![("hard K=3".to_string(), m(3, ScenarioTerminal::Hard))];
+        for w in [1e6, 1e8] {
+            v.push((
+                format!("pen {w:.0e} K=3"),
+                m(3, ScenarioTerminal::Penalty { weight: w }),
+            ));
+        }
+        v.push((
+            "pen 1e8 K=5".into(),
+            m(5, ScenarioTerminal::Penalty { weight: 1e8 }),
+        ));
+        v
+    };
+    let factors = [0.9, 0.95, 1.0, 1.05, 1.1];
+    let options = SimulationOptions::default();
+    for &(task_id, times) in tasks {
+        if only.as_deref().is_some_and(|t| t != format!("{task_id:?}")) {
+            continue;
+        }
+        let t_min = times[0];
+        let aocp = nominal
+            .plan(&task_id.task(t_min), PlanModel::RigidArm)
+            .unwrap();
+        let reference = residual(&nominal, &aocp, 1.0);
+        let worst = |o: &Optimum| -> String {
+            let v: Vec<f64> = factors
+                .iter()
+                .map(|&f| 100.0 * residual(&nominal, o, f) / reference)
+                .collect();
+            let (w, at) = v
+                .iter()
+                .zip(factors)
+                .fold((0.0, 0.0), |a, (p, f)| if *p > a.0 { (*p, f) } else { a });
+            format!("{w:.2} % (at {at})")
+        };
+        println!("{task_id:?}: V_ref = {reference:.4e} rad·s");
+        for &t in times {
+            let task = task_id.task(t);
+            let mut row = format!("{task_id:?} t_f = {t:.2} | OCP ");
+            match nominal.plan(&task, PlanModel::Beam) {
+                Ok(o) => row += &worst(&o),
+                Err(e) => row += &format!("fail ({e})"),
+            }
+            for (name, r) in &methods {
+                let p = Planner::panda(OcpSettings::default().with_robust(Some(*r))).unwrap();
+                let t0 = std::time::Instant::now();
+                match p.solve(&task, PlanModel::Beam) {
+                    Ok(o) if o.is_converged() => {
+                        let ok = execute(&o, &Plant::Setup(nominal.setup_model().unwrap()), &nominal.settings().limits, &options)
+                            .unwrap()
+                            .is_within_limits();
+                        row += &format!(
+                            " | {name} {}{} [{:.1} s]",
+                            worst(&o),
+                            if ok { "" } else { " LIMITS" },
+                            t0.elapsed().as_secs_f64()
+                        )
+                    }
+                    Ok(o) => row += &format!(" | {name} {:?}", o.stats.status),
+                    Err(e) => row += &format!(" | {name} error {e}"),
+                }
+            }
+            println!("{row}");
+        }
+        // ZVD- and EI-shaped aOCP at the shortest t_f, and the insensitivity curves.
+        let exe = execute(&aocp, &Plant::Setup(nominal.setup_model().unwrap()), &nominal.settings().limits, &options).unwrap();
+        let omega = beam_handling::evaluation::design_frequency(&nominal, &aocp.q0).unwrap();
+        let mut motions = vec![("aOCP".to_string(), Motion::from_optimum(&aocp))];
+        for kind in [ShaperKind::Zv, ShaperKind::Zvd, ShaperKind::Ei] {
+            let space = ShapingSpace::paper_choice(task_id);
+            let s = shape_plan(&nominal, &exe.trajectory, kind, omega, space, &CartesianOptions::default())
+                .unwrap();
+            motions.push((
+                format!("{kind} ({space}){}", if s.is_feasible() { "" } else { " infeasible" }),
+                Motion::from_trajectory(&s.trajectory).unwrap(),
+            ));
+        }
+        let table = insensitivity(&nominal, &motions, &factors, reference, &options).unwrap();
+        for (i, c) in table.curves.iter().enumerate() {
+            println!(
+                "{task_id:?} {} at {:.3} s: worst ±10 % {:.2} %",
+                c.label,
+                c.duration,
+                table.worst_percent(i, 0.9, 1.1)
+            );
+        }
+        let _ = ratio_grid(0.8, 1.2, 41).unwrap();
+    }
+}
