@@ -235,8 +235,9 @@ fn residual(planner: &Planner, optimum: &Optimum, factor: f64) -> f64 {
 #[test]
 fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     let nominal = Planner::panda(OcpSettings::default()).unwrap();
-    let robust = Planner::panda(OcpSettings::default().with_robust(Some(RobustSettings::default())))
-        .unwrap();
+    let robust =
+        Planner::panda(OcpSettings::default().with_robust(Some(RobustSettings::default())))
+            .unwrap();
     let aocp = nominal
         .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
         .unwrap();
@@ -272,7 +273,11 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
         &SimulationOptions::default(),
     )
     .unwrap();
-    assert!(exe.checked_trajectory().is_ok(), "{:?}", exe.limit_violation);
+    assert!(
+        exe.checked_trajectory().is_ok(),
+        "{:?}",
+        exe.limit_violation
+    );
 }
 
 /// The figures of issue #13: worst residual over ω_n ∈ {0.9, 0.95, 1, 1.05, 1.1}·ω_n
@@ -293,18 +298,14 @@ fn measure_robustness_table() {
         let m = |copies, terminal| {
             RobustSettings::band(0.1).with_method(RobustMethod::Scenarios { copies, terminal })
         };
-        let mut v = vec![("hard K=3".to_string(), m(3, ScenarioTerminal::Hard))];
-        for w in [1e6, 1e8] {
-            v.push((
-                format!("pen {w:.0e} K=3"),
-                m(3, ScenarioTerminal::Penalty { weight: w }),
-            ));
-        }
-        v.push((
-            "pen 1e8 K=5".into(),
-            m(5, ScenarioTerminal::Penalty { weight: 1e8 }),
-        ));
-        v
+        let pen = |weight| ScenarioTerminal::Penalty { weight };
+        let res = |weight| ScenarioTerminal::ResidualPenalty { weight };
+        vec![
+            ("hard K=3".to_string(), m(3, ScenarioTerminal::Hard)),
+            ("pen 1e8 K=3".into(), m(3, pen(1e8))),
+            ("res 1e8 K=3".into(), m(3, res(1e8))),
+            ("res 1e8 K=5".into(), m(5, res(1e8))),
+        ]
     };
     let factors = [0.9, 0.95, 1.0, 1.05, 1.1];
     let options = SimulationOptions::default();
@@ -313,6 +314,11 @@ fn measure_robustness_table() {
             continue;
         }
         let t_min = times[0];
+        // ROBUST_TIMES=0.47,0.50 measures those travel times only.
+        let chosen: Vec<f64> = match std::env::var("ROBUST_TIMES") {
+            Ok(v) => v.split(',').map(|t| t.trim().parse().unwrap()).collect(),
+            Err(_) => times.to_vec(),
+        };
         let aocp = nominal
             .plan(&task_id.task(t_min), PlanModel::RigidArm)
             .unwrap();
@@ -329,7 +335,7 @@ fn measure_robustness_table() {
             format!("{w:.2} % (at {at})")
         };
         println!("{task_id:?}: V_ref = {reference:.4e} rad·s");
-        for &t in times {
+        for &t in &chosen {
             let task = task_id.task(t);
             let mut row = format!("{task_id:?} t_f = {t:.2} | OCP ");
             match nominal.plan(&task, PlanModel::Beam) {
@@ -341,9 +347,14 @@ fn measure_robustness_table() {
                 let t0 = std::time::Instant::now();
                 match p.solve(&task, PlanModel::Beam) {
                     Ok(o) if o.is_converged() => {
-                        let ok = execute(&o, &Plant::Setup(nominal.setup_model().unwrap()), &nominal.settings().limits, &options)
-                            .unwrap()
-                            .is_within_limits();
+                        let ok = execute(
+                            &o,
+                            &Plant::Setup(nominal.setup_model().unwrap()),
+                            &nominal.settings().limits,
+                            &options,
+                        )
+                        .unwrap()
+                        .is_within_limits();
                         row += &format!(
                             " | {name} {}{} [{:.1} s]",
                             worst(&o),
@@ -358,15 +369,31 @@ fn measure_robustness_table() {
             println!("{row}");
         }
         // ZVD- and EI-shaped aOCP at the shortest t_f, and the insensitivity curves.
-        let exe = execute(&aocp, &Plant::Setup(nominal.setup_model().unwrap()), &nominal.settings().limits, &options).unwrap();
+        let exe = execute(
+            &aocp,
+            &Plant::Setup(nominal.setup_model().unwrap()),
+            &nominal.settings().limits,
+            &options,
+        )
+        .unwrap();
         let omega = beam_handling::evaluation::design_frequency(&nominal, &aocp.q0).unwrap();
         let mut motions = vec![("aOCP".to_string(), Motion::from_optimum(&aocp))];
         for kind in [ShaperKind::Zv, ShaperKind::Zvd, ShaperKind::Ei] {
             let space = ShapingSpace::paper_choice(task_id);
-            let s = shape_plan(&nominal, &exe.trajectory, kind, omega, space, &CartesianOptions::default())
-                .unwrap();
+            let s = shape_plan(
+                &nominal,
+                &exe.trajectory,
+                kind,
+                omega,
+                space,
+                &CartesianOptions::default(),
+            )
+            .unwrap();
             motions.push((
-                format!("{kind} ({space}){}", if s.is_feasible() { "" } else { " infeasible" }),
+                format!(
+                    "{kind} ({space}){}",
+                    if s.is_feasible() { "" } else { " infeasible" }
+                ),
                 Motion::from_trajectory(&s.trajectory).unwrap(),
             ));
         }

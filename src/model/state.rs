@@ -67,11 +67,7 @@ impl StateLayout {
     }
     /// Index of θ (the first beam, θ_1) in x (beam layouts).
     pub const fn theta(&self) -> Option<usize> {
-        if self.has_beam() {
-            Some(self.n)
-        } else {
-            None
-        }
+        if self.has_beam() { Some(self.n) } else { None }
     }
     /// Index of θ̇ (the first beam's) in x (beam layouts).
     pub const fn dtheta(&self) -> Option<usize> {

@@ -449,7 +449,8 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         let xn = l.x(l.intervals);
         for c in &self.copies {
             if let Some(w) = c.penalty {
-                grad[xn + c.theta] += 2.0 * w * c.omega * c.omega * (x[xn + c.theta] - c.rest_angle);
+                grad[xn + c.theta] +=
+                    2.0 * w * c.omega * c.omega * (x[xn + c.theta] - c.rest_angle);
                 grad[xn + c.dtheta] += 2.0 * w * x[xn + c.dtheta];
             }
         }

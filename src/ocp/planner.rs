@@ -167,14 +167,22 @@ impl Optimum {
 #[derive(Clone, Copy)]
 struct Beams<'a> {
     pendulums: &'a [Pendulum],
+    /// δ_j of each copy (ω_n(1 + δ_j)).
+    offsets: &'a [f64],
     nominal: usize,
     others: Option<ScenarioTerminal>,
 }
 
 impl<'a> Beams<'a> {
-    fn copies(pendulums: &'a [Pendulum], nominal: usize, others: Option<ScenarioTerminal>) -> Self {
+    fn copies(
+        pendulums: &'a [Pendulum],
+        offsets: &'a [f64],
+        nominal: usize,
+        others: Option<ScenarioTerminal>,
+    ) -> Self {
         Self {
             pendulums,
+            offsets,
             nominal,
             others,
         }
@@ -240,7 +248,7 @@ impl Planner {
     pub fn build_beam(&self, task: &Task) -> Result<OcpNlp<SetupModel>, OcpError> {
         let setup = self.setup_model()?;
         let copies = [setup.pendulum];
-        self.build(task, setup, Beams::copies(&copies, 0, None))
+        self.build(task, setup, Beams::copies(&copies, &[0.0], 0, None))
     }
 
     /// Build the NLP of `task` for the rigid arm (aOCP).
@@ -250,7 +258,7 @@ impl Planner {
             RigidArm {
                 n: self.chain.dof(),
             },
-            Beams::copies(&[], 0, None),
+            Beams::copies(&[], &[], 0, None),
         )
     }
 
@@ -280,7 +288,9 @@ impl Planner {
         let RobustMethod::Scenarios { terminal, .. } = robust.method;
         let pendulums = model.pendulums().to_vec();
         let nominal = model.nominal_copy();
-        self.build(task, model, Beams::copies(&pendulums, nominal, Some(terminal)))
+        let offsets = model.offsets().to_vec();
+        let beams = Beams::copies(&pendulums, &offsets, nominal, Some(terminal));
+        self.build(task, model, beams)
     }
 
     fn build<D: Dynamics>(
@@ -337,9 +347,8 @@ impl Planner {
 
         // Only the nominal copy carries the stage weights of θ and θ̇.
         let w = &self.settings.weights;
-        let beam_weights = |weight: f64| {
-            (0..k_beams).map(move |j| if j == beams.nominal { weight } else { 0.0 })
-        };
+        let beam_weights =
+            |weight: f64| (0..k_beams).map(move |j| if j == beams.nominal { weight } else { 0.0 });
         let mut q = vec![w.q; n];
         q.extend(beam_weights(w.theta));
         q.extend(std::iter::repeat_n(w.dq, n));
@@ -362,8 +371,8 @@ impl Planner {
         let mut copies = Vec::new();
         if !single {
             for (j, p) in beams.pendulums.iter().enumerate() {
-                let penalty = match (j == beams.nominal, beams.others) {
-                    (false, Some(ScenarioTerminal::Penalty { weight })) => Some(weight),
+                let penalty = match beams.others {
+                    Some(t) if j != beams.nominal => t.weight_at(beams.offsets[j]),
                     _ => None,
                 };
                 let Some(rest_angle) = rest_angles[j] else {

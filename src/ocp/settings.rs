@@ -180,7 +180,9 @@ impl RobustSettings {
                          (the middle copy is the nominal beam, e.g. 3 at −δ, 0, +δ)"
                     )));
                 }
-                if let ScenarioTerminal::Penalty { weight } = terminal {
+                if let ScenarioTerminal::Penalty { weight }
+                | ScenarioTerminal::ResidualPenalty { weight } = terminal
+                {
                     if !(weight.is_finite() && weight > 0.0) {
                         return Err(OcpError::InvalidSettings(format!(
                             "robust scenarios: penalty weight {weight} must be finite and > 0"
@@ -248,6 +250,27 @@ pub enum ScenarioTerminal {
         /// w, dimensionless (> 0).
         weight: f64,
     },
+    /// As [`ScenarioTerminal::Penalty`] with copy j's weight scaled by
+    /// (ω_n/ω_{n,j})⁴: a free oscillation of energy E_j leaves a residual
+    /// V_j ∝ √E_j/ω_{n,j}² (amplitude √E_j/ω_{n,j}, decay time 1/(ζω_{n,j})),
+    /// so this penalises V_j² evenly over the band instead of favouring the
+    /// low-frequency copies, whose residual is the largest for equal energy.
+    ResidualPenalty {
+        /// w, dimensionless (> 0), the weight of a copy at the nominal ω_n.
+        weight: f64,
+    },
+}
+
+impl ScenarioTerminal {
+    /// The penalty weight of a copy at ω_{n,j} = ω_n(1 + `offset`), or `None`
+    /// for [`ScenarioTerminal::Hard`].
+    pub fn weight_at(&self, offset: f64) -> Option<f64> {
+        match *self {
+            ScenarioTerminal::Hard => None,
+            ScenarioTerminal::Penalty { weight } => Some(weight),
+            ScenarioTerminal::ResidualPenalty { weight } => Some(weight / (1.0 + offset).powi(4)),
+        }
+    }
 }
 
 /// How the NLP's starting point is made.
