@@ -182,12 +182,11 @@ impl RobustSettings {
                 }
                 if let ScenarioTerminal::Penalty { weight }
                 | ScenarioTerminal::ResidualPenalty { weight } = terminal
+                    && !(weight.is_finite() && weight > 0.0)
                 {
-                    if !(weight.is_finite() && weight > 0.0) {
-                        return Err(OcpError::InvalidSettings(format!(
-                            "robust scenarios: penalty weight {weight} must be finite and > 0"
-                        )));
-                    }
+                    return Err(OcpError::InvalidSettings(format!(
+                        "robust scenarios: penalty weight {weight} must be finite and > 0"
+                    )));
                 }
             }
         }
