@@ -2,7 +2,9 @@
 //! the scenario model's derivatives, the robust settings' validation, and the
 //! robust plan of T1 on perturbed beams.
 
-use beam_handling::evaluation::{ShapingSpace, insensitivity, ratio_grid, shape_plan};
+use beam_handling::evaluation::{
+    ShapingSpace, insensitivity, plot_insensitivity, ratio_grid, shape_plan,
+};
 use beam_handling::execution::{Motion, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Chain;
 use beam_handling::model::{
@@ -278,6 +280,26 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
         "{:?}",
         exe.limit_violation
     );
+    // The insensitivity curves say the same, and plot.
+    let motions = [
+        ("aOCP".to_string(), Motion::from_optimum(&aocp)),
+        ("OCP".to_string(), Motion::from_optimum(&ocp)),
+        ("robust OCP".to_string(), Motion::from_optimum(&rob)),
+    ];
+    let ratios = ratio_grid(0.8, 1.2, 9).unwrap();
+    let options = SimulationOptions::default();
+    let curves = insensitivity(&nominal, &motions, &ratios, reference, &options).unwrap();
+    assert_eq!(curves.curves.len(), 3);
+    assert!((curves.curves[0].percent[4] - 100.0).abs() < 1e-9);
+    assert!(curves.worst_percent(2, 0.9, 1.1) < 0.5 * curves.worst_percent(1, 0.9, 1.1));
+    assert_eq!(curves.table().lines().count(), ratios.len() + 1);
+    let svg = std::env::temp_dir().join(format!("robust_insensitivity_{}.svg", std::process::id()));
+    plot_insensitivity(&svg, &curves, "T1: residual vs ω_n").unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("<svg") && text.contains("robust OCP"));
+    std::fs::remove_file(&svg).unwrap();
+    assert!(ratio_grid(1.2, 0.8, 9).is_err());
+    assert!(insensitivity(&nominal, &motions, &ratios, 0.0, &options).is_err());
 }
 
 /// The figures of issue #13: worst residual over ω_n ∈ {0.9, 0.95, 1, 1.05, 1.1}·ω_n

@@ -9,6 +9,17 @@
 //! u_0 = u_{N−1} = 0, |u| ≤ ā, q ∈ [q_min, q_max] and |q̇| ≤ v̄ for k < N,
 //! q̇_N = 0, θ_N = θ*(R_f), θ̇_N = 0.
 //!
+//! # Robust planning ([`OcpSettings::robust`])
+//! The plan of (11) is exact for its model and sensitive to the real beam's
+//! ω_n. With [`RobustMethod::Scenarios`], the model carries K beam copies at
+//! ω_n(1 + δ_j), δ_j evenly spaced over [−δ, δ], driven by the same arm
+//! ([`crate::model::ScenarioSetup`]). The nominal copy keeps θ_N = θ*(R_f),
+//! θ̇_N = 0 and the stage weights; each other copy j either ends at rest at
+//! its own θ*_j(R_f) ([`ScenarioTerminal::Hard`]) or adds
+//! w_j(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) to the objective
+//! ([`ScenarioTerminal::Penalty`], [`ScenarioTerminal::ResidualPenalty`]),
+//! whose Hessian is a constant diagonal on x_N.
+//!
 //! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
 //! at the [`Optimum`]; [`crate::execution`] runs it on a plant.
 
