@@ -364,7 +364,13 @@ fn measure_robustness_table() {
                 Ok(o) => row += &worst(&o),
                 Err(e) => row += &format!("fail ({e})"),
             }
-            for (name, r) in &methods {
+            // ROBUST_METHODS="hard K=3,res 1e8 K=3" measures those methods only.
+            let wanted = std::env::var("ROBUST_METHODS").ok();
+            for (name, r) in methods.iter().filter(|(name, _)| {
+                wanted
+                    .as_deref()
+                    .is_none_or(|w| w.split(',').any(|m| m.trim() == name))
+            }) {
                 let p = Planner::panda(OcpSettings::default().with_robust(Some(*r))).unwrap();
                 let t0 = std::time::Instant::now();
                 match p.solve(&task, PlanModel::Beam) {

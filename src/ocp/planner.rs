@@ -457,7 +457,8 @@ impl Planner {
     /// step and limits) with this planner's beam parameters, without rebuilding
     /// it, warm-started from a previous solution of it with
     /// [`OcpSettings::resolve_warm_start`]. Returns any finished solve, like
-    /// [`Planner::solve`].
+    /// [`Planner::solve`]. It re-solves the nominal OCP (11) of
+    /// [`Planner::build_beam`], whatever [`OcpSettings::robust`] says.
     pub fn resolve_beam_warm(
         &self,
         task: &Task,

@@ -222,7 +222,10 @@ pub enum RobustMethod {
     Scenarios {
         /// Number of copies K, odd and ≥ 3 (default 3: −δ, 0, +δ).
         copies: usize,
-        /// How the off-nominal copies end (default a penalty of weight 1e8).
+        /// How the off-nominal copies end (default
+        /// [`ScenarioTerminal::ResidualPenalty`] of weight 1e8: where the hard
+        /// rest is infeasible, it left less residual at the band's low edge
+        /// than the plain energy penalty).
         terminal: ScenarioTerminal,
     },
 }
@@ -231,7 +234,7 @@ impl Default for RobustMethod {
     fn default() -> Self {
         RobustMethod::Scenarios {
             copies: 3,
-            terminal: ScenarioTerminal::Penalty { weight: 1e8 },
+            terminal: ScenarioTerminal::ResidualPenalty { weight: 1e8 },
         }
     }
 }
