@@ -364,3 +364,46 @@ fn paper_tables_from_logs() {
     assert!(out.contains("Table I "), "{out}");
     assert!(out.contains("Table II "), "{out}");
 }
+
+/// `plan --robust 0.1` (issue #13's command): a plan for ω_n ± 10 % that
+/// writes its checked 1 kHz trajectory and, on the nominal beam, still leaves
+/// ≤ 1 % of what the rigid plan leaves (0.311 rad·s at 0.44 s).
+#[test]
+fn robust_plan_writes_a_checked_trajectory() {
+    let dir = scratch("robust");
+    let out = dir.to_str().expect("UTF-8 scratch path");
+    let m = run_json(&[
+        "plan",
+        "--task",
+        "T1",
+        "--travel-time",
+        "0.61",
+        "--robust",
+        "0.1",
+        "--out",
+        out,
+        "--json",
+    ]);
+    assert_eq!(m["status"], "Solve_Succeeded");
+    let residual = m["residual_vibration"].as_f64().expect("a number");
+    assert!(residual < 0.01 * 0.311, "nominal residual {residual} rad·s");
+    for f in [
+        "trajectory_1khz.csv",
+        "velocity_reference_1khz.csv",
+        "solution.csv",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} not written");
+    }
+    fails_with(
+        &[
+            "plan",
+            "--task",
+            "T1",
+            "--travel-time",
+            "0.61",
+            "--robust",
+            "1.5",
+        ],
+        &["1.5", "0 < δ < 1"],
+    );
+}

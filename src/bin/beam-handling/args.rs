@@ -4,7 +4,7 @@
 use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{InitialGuess, PaperTask};
+use beam_handling::ocp::{InitialGuess, PaperTask, RobustMethod, ScenarioTerminal};
 use beam_handling::shaping::ShaperKind;
 use beam_handling::solver::ipopt::HessianApproximation;
 use clap::ValueEnum;
@@ -82,6 +82,32 @@ impl From<GuessArg> for InitialGuess {
             GuessArg::Cartesian => InitialGuess::CartesianQuintic,
             GuessArg::Joint => InitialGuess::JointQuintic,
         }
+    }
+}
+
+/// How the off-nominal beam copies of a robust plan end at t_f.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RobustMethodArg {
+    /// Beam copies at ω_n(1 + δ_j) over the band; the off-nominal copies'
+    /// terminal oscillation, scaled to the residual it leaves, is penalised
+    /// (feasible at short travel times; the library's default).
+    Scenarios,
+    /// Beam copies over the band, every copy at rest at t_f as a hard
+    /// constraint (infeasible at short travel times, tighter where feasible).
+    ScenariosHard,
+}
+
+impl RobustMethodArg {
+    /// The library's method with `copies` beam copies.
+    pub fn method(self, copies: usize) -> RobustMethod {
+        let terminal = match self {
+            RobustMethodArg::Scenarios => match RobustMethod::default() {
+                RobustMethod::Scenarios { terminal, .. } => terminal,
+                _ => ScenarioTerminal::ResidualPenalty { weight: 1e8 },
+            },
+            RobustMethodArg::ScenariosHard => ScenarioTerminal::Hard,
+        };
+        RobustMethod::Scenarios { copies, terminal }
     }
 }
 

@@ -5,12 +5,16 @@
 //! (rad), R = R_z(yaw)·R_y(pitch)·R_x(roll); from flags or from a JSON file
 //! `{"q0": [...], "target_position": [x, y, z], "target_rpy": [r, p, y], "travel_time": s}`.
 
-use crate::args::{AccelerationArg, GuessArg, HessianArg, TaskArg, check_positive, check_vector};
+use crate::args::{
+    AccelerationArg, GuessArg, HessianArg, RobustMethodArg, TaskArg, check_positive, check_vector,
+};
 use crate::chains;
 use crate::error::{CliError, CliResult};
 use beam_handling::execution::{Execution, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Limits;
-use beam_handling::ocp::{OcpSettings, Optimum, PaperTask, PlanModel, Planner, Target, Task};
+use beam_handling::ocp::{
+    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustSettings, Target, Task,
+};
 use clap::Args;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -54,8 +58,18 @@ pub struct PlanArgs {
     #[arg(long, value_name = "FILE")]
     task_file: Option<PathBuf>,
     /// Plan for the rigid arm (the baseline aOCP) instead of arm + beam.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "robust")]
     arm_only: bool,
+    /// Robust plan for a beam whose ω_n lies anywhere in ω_n·(1 ± DELTA),
+    /// e.g. 0.1 for ±10 % (0 < DELTA < 1).
+    #[arg(long, value_name = "DELTA")]
+    robust: Option<f64>,
+    /// How the ω_n band enters the OCP (with --robust).
+    #[arg(long, value_enum, default_value_t = RobustMethodArg::Scenarios, requires = "robust")]
+    robust_method: RobustMethodArg,
+    /// Number of beam copies over the band, odd and ≥ 3 (with --robust).
+    #[arg(long, value_name = "K", default_value_t = 3, requires = "robust")]
+    robust_copies: usize,
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
@@ -160,6 +174,11 @@ fn planner(a: &PlanArgs) -> CliResult<Planner> {
         .with_hessian(a.hessian.into())
         .with_acceleration(a.acceleration.into())
         .with_initial_guess(a.guess.into());
+    if let Some(delta) = a.robust {
+        settings = settings.with_robust(Some(
+            RobustSettings::band(delta).with_method(a.robust_method.method(a.robust_copies)),
+        ));
+    }
     settings.ipopt.print_level = a.print_level;
     Ok(match (&a.urdf, &a.frame) {
         (Some(path), Some(frame)) => {
@@ -279,8 +298,16 @@ fn json(o: &Outcome) -> serde_json::Value {
 }
 
 fn print_summary(a: &PlanArgs, o: &Outcome) {
+    let robust;
     let kind = if a.arm_only {
         "aOCP (rigid arm)"
+    } else if let Some(delta) = a.robust {
+        robust = format!(
+            "robust OCP (arm + beam, ω_n ± {:.0} %, {} copies)",
+            100.0 * delta,
+            a.robust_copies
+        );
+        &robust
     } else {
         "OCP (11) (arm + beam)"
     };
