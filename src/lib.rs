@@ -61,6 +61,7 @@ pub mod error;
 pub mod estimation;
 pub mod evaluation;
 pub mod execution;
+mod fmt;
 pub mod integrator;
 pub mod kinematics;
 pub mod model;

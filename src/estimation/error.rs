@@ -98,6 +98,25 @@ pub enum EstimationError {
         /// Time stamp of this row, ms.
         current: i64,
     },
+    /// Two consecutive time stamps are further apart than
+    /// [`MAX_GAP_MS`](crate::estimation::MAX_GAP_MS): a cut or concatenated
+    /// log, whose resampling would invent the missing stretch.
+    #[error(
+        "log '{path}', line {line}: time stamp {current} ms follows {previous} ms, a gap of more \
+         than {limit} ms; split the log at the gap or drop the stray row"
+    )]
+    TimeGap {
+        /// Path given.
+        path: String,
+        /// Line number of the offending row.
+        line: usize,
+        /// Time stamp of the previous row, ms.
+        previous: i64,
+        /// Time stamp of this row, ms.
+        current: i64,
+        /// The largest gap allowed, ms.
+        limit: i64,
+    },
     /// Not enough data rows to process.
     #[error("log '{path}' has {rows} usable data rows, at least {needed} are needed")]
     TooFewRows {

@@ -93,6 +93,11 @@ impl FrankaLog {
 /// Minimum number of data rows (a not-a-knot cubic needs four knots).
 const MIN_ROWS: usize = 4;
 
+/// Largest gap between consecutive time stamps, ms. Franka's logger drops a
+/// few samples at a time; a longer gap means a cut or concatenated log, and
+/// resampling it would allocate one row per missing millisecond.
+pub const MAX_GAP_MS: i64 = 1000;
+
 /// Read a Franka log from a file, gzip-compressed or plain (detected from the
 /// gzip magic bytes, not from the file name).
 pub fn read_log(
@@ -343,6 +348,17 @@ fn parse_raw(text: &[u8], name: &str, drop_first: bool) -> Result<RawLog, Estima
                 line,
                 previous: p,
                 current: stamp,
+            });
+        }
+        if let Some(p) = prev
+            && stamp.checked_sub(p).is_none_or(|gap| gap > MAX_GAP_MS)
+        {
+            return Err(EstimationError::TimeGap {
+                path: name.to_string(),
+                line,
+                previous: p,
+                current: stamp,
+                limit: MAX_GAP_MS,
             });
         }
         prev = Some(stamp);

@@ -31,7 +31,8 @@ pub use decrement::{
 pub use error::EstimationError;
 pub use euler_bernoulli::{EulerBernoulliBeam, OrientationFrequencies, first_mode_root};
 pub use log::{
-    FRANKA_DT, FrankaLog, LogOptions, Resampling, parse_log_bytes, parse_log_text, read_log,
+    FRANKA_DT, FrankaLog, LogOptions, MAX_GAP_MS, Resampling, parse_log_bytes, parse_log_text,
+    read_log,
 };
 pub use metric::{MeanOver, ResidualVibration, VibrationOptions, residual_vibration, simpson};
 pub use replay::{

@@ -66,13 +66,14 @@ pub fn travel_time_grid(
             "travel-time grid from {from} to {to} step {step} (h = {h}); need 0 < from ≤ to, step > 0"
         )));
     }
-    let count = ((to - from) / step + 1e-9).floor() as usize + 1;
-    if count > 10_000 {
+    // Counted in f64 first: `as usize` saturates and `+ 1` would overflow.
+    let count = ((to - from) / step + 1e-9).floor() + 1.0;
+    if count > 10_000.0 {
         return Err(EvaluationError::InvalidOptions(format!(
             "travel-time grid has {count} points; use a coarser step"
         )));
     }
-    let mut grids: Vec<TimeGrid> = (0..count)
+    let mut grids: Vec<TimeGrid> = (0..count as usize)
         .map(|i| TimeGrid::snap(from + i as f64 * step, h))
         .collect::<Result<_, _>>()?;
     grids.dedup_by_key(|g| g.intervals());

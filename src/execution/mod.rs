@@ -21,7 +21,8 @@ mod trajectory;
 
 pub use oscillation::{FreeOscillation, free_oscillation};
 pub use simulate::{
-    Residual, Simulation, SimulationOptions, residual_about, residual_of, simulate,
+    MAX_SIMULATION_SAMPLES, Residual, Simulation, SimulationOptions, residual_about, residual_of,
+    simulate,
 };
 pub use trajectory::{
     DEFAULT_LIMIT_TOLERANCE, JointTrajectory, LimitKind, LimitUsage, LimitViolation,

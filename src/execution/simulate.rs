@@ -11,6 +11,13 @@ use crate::integrator::Rk4;
 use crate::model::{BeamPlant, Dynamics, ModelError};
 use nalgebra::DMatrix;
 
+/// Most samples one [`simulate`] run may have (motion plus settle time):
+/// 10⁶, i.e. 1000 s at 1 kHz. Each sample stores a state and an input, so
+/// the bound keeps a run within memory; a tiny `dt` or a huge `settle_time`
+/// is refused with [`ModelError::SimulationTooLong`] before anything is
+/// allocated.
+pub const MAX_SIMULATION_SAMPLES: usize = 1_000_000;
+
 /// Options of [`simulate`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimulationOptions {
@@ -101,7 +108,9 @@ fn finite(what: &str, values: impl IntoIterator<Item = f64>) -> Result<(), Model
 ///
 /// Each fine sample is one RK4 step of `options.dt`. `options.settle_time` is
 /// rounded to whole samples. Errors: wrong lengths, non-finite values, bad
-/// steps, or a non-finite state during the run ([`ModelError::Diverged`]).
+/// steps, more than [`MAX_SIMULATION_SAMPLES`] samples
+/// ([`ModelError::SimulationTooLong`]), or a non-finite state during the run
+/// ([`ModelError::Diverged`]).
 pub fn simulate<D: Dynamics>(
     model: &D,
     x0: &[f64],
@@ -145,9 +154,21 @@ pub fn simulate<D: Dynamics>(
             reason: "must be a whole multiple of options.dt; choose dt = h / k",
         });
     }
+    // Count in f64 first: `as usize` saturates and the products would overflow.
+    let motion_samples = controls.nrows() as f64 * ratio;
+    let settle_samples = (settle / options.dt).round();
+    let total = motion_samples + settle_samples + 1.0;
+    if total > MAX_SIMULATION_SAMPLES as f64 {
+        return Err(ModelError::SimulationTooLong {
+            duration: controls.nrows() as f64 * h + settle,
+            dt: options.dt,
+            samples: total,
+            limit: MAX_SIMULATION_SAMPLES,
+        });
+    }
     let ratio = ratio as usize;
     let motion_end = controls.nrows() * ratio;
-    let samples = motion_end + (settle / options.dt).round() as usize + 1;
+    let samples = motion_end + settle_samples as usize + 1;
     let rk4 = Rk4::new(options.dt, 1)?;
     let mut ws = rk4.workspace(model);
     let mut states = DMatrix::zeros(samples, nx);

@@ -339,8 +339,18 @@ impl JointTrajectory {
                 self.dt
             )));
         }
-        let r = r as usize;
         let (n_coarse, n) = (self.len(), self.dof());
+        // Counted in f64: `as usize` saturates and the product would overflow.
+        let limit = super::MAX_SIMULATION_SAMPLES;
+        if (n_coarse - 1) as f64 * r + 1.0 > limit as f64 {
+            return Err(TrajectoryError::InvalidArgument(format!(
+                "resampling {} s at dt_fine = {} s takes more than {limit} samples; \
+                 use a larger dt_fine",
+                self.duration(),
+                crate::fmt::Num(dt_fine)
+            )));
+        }
+        let r = r as usize;
         let rows = (n_coarse - 1) * r + 1;
         let mut q = DMatrix::zeros(rows, n);
         let mut dq = DMatrix::zeros(rows, n);

@@ -1,5 +1,6 @@
 //! Errors of the model layer.
 
+use crate::fmt::Num;
 use thiserror::Error;
 
 /// Invalid model parameters or a failed model computation.
@@ -43,6 +44,25 @@ pub enum ModelError {
     Diverged {
         /// Time of the first non-finite sample, s.
         time: f64,
+    },
+    /// A simulation would have more samples than allowed
+    /// ([`crate::execution::MAX_SIMULATION_SAMPLES`]).
+    #[error(
+        "simulating {} s at dt = {} s takes {} samples, more than the limit of {limit}; use a \
+         larger dt or a shorter settle_time",
+        Num(*duration),
+        Num(*dt),
+        Num(*samples)
+    )]
+    SimulationTooLong {
+        /// Motion plus settle time, s.
+        duration: f64,
+        /// Simulation step, s.
+        dt: f64,
+        /// Samples the run would take (not rounded to an integer type).
+        samples: f64,
+        /// The largest number of samples allowed.
+        limit: usize,
     },
     /// A signal does not oscillate enough to measure a period.
     #[error("no oscillation to measure: {0}")]

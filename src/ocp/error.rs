@@ -1,5 +1,6 @@
 //! Errors of building and solving an OCP.
 
+use crate::fmt::Num;
 use crate::solver::ipopt::SolveStatus;
 use thiserror::Error;
 
@@ -44,6 +45,29 @@ pub enum OcpError {
         step: f64,
         /// The nearest valid t_f, s.
         nearest: f64,
+    },
+    /// The horizon has more intervals N = t_f / h than allowed: the crate's
+    /// [`super::TimeGrid::MAX_INTERVALS`], or the planner's
+    /// [`super::OcpSettings::max_intervals`]; `fix` says which to change.
+    #[error(
+        "travel time {} s is {} intervals of h = {} s, more than the limit of {limit} \
+         intervals ({} s); {fix}",
+        Num(*travel_time),
+        Num(*intervals),
+        Num(*step),
+        Num(*limit as f64 * *step)
+    )]
+    HorizonTooLong {
+        /// t_f asked for, s.
+        travel_time: f64,
+        /// h, s.
+        step: f64,
+        /// t_f / h (not rounded: it may exceed any integer).
+        intervals: f64,
+        /// The largest N allowed.
+        limit: usize,
+        /// What to change.
+        fix: &'static str,
     },
     /// Ipopt finished without a solution ([`super::Planner::plan`] and
     /// [`super::Optimum::converged`]); the status says how.

@@ -6,6 +6,13 @@
 //! intervals is the least the OCP accepts: u_0 = u_{N−1} = 0 and the jerk rows
 //! need an interval in between. Every travel time of the crate goes through
 //! [`TimeGrid`]; the error names the nearest valid t_f.
+//!
+//! A grid has at most [`TimeGrid::MAX_INTERVALS`] intervals, so that no count
+//! derived from it (variables, constraints, samples) can overflow `usize` or
+//! ask for more memory than a machine has: a huge or infinite t_f, or a tiny
+//! h, is refused with [`OcpError::HorizonTooLong`] before anything is
+//! allocated. The planner's own, lower, limit is
+//! [`OcpSettings::max_intervals`](super::OcpSettings::max_intervals).
 
 use super::OcpError;
 
@@ -20,12 +27,21 @@ impl TimeGrid {
     /// Fewest intervals N a grid may have.
     pub const MIN_INTERVALS: usize = 3;
 
+    /// Most intervals N a grid may have (10⁴ s at h = 0.01 s): the bound that
+    /// keeps every size derived from N far from `usize` overflow and within
+    /// memory. Planners refuse far shorter horizons
+    /// ([`OcpSettings::max_intervals`](super::OcpSettings::max_intervals)).
+    pub const MAX_INTERVALS: usize = 1_000_000;
+
     /// The grid of `travel_time` t_f (s) at `step` h (s): t_f must be a whole
     /// number N ≥ 3 of h within 1e-9 relative, else
-    /// [`OcpError::TravelTimeGrid`] with the nearest valid t_f. h must be
-    /// finite and > 0 ([`OcpError::InvalidSettings`]).
+    /// [`OcpError::TravelTimeGrid`] with the nearest valid t_f (also for a
+    /// NaN, zero or negative t_f); N ≤ [`TimeGrid::MAX_INTERVALS`], else
+    /// [`OcpError::HorizonTooLong`] (also for t_f = ∞). h must be finite and
+    /// > 0 ([`OcpError::InvalidSettings`]).
     pub fn new(travel_time: f64, step: f64) -> Result<Self, OcpError> {
         check_step(step)?;
+        check_horizon(travel_time, step)?;
         let n = (travel_time / step).round();
         let on_grid = travel_time.is_finite()
             && n >= Self::MIN_INTERVALS as f64
@@ -43,9 +59,17 @@ impl TimeGrid {
         })
     }
 
-    /// The grid of N = `intervals` (≥ 3) intervals of `step` h (s).
+    /// The grid of N = `intervals` (3 ≤ N ≤ [`TimeGrid::MAX_INTERVALS`])
+    /// intervals of `step` h (s).
     pub fn from_intervals(intervals: usize, step: f64) -> Result<Self, OcpError> {
         check_step(step)?;
+        if intervals > Self::MAX_INTERVALS {
+            return Err(horizon_too_long(
+                intervals as f64 * step,
+                step,
+                intervals as f64,
+            ));
+        }
         if intervals < Self::MIN_INTERVALS {
             return Err(OcpError::TravelTimeGrid {
                 travel_time: intervals as f64 * step,
@@ -57,15 +81,16 @@ impl TimeGrid {
     }
 
     /// The valid grid nearest to `travel_time` (s): N = round(t_f / h), at
-    /// least 3 (also for a NaN, infinite or negative t_f).
+    /// least 3 (also for a NaN or negative t_f). Above
+    /// [`TimeGrid::MAX_INTERVALS`] (or t_f = ∞) there is none:
+    /// [`OcpError::HorizonTooLong`].
     pub fn snap(travel_time: f64, step: f64) -> Result<Self, OcpError> {
         check_step(step)?;
+        check_horizon(travel_time, step)?;
         let n = (travel_time / step).round();
-        let intervals = if n.is_finite() && n > Self::MIN_INTERVALS as f64 {
-            // Saturating: a huge t_f snaps to a huge but valid N.
+        let intervals = if n > Self::MIN_INTERVALS as f64 {
+            // In range: check_horizon bounds n by MAX_INTERVALS.
             n as usize
-        } else if n.is_infinite() && n > 0.0 {
-            usize::MAX
         } else {
             Self::MIN_INTERVALS
         };
@@ -98,7 +123,27 @@ fn check_step(step: f64) -> Result<(), OcpError> {
         Ok(())
     } else {
         Err(OcpError::InvalidSettings(format!(
-            "step h = {step} s must be finite and > 0"
+            "step h = {step} s must be finite and > 0; use e.g. the paper's h = 0.01 s"
         )))
+    }
+}
+
+/// t_f / h ≤ [`TimeGrid::MAX_INTERVALS`] (+ ½ for rounding), checked in f64
+/// before any conversion to `usize`. NaN passes (it fails the grid rule).
+fn check_horizon(travel_time: f64, step: f64) -> Result<(), OcpError> {
+    let n = travel_time / step;
+    if n > TimeGrid::MAX_INTERVALS as f64 + 0.5 {
+        return Err(horizon_too_long(travel_time, step, n));
+    }
+    Ok(())
+}
+
+fn horizon_too_long(travel_time: f64, step: f64, intervals: f64) -> OcpError {
+    OcpError::HorizonTooLong {
+        travel_time,
+        step,
+        intervals,
+        limit: TimeGrid::MAX_INTERVALS,
+        fix: "use a shorter travel time or a larger step h",
     }
 }

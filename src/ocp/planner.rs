@@ -207,9 +207,22 @@ impl Planner {
     }
 
     /// The time grid of `task`: its travel time on this planner's step h
-    /// ([`TimeGrid::new`]).
+    /// ([`TimeGrid::new`]), at most [`OcpSettings::max_intervals`] intervals
+    /// ([`OcpError::HorizonTooLong`]).
     pub fn grid(&self, task: &Task) -> Result<TimeGrid, OcpError> {
-        TimeGrid::new(task.travel_time, self.settings.step)
+        let grid = TimeGrid::new(task.travel_time, self.settings.step)?;
+        let limit = self.settings.max_intervals;
+        if grid.intervals() > limit {
+            return Err(OcpError::HorizonTooLong {
+                travel_time: task.travel_time,
+                step: grid.step(),
+                intervals: grid.intervals() as f64,
+                limit,
+                fix: "use a shorter travel time, or raise OcpSettings::max_intervals \
+                      (the NLP's size and solve time grow with it)",
+            });
+        }
+        Ok(grid)
     }
 
     /// Build the NLP of `task` for the beam model.

@@ -152,6 +152,13 @@ pub struct OcpSettings {
     pub step: f64,
     /// RK4 substeps M per interval (default 2).
     pub substeps: usize,
+    /// Horizon limit: most intervals N = t_f / h a task may have (default
+    /// 1000, i.e. 10 s at h = 0.01 s). The NLP's size, memory and solve time
+    /// grow with N, so a longer task is refused up front
+    /// ([`OcpError::HorizonTooLong`]) instead of starting a solve that cannot
+    /// be bounded; raise it for longer motions (at most
+    /// [`super::TimeGrid::MAX_INTERVALS`]).
+    pub max_intervals: usize,
     /// Objective weights (default [`Weights::default`], the paper's).
     pub weights: Weights,
     /// Hardware limits (default: the Franka Panda's, [`Limits::panda`]); position
@@ -195,6 +202,7 @@ impl Default for OcpSettings {
         Self {
             step: 0.01,
             substeps: 2,
+            max_intervals: 1000,
             weights: Weights::default(),
             limits: Limits::panda(),
             derating: Derating::default(),
@@ -231,6 +239,16 @@ impl OcpSettings {
     /// invalid settings.
     pub fn validate(&self, n: usize) -> Result<(), OcpError> {
         self.bounds(n)?;
+        let (lo, hi) = (
+            super::TimeGrid::MIN_INTERVALS,
+            super::TimeGrid::MAX_INTERVALS,
+        );
+        if !(lo..=hi).contains(&self.max_intervals) {
+            return Err(OcpError::InvalidSettings(format!(
+                "max_intervals = {} must be in [{lo}, {hi}]; the default is 1000 (10 s at h = 0.01 s)",
+                self.max_intervals
+            )));
+        }
         self.weights.control_weights(n)?;
         crate::model::BeamParams::new(self.beam.omega_n, self.beam.zeta, self.beam.length)?;
         Ok(())
@@ -245,6 +263,12 @@ impl OcpSettings {
     /// These settings with M = `substeps` RK4 steps per interval.
     pub fn with_substeps(mut self, substeps: usize) -> Self {
         self.substeps = substeps;
+        self
+    }
+
+    /// These settings with the horizon limit N ≤ `max_intervals`.
+    pub fn with_max_intervals(mut self, max_intervals: usize) -> Self {
+        self.max_intervals = max_intervals;
         self
     }
 
@@ -306,12 +330,14 @@ impl OcpSettings {
     pub fn bounds(&self, n: usize) -> Result<Bounds, OcpError> {
         if !(self.step.is_finite() && self.step > 0.0) {
             return Err(OcpError::InvalidSettings(format!(
-                "step h = {} s must be finite and > 0",
+                "step h = {} s must be finite and > 0; use e.g. the paper's h = 0.01 s",
                 self.step
             )));
         }
         if self.substeps == 0 {
-            return Err(OcpError::InvalidSettings("substeps M must be ≥ 1".into()));
+            return Err(OcpError::InvalidSettings(
+                "substeps M = 0 must be ≥ 1; the default is 2".into(),
+            ));
         }
         let l = &self.limits;
         if l.dof() != n {

@@ -184,7 +184,8 @@ impl Task {
         check_vector("q0", &self.q0, n)?;
         if !(self.travel_time.is_finite() && self.travel_time > 0.0) {
             return Err(OcpError::InvalidTask(format!(
-                "travel time {} s must be finite and positive",
+                "travel time {} s must be finite and positive; give t_f in s as a \
+                 multiple of the step h, e.g. 0.44",
                 self.travel_time
             )));
         }

@@ -65,8 +65,12 @@ pub use cartesian::{
     BeamReference, BeamTracking, CartesianOptions, CartesianShaped, beam_path_deviation,
     shape_cartesian_trajectory, track_beam_reference,
 };
-pub use shapers::{DEFAULT_TOLERANCE, SensitivityPoint, Shaper, ShaperKind, SnappedShaper};
+pub use shapers::{
+    DEFAULT_TOLERANCE, MAX_SHAPER_DURATION, OMEGA_N_RANGE, SensitivityPoint, Shaper, ShaperKind,
+    SnappedShaper,
+};
 
+use crate::fmt::Num;
 use thiserror::Error;
 
 /// Errors of shaper design and application.
@@ -90,6 +94,23 @@ pub enum ShapingError {
         zeta: f64,
         /// What went wrong.
         reason: String,
+    },
+    /// The shaper lasts longer than [`MAX_SHAPER_DURATION`].
+    #[error(
+        "the {kind} shaper for omega_n = {} rad/s lasts {} s, more than the limit of {limit} s; \
+         check omega_n (rad/s, not Hz) or shape a faster mode",
+        Num(*omega_n),
+        Num(*duration)
+    )]
+    DurationTooLong {
+        /// Shaper kind.
+        kind: String,
+        /// Design frequency, rad/s.
+        omega_n: f64,
+        /// Duration t_m, s.
+        duration: f64,
+        /// [`MAX_SHAPER_DURATION`], s.
+        limit: f64,
     },
     /// The trajectory to shape does not start or end at rest.
     #[error(

@@ -7,6 +7,7 @@
 
 use super::ShapingError;
 use super::solve::solve;
+use crate::fmt::Num;
 use nalgebra::Complex;
 use std::f64::consts::PI;
 use std::fmt;
@@ -14,6 +15,18 @@ use std::str::FromStr;
 
 /// Default vibration tolerance of the EI-type shapers (5 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.05;
+
+/// Design frequencies ω_n (rad/s) a shaper may be designed for: 0.01 rad/s (a
+/// period of ~10 min) to 10⁵ rad/s (~16 kHz, far above what a 1 kHz
+/// controller can act on). Outside it the number is almost surely a unit
+/// mistake (Hz for rad/s, or a missing exponent).
+pub const OMEGA_N_RANGE: (f64, f64) = (1e-2, 1e5);
+
+/// Longest shaper, s: a shaped motion lasts this much longer than the
+/// unshaped one, and a 1 kHz convolution keeps one row per sample of it.
+/// Longer shapers (from a very low ω_n) are refused
+/// ([`ShapingError::DurationTooLong`]).
+pub const MAX_SHAPER_DURATION: f64 = 60.0;
 
 /// The shaper families. See the [module documentation](super) for the formula
 /// and source of each.
@@ -216,6 +229,21 @@ fn validate_mode(omega_n: f64, zeta: f64) -> Result<(), ShapingError> {
     Ok(())
 }
 
+/// [`validate_mode`] and ω_n within [`OMEGA_N_RANGE`]: the checks of a
+/// design point.
+fn validate_design_point(omega_n: f64, zeta: f64) -> Result<(), ShapingError> {
+    validate_mode(omega_n, zeta)?;
+    let (lo, hi) = OMEGA_N_RANGE;
+    if !(lo..=hi).contains(&omega_n) {
+        return Err(ShapingError::InvalidParameter(format!(
+            "omega_n = {} rad/s is outside the designable range [{lo}, {hi}] rad/s; \
+             give the natural frequency in rad/s (2π × Hz)",
+            Num(omega_n)
+        )));
+    }
+    Ok(())
+}
+
 impl Shaper {
     /// Design a shaper of `kind` for (ω_n in rad/s, ζ), with the default 5 %
     /// tolerance for the EI family.
@@ -225,13 +253,15 @@ impl Shaper {
 
     /// Design a shaper of `kind` for (ω_n in rad/s, ζ); `tolerance` (0 < V < 1)
     /// is the vibration tolerance of EI, EI2 and EI3 and is ignored otherwise.
+    /// ω_n must lie in [`OMEGA_N_RANGE`] and the shaper may last at most
+    /// [`MAX_SHAPER_DURATION`].
     pub fn design_with_tolerance(
         kind: ShaperKind,
         omega_n: f64,
         zeta: f64,
         tolerance: f64,
     ) -> Result<Self, ShapingError> {
-        validate_mode(omega_n, zeta)?;
+        validate_design_point(omega_n, zeta)?;
         if kind.uses_tolerance() && !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 0.5) {
             return Err(ShapingError::InvalidParameter(format!(
                 "tolerance = {tolerance}; the EI vibration tolerance must be in (0, 0.5), e.g. 0.05"
@@ -239,27 +269,31 @@ impl Shaper {
         }
         let (amps, periods) = design_normalized(kind, zeta, tolerance)?;
         let t_n = 2.0 * PI / omega_n;
-        Ok(Self {
+        let shaper = Self {
             kind,
             omega_n,
             zeta,
             tolerance: kind.uses_tolerance().then_some(tolerance),
             amplitudes: amps,
             times: periods.iter().map(|p| p * t_n).collect(),
-        })
+        };
+        shaper.check_duration()?;
+        Ok(shaper)
     }
 
     /// A shaper from given impulses (kind [`ShaperKind::Custom`]): equal
     /// lengths ≥ 1, finite values, times starting at 0 and strictly increasing,
-    /// amplitudes summing to 1 (within 1e-9). (ω_n, ζ) is the design point used
-    /// by [`Shaper::residual_at_design`] and the sensitivity curve.
+    /// amplitudes summing to 1 (within 1e-9), lasting at most
+    /// [`MAX_SHAPER_DURATION`]. (ω_n, ζ) is the design point used by
+    /// [`Shaper::residual_at_design`] and the sensitivity curve (ω_n in
+    /// [`OMEGA_N_RANGE`]).
     pub fn custom(
         amplitudes: Vec<f64>,
         times: Vec<f64>,
         omega_n: f64,
         zeta: f64,
     ) -> Result<Self, ShapingError> {
-        validate_mode(omega_n, zeta)?;
+        validate_design_point(omega_n, zeta)?;
         let s = Self {
             kind: ShaperKind::Custom,
             omega_n,
@@ -272,7 +306,8 @@ impl Shaper {
         Ok(s)
     }
 
-    /// Check the impulse sequence (what [`Shaper::custom`] checks).
+    /// Check the impulse sequence (what [`Shaper::custom`] checks, but ω_n
+    /// only finite and > 0).
     pub fn validate(&self) -> Result<(), ShapingError> {
         validate_mode(self.omega_n, self.zeta)?;
         let (a, t) = (&self.amplitudes, &self.times);
@@ -294,7 +329,21 @@ impl Shaper {
         if (sum - 1.0).abs() > 1e-9 {
             return bad(format!("amplitudes sum to {sum}, not 1; normalise them"));
         }
-        Ok(())
+        self.check_duration()
+    }
+
+    /// At most [`MAX_SHAPER_DURATION`] (a NaN duration fails too).
+    fn check_duration(&self) -> Result<(), ShapingError> {
+        let duration = self.duration();
+        if duration <= MAX_SHAPER_DURATION {
+            return Ok(());
+        }
+        Err(ShapingError::DurationTooLong {
+            kind: self.kind.name().to_string(),
+            omega_n: self.omega_n,
+            duration,
+            limit: MAX_SHAPER_DURATION,
+        })
     }
 
     /// Duration t_m (the time of the last impulse), s: how much longer a
@@ -444,10 +493,15 @@ impl Shaper {
         let mut max_shift = 0.0_f64;
         for (&a, &t) in self.amplitudes.iter().zip(&self.times) {
             let n = (t / dt).round();
-            if n > 1e9 {
+            // The convolution keeps one row per sample of delay.
+            let limit = crate::execution::MAX_SIMULATION_SAMPLES;
+            if n > limit as f64 {
                 return Err(ShapingError::InvalidParameter(format!(
-                    "dt = {dt} s is too fine for a shaper lasting {} s",
-                    self.duration()
+                    "dt = {} s is too fine for a shaper lasting {} s ({} samples, more than \
+                     the limit of {limit}); use a coarser dt",
+                    Num(dt),
+                    Num(self.duration()),
+                    Num(n)
                 )));
             }
             max_shift = max_shift.max((t - n * dt).abs());
