@@ -51,7 +51,11 @@ fn main() {
         if o.is_nan() {
             *o = optimum.stats.objective;
         }
-        assert_eq!(o.to_bits(), optimum.stats.objective.to_bits(), "plan {i} differs");
+        assert_eq!(
+            o.to_bits(),
+            optimum.stats.objective.to_bits(),
+            "plan {i} differs"
+        );
         drop(optimum);
         let rss = rss_bytes();
         if i + 1 == WARM_UP.min(plans) {

@@ -130,19 +130,23 @@ fn settings_cases() -> Vec<Case> {
             s.weights.u = Some(vec![1.0; 3]);
             new(s)
         }),
-        case("settings: limits of 6 joints", &["limits", "6", "7"], move || {
-            let mut l = Limits::panda();
-            for v in [
-                &mut l.position_lower,
-                &mut l.position_upper,
-                &mut l.velocity,
-                &mut l.acceleration,
-                &mut l.jerk,
-            ] {
-                v.pop();
-            }
-            new(OcpSettings::default().with_limits(l))
-        }),
+        case(
+            "settings: limits of 6 joints",
+            &["limits", "6", "7"],
+            move || {
+                let mut l = Limits::panda();
+                for v in [
+                    &mut l.position_lower,
+                    &mut l.position_upper,
+                    &mut l.velocity,
+                    &mut l.acceleration,
+                    &mut l.jerk,
+                ] {
+                    v.pop();
+                }
+                new(OcpSettings::default().with_limits(l))
+            },
+        ),
         case("settings: one limit vector short", &["6", "7"], move || {
             let mut l = Limits::panda();
             l.velocity.pop();
@@ -153,21 +157,33 @@ fn settings_cases() -> Vec<Case> {
             l.jerk[3] = f64::NAN;
             new(OcpSettings::default().with_limits(l))
         }),
-        case("settings: derating NaN", &["jerk_fraction", "NaN"], move || {
-            let mut s = OcpSettings::default();
-            s.derating.jerk_fraction = f64::NAN;
-            new(s)
-        }),
-        case("settings: derating eats the limit", &["joint", "derating"], move || {
-            let mut s = OcpSettings::default();
-            s.derating.acceleration_margin = 1e9;
-            new(s)
-        }),
-        case("settings: beam omega_n NaN", &["omega_n", "NaN"], move || {
-            let mut s = OcpSettings::default();
-            s.beam.omega_n = f64::NAN;
-            new(s)
-        }),
+        case(
+            "settings: derating NaN",
+            &["jerk_fraction", "NaN"],
+            move || {
+                let mut s = OcpSettings::default();
+                s.derating.jerk_fraction = f64::NAN;
+                new(s)
+            },
+        ),
+        case(
+            "settings: derating eats the limit",
+            &["joint", "derating"],
+            move || {
+                let mut s = OcpSettings::default();
+                s.derating.acceleration_margin = 1e9;
+                new(s)
+            },
+        ),
+        case(
+            "settings: beam omega_n NaN",
+            &["omega_n", "NaN"],
+            move || {
+                let mut s = OcpSettings::default();
+                s.beam.omega_n = f64::NAN;
+                new(s)
+            },
+        ),
         case("settings: beam zeta 2", &["zeta", "2"], move || {
             let mut s = OcpSettings::default();
             s.beam.zeta = 2.0;
@@ -200,17 +216,23 @@ fn task_cases() -> Vec<Case> {
             t.q0.clear();
             plan(t)
         }),
-        case("task: q0 outside the limits", &["q0[0] = 3", "limits"], move || {
-            let mut t = t1(0.44);
-            t.q0[0] = 3.0;
-            plan(t)
-        }),
+        case(
+            "task: q0 outside the limits",
+            &["q0[0] = 3", "limits"],
+            move || {
+                let mut t = t1(0.44);
+                t.q0[0] = 3.0;
+                plan(t)
+            },
+        ),
         case("task: t_f off the grid", &["0.445", "0.45"], move || {
             plan(t1(0.445))
         }),
-        case("task: t_f below 3 intervals", &["0.02", "0.03"], move || {
-            plan(t1(0.02))
-        }),
+        case(
+            "task: t_f below 3 intervals",
+            &["0.02", "0.03"],
+            move || plan(t1(0.02)),
+        ),
         case("task: t_f 1e300", &["1e300", "shorter"], move || {
             plan(t1(1e300))
         }),
@@ -230,30 +252,42 @@ fn task_cases() -> Vec<Case> {
             };
             plan(t)
         }),
-        case("task: displacement NaN", &["displacement", "finite"], move || {
-            let mut t = t1(0.44);
-            t.target = Target::Relative {
-                displacement: Vector3::new(f64::NAN, 0.0, 0.0),
-                orientation: TargetOrientation::Keep,
-            };
-            plan(t)
-        }),
-        case("task: rotation not orthonormal", &["rotation", "det"], move || {
-            let mut t = t1(0.44);
-            t.target = Target::Absolute {
-                position: Vector3::new(0.4, 0.0, 0.4),
-                rotation: Matrix3::from_element(0.5),
-            };
-            plan(t)
-        }),
-        case("task: reference q of 3 joints", &["reference q", "3", "7"], move || {
-            let mut t = t1(0.44);
-            t.target = Target::Relative {
-                displacement: Vector3::zeros(),
-                orientation: TargetOrientation::OfConfiguration(vec![0.0; 3]),
-            };
-            plan(t)
-        }),
+        case(
+            "task: displacement NaN",
+            &["displacement", "finite"],
+            move || {
+                let mut t = t1(0.44);
+                t.target = Target::Relative {
+                    displacement: Vector3::new(f64::NAN, 0.0, 0.0),
+                    orientation: TargetOrientation::Keep,
+                };
+                plan(t)
+            },
+        ),
+        case(
+            "task: rotation not orthonormal",
+            &["rotation", "det"],
+            move || {
+                let mut t = t1(0.44);
+                t.target = Target::Absolute {
+                    position: Vector3::new(0.4, 0.0, 0.4),
+                    rotation: Matrix3::from_element(0.5),
+                };
+                plan(t)
+            },
+        ),
+        case(
+            "task: reference q of 3 joints",
+            &["reference q", "3", "7"],
+            move || {
+                let mut t = t1(0.44);
+                t.target = Target::Relative {
+                    displacement: Vector3::zeros(),
+                    orientation: TargetOrientation::OfConfiguration(vec![0.0; 3]),
+                };
+                plan(t)
+            },
+        ),
         case("task: solve (aOCP) with q0 NaN", &["q0"], move || {
             let mut t = t1(0.44);
             t.q0[6] = f64::NAN;
@@ -297,30 +331,40 @@ fn task_cases() -> Vec<Case> {
         case("grid: from_intervals usize::MAX", &["intervals"], || {
             fails(TimeGrid::from_intervals(usize::MAX, 0.01))
         }),
-        case("sweep grid: 1e300 s every 1e-300 s", &["points", "coarser"], || {
-            fails(travel_time_grid(0.1, 1e300, 1e-300, 0.01))
-        }),
+        case(
+            "sweep grid: 1e300 s every 1e-300 s",
+            &["points", "coarser"],
+            || fails(travel_time_grid(0.1, 1e300, 1e-300, 0.01)),
+        ),
         case("sweep grid: NaN step", &["NaN"], || {
             fails(travel_time_grid(0.1, 0.5, f64::NAN, 0.01))
         }),
-        case("minimum time: bracket to usize::MAX", &["intervals"], || {
-            fails(minimum_travel_time(
-                planner(),
-                &PaperTask::T1.task(0.44),
-                PlanModel::RigidArm,
-                3,
-                usize::MAX,
-            ))
-        }),
-        case("minimum time: empty bracket", &["bracket", "lower < upper"], || {
-            fails(minimum_travel_time(
-                planner(),
-                &PaperTask::T1.task(0.44),
-                PlanModel::RigidArm,
-                50,
-                50,
-            ))
-        }),
+        case(
+            "minimum time: bracket to usize::MAX",
+            &["intervals"],
+            || {
+                fails(minimum_travel_time(
+                    planner(),
+                    &PaperTask::T1.task(0.44),
+                    PlanModel::RigidArm,
+                    3,
+                    usize::MAX,
+                ))
+            },
+        ),
+        case(
+            "minimum time: empty bracket",
+            &["bracket", "lower < upper"],
+            || {
+                fails(minimum_travel_time(
+                    planner(),
+                    &PaperTask::T1.task(0.44),
+                    PlanModel::RigidArm,
+                    50,
+                    50,
+                ))
+            },
+        ),
     ]);
     cases
 }
@@ -335,7 +379,9 @@ fn urdf_cases() -> Vec<Case> {
             fails(Chain::from_urdf_str(half, "panda_link0", "beam"))
         }),
         case("urdf: binary bytes", &["URDF"], || {
-            let bytes: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+            let bytes: Vec<u8> = (0..4096u32)
+                .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+                .collect();
             let text = String::from_utf8_lossy(&bytes);
             fails(Chain::from_urdf_str(&text, "panda_link0", "beam"))
         }),
@@ -343,14 +389,24 @@ fn urdf_cases() -> Vec<Case> {
             fails(Chain::from_urdf_str("<html><body/></html>", "a", "b"))
         }),
         case("urdf: unknown frame", &["no_such_link"], || {
-            fails(Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "no_such_link"))
+            fails(Chain::from_urdf_str(
+                PANDA_BEAM_URDF,
+                "panda_link0",
+                "no_such_link",
+            ))
         }),
         case("urdf: unknown base", &["no_such_base"], || {
-            fails(Chain::from_urdf_str(PANDA_BEAM_URDF, "no_such_base", "beam"))
+            fails(Chain::from_urdf_str(
+                PANDA_BEAM_URDF,
+                "no_such_base",
+                "beam",
+            ))
         }),
-        case("urdf: frame not below base", &["beam", "panda_link0"], || {
-            fails(Chain::from_urdf_str(PANDA_BEAM_URDF, "beam", "panda_link0"))
-        }),
+        case(
+            "urdf: frame not below base",
+            &["beam", "panda_link0"],
+            || fails(Chain::from_urdf_str(PANDA_BEAM_URDF, "beam", "panda_link0")),
+        ),
         case("urdf: NaN origin", &["panda_joint1", "origin"], || {
             let xml = PANDA_BEAM_URDF.replacen("xyz=\"0 0 0.333\"", "xyz=\"0 0 NaN\"", 1);
             assert_ne!(xml, PANDA_BEAM_URDF, "the corpus edit must apply");
@@ -362,12 +418,20 @@ fn urdf_cases() -> Vec<Case> {
             fails(Chain::from_urdf_str(&xml, "panda_link0", "beam"))
         }),
         case("urdf file: missing", &["no_such_file.urdf"], || {
-            fails(Chain::from_urdf_file(tmp("no_such_file.urdf"), "panda_link0", "beam"))
+            fails(Chain::from_urdf_file(
+                tmp("no_such_file.urdf"),
+                "panda_link0",
+                "beam",
+            ))
         }),
-        case("urdf file: a directory", &["beam_handling_bad_input"], || {
-            let dir = tmp("x").parent().unwrap().to_path_buf();
-            fails(Chain::from_urdf_file(dir, "panda_link0", "beam"))
-        }),
+        case(
+            "urdf file: a directory",
+            &["beam_handling_bad_input"],
+            || {
+                let dir = tmp("x").parent().unwrap().to_path_buf();
+                fails(Chain::from_urdf_file(dir, "panda_link0", "beam"))
+            },
+        ),
         case("urdf file: binary", &["binary.urdf"], || {
             let p = write_tmp("binary.urdf", &[0xff, 0xfe, 0x00, 0x80, 0xc3, 0x28]);
             fails(Chain::from_urdf_file(p, "panda_link0", "beam"))
@@ -378,20 +442,26 @@ fn urdf_cases() -> Vec<Case> {
 fn log_cases() -> Vec<Case> {
     let opts = LogOptions::default();
     vec![
-        case("log: missing file", &["no_such_log.csv", "path"], move || {
-            fails(read_log(tmp("no_such_log.csv"), &opts))
-        }),
+        case(
+            "log: missing file",
+            &["no_such_log.csv", "path"],
+            move || fails(read_log(tmp("no_such_log.csv"), &opts)),
+        ),
         case("log: empty file", &["empty.csv", "empty"], move || {
             fails(read_log(write_tmp("empty.csv", b""), &opts))
         }),
-        case("log: blank lines only", &["blank.csv", "empty"], move || {
-            fails(read_log(write_tmp("blank.csv", b"\n\n  \n"), &opts))
-        }),
+        case(
+            "log: blank lines only",
+            &["blank.csv", "empty"],
+            move || fails(read_log(write_tmp("blank.csv", b"\n\n  \n"), &opts)),
+        ),
         case("log: no known columns", &["duration"], move || {
             fails(read_log(write_tmp("cols.csv", b"a,b,c\n1,2,3\n"), &opts))
         }),
         case("log: binary bytes", &["bin.csv"], move || {
-            let bytes: Vec<u8> = (0..2048u32).map(|i| (i.wrapping_mul(40503) >> 5) as u8).collect();
+            let bytes: Vec<u8> = (0..2048u32)
+                .map(|i| (i.wrapping_mul(40503) >> 5) as u8)
+                .collect();
             fails(read_log(write_tmp("bin.csv", &bytes), &opts))
         }),
         case("log: truncated row", &["cells", "line"], move || {
@@ -407,7 +477,11 @@ fn log_cases() -> Vec<Case> {
             fails(read_log(write_tmp("gz.csv.gz", &gz[..gz.len() / 2]), &opts))
         }),
         case("log: header only", &["rows", "4"], move || {
-            fails(parse_log_bytes(log_text(0, |k| k as i64).as_bytes(), "h.csv", &opts))
+            fails(parse_log_bytes(
+                log_text(0, |k| k as i64).as_bytes(),
+                "h.csv",
+                &opts,
+            ))
         }),
         case("log: NaN cell", &["nan", "finite"], move || {
             let s = log_text(6, |k| k as i64).replacen(",0.1", ",nan", 30);
@@ -435,35 +509,68 @@ fn log_cases() -> Vec<Case> {
 fn shaper_cases() -> Vec<Case> {
     let zv = |w: f64, z: f64| fails(Shaper::design(ShaperKind::Zv, w, z));
     vec![
-        case("shaper: omega_n 1e-300", &["1e-300", "rad/s"], move || zv(1e-300, 0.0)),
-        case("shaper: omega_n 1e300", &["1e300", "rad/s"], move || zv(1e300, 0.0)),
-        case("shaper: omega_n NaN", &["NaN", "positive"], move || zv(f64::NAN, 0.0)),
-        case("shaper: omega_n inf", &["inf"], move || zv(f64::INFINITY, 0.0)),
-        case("shaper: omega_n -1", &["-1", "positive"], move || zv(-1.0, 0.0)),
-        case("shaper: omega_n 0", &["omega_n = 0"], move || zv(0.0, 0.0)),
-        case("shaper: ZVDD at 0.05 rad/s lasts > 60 s", &["ZVDD", "60", "omega_n"], || {
-            fails(Shaper::design(ShaperKind::Zvdd, 0.05, 0.0))
+        case("shaper: omega_n 1e-300", &["1e-300", "rad/s"], move || {
+            zv(1e-300, 0.0)
         }),
-        case("shaper: zeta 1", &["zeta = 1", "[0, 1)"], move || zv(18.57, 1.0)),
+        case("shaper: omega_n 1e300", &["1e300", "rad/s"], move || {
+            zv(1e300, 0.0)
+        }),
+        case("shaper: omega_n NaN", &["NaN", "positive"], move || {
+            zv(f64::NAN, 0.0)
+        }),
+        case("shaper: omega_n inf", &["inf"], move || {
+            zv(f64::INFINITY, 0.0)
+        }),
+        case("shaper: omega_n -1", &["-1", "positive"], move || {
+            zv(-1.0, 0.0)
+        }),
+        case("shaper: omega_n 0", &["omega_n = 0"], move || zv(0.0, 0.0)),
+        case(
+            "shaper: ZVDD at 0.05 rad/s lasts > 60 s",
+            &["ZVDD", "60", "omega_n"],
+            || fails(Shaper::design(ShaperKind::Zvdd, 0.05, 0.0)),
+        ),
+        case("shaper: zeta 1", &["zeta = 1", "[0, 1)"], move || {
+            zv(18.57, 1.0)
+        }),
         case("shaper: zeta NaN", &["NaN"], move || zv(18.57, f64::NAN)),
         case("shaper: zeta -0.1", &["-0.1"], move || zv(18.57, -0.1)),
         case("shaper: EI tolerance 0.7", &["0.7", "0.05"], || {
-            fails(Shaper::design_with_tolerance(ShaperKind::Ei, 18.57, 0.005, 0.7))
+            fails(Shaper::design_with_tolerance(
+                ShaperKind::Ei,
+                18.57,
+                0.005,
+                0.7,
+            ))
         }),
         case("shaper: EI tolerance NaN", &["NaN", "0.05"], || {
-            fails(Shaper::design_with_tolerance(ShaperKind::Ei3, 18.57, 0.005, f64::NAN))
+            fails(Shaper::design_with_tolerance(
+                ShaperKind::Ei3,
+                18.57,
+                0.005,
+                f64::NAN,
+            ))
         }),
         case("shaper: unknown kind", &["XYZ", "ZVD"], || {
             fails("XYZ".parse::<ShaperKind>())
         }),
-        case("shaper: CUSTOM is not designed", &["CUSTOM", "custom"], || {
-            fails(Shaper::design(ShaperKind::Custom, 18.57, 0.0))
-        }),
-        case("shaper: custom lasting 1e6 s", &["CUSTOM", "1e6", "60"], || {
-            fails(Shaper::custom(vec![0.5, 0.5], vec![0.0, 1e6], 18.57, 0.0))
-        }),
+        case(
+            "shaper: CUSTOM is not designed",
+            &["CUSTOM", "custom"],
+            || fails(Shaper::design(ShaperKind::Custom, 18.57, 0.0)),
+        ),
+        case(
+            "shaper: custom lasting 1e6 s",
+            &["CUSTOM", "1e6", "60"],
+            || fails(Shaper::custom(vec![0.5, 0.5], vec![0.0, 1e6], 18.57, 0.0)),
+        ),
         case("shaper: custom NaN time", &["finite"], || {
-            fails(Shaper::custom(vec![0.5, 0.5], vec![0.0, f64::NAN], 18.57, 0.0))
+            fails(Shaper::custom(
+                vec![0.5, 0.5],
+                vec![0.0, f64::NAN],
+                18.57,
+                0.0,
+            ))
         }),
         case("shaper: custom no impulses", &["0 amplitudes"], || {
             fails(Shaper::custom(vec![], vec![], 18.57, 0.0))
@@ -472,13 +579,21 @@ fn shaper_cases() -> Vec<Case> {
             fails(Shaper::design(ShaperKind::Zv, 0.2, 0.0).unwrap().snap(1e-7))
         }),
         case("shaper: snap at dt NaN", &["NaN", "positive"], || {
-            fails(Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap().snap(f64::NAN))
+            fails(
+                Shaper::design(ShaperKind::Zv, 18.57, 0.0)
+                    .unwrap()
+                    .snap(f64::NAN),
+            )
         }),
-        case("shaper: edited to last 1e9 s, then snapped", &["1e9", "60"], || {
-            let mut s = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
-            s.times[1] = 1e9;
-            fails(s.snap(1e-3))
-        }),
+        case(
+            "shaper: edited to last 1e9 s, then snapped",
+            &["1e9", "60"],
+            || {
+                let mut s = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                s.times[1] = 1e9;
+                fails(s.snap(1e-3))
+            },
+        ),
     ]
 }
 
@@ -497,36 +612,54 @@ fn execution_cases() -> Vec<Case> {
         case("simulate: dt 1e-300", &["1e-300", "larger dt"], move || {
             sim(u(), 0.01, 1e-300, 1.0)
         }),
-        case("simulate: settle_time 1e300", &["1e300", "settle_time"], move || {
-            sim(u(), 0.01, 1e-3, 1e300)
-        }),
-        case("simulate: settle_time 1e4 s", &["samples", "1000000"], move || {
-            sim(u(), 0.01, 1e-3, 1e4)
-        }),
-        case("simulate: settle_time NaN", &["settle_time", "NaN"], move || {
-            sim(u(), 0.01, 1e-3, f64::NAN)
-        }),
+        case(
+            "simulate: settle_time 1e300",
+            &["1e300", "settle_time"],
+            move || sim(u(), 0.01, 1e-3, 1e300),
+        ),
+        case(
+            "simulate: settle_time 1e4 s",
+            &["samples", "1000000"],
+            move || sim(u(), 0.01, 1e-3, 1e4),
+        ),
+        case(
+            "simulate: settle_time NaN",
+            &["settle_time", "NaN"],
+            move || sim(u(), 0.01, 1e-3, f64::NAN),
+        ),
         case("simulate: dt NaN", &["dt", "NaN"], move || {
             sim(u(), 0.01, f64::NAN, 1.0)
         }),
-        case("simulate: dt 0", &["dt", "> 0"], move || sim(u(), 0.01, 0.0, 1.0)),
-        case("simulate: h not a multiple of dt", &["h", "multiple"], move || {
-            sim(u(), 0.0105, 1e-3, 1.0)
+        case("simulate: dt 0", &["dt", "> 0"], move || {
+            sim(u(), 0.01, 0.0, 1.0)
         }),
+        case(
+            "simulate: h not a multiple of dt",
+            &["h", "multiple"],
+            move || sim(u(), 0.0105, 1e-3, 1.0),
+        ),
         case("simulate: h inf", &["h", "inf"], move || {
             sim(u(), f64::INFINITY, 1e-3, 1.0)
         }),
-        case("simulate: controls NaN", &["controls", "index 15"], move || {
-            let mut c = u();
-            c[(2, 1)] = f64::NAN;
-            sim(c, 0.01, 1e-3, 1.0)
-        }),
-        case("simulate: controls of 3 columns", &["controls", "3", "7"], move || {
-            sim(DMatrix::zeros(10, 3), 0.01, 1e-3, 1.0)
-        }),
-        case("simulate: diverging controls", &["diverged", "t ="], move || {
-            sim(DMatrix::from_element(10, 7, 1e300), 0.01, 1e-3, 0.1)
-        }),
+        case(
+            "simulate: controls NaN",
+            &["controls", "index 15"],
+            move || {
+                let mut c = u();
+                c[(2, 1)] = f64::NAN;
+                sim(c, 0.01, 1e-3, 1.0)
+            },
+        ),
+        case(
+            "simulate: controls of 3 columns",
+            &["controls", "3", "7"],
+            move || sim(DMatrix::zeros(10, 3), 0.01, 1e-3, 1.0),
+        ),
+        case(
+            "simulate: diverging controls",
+            &["diverged", "t ="],
+            move || sim(DMatrix::from_element(10, 7, 1e300), 0.01, 1e-3, 0.1),
+        ),
         case("execute: q0 of 2 joints", &["2", "7"], move || {
             let motion = Motion {
                 q0: vec![0.0; 2],
@@ -601,13 +734,19 @@ fn writer_cases() -> Vec<Case> {
             &["beam_handling_no_such_dir", "out.csv"],
             move || fails(small_trajectory().write_velocity_csv(missing_dir(), &Limits::panda())),
         ),
-        case("csv: state onto a directory", &["beam_handling_bad_input"], || {
-            let dir = tmp("x").parent().unwrap().to_path_buf();
-            fails(small_trajectory().write_state_csv(dir, &Limits::panda()))
-        }),
-        case("csv: read state from a missing file", &["missing_state.csv"], || {
-            fails(JointTrajectory::read_state_csv(tmp("missing_state.csv")))
-        }),
+        case(
+            "csv: state onto a directory",
+            &["beam_handling_bad_input"],
+            || {
+                let dir = tmp("x").parent().unwrap().to_path_buf();
+                fails(small_trajectory().write_state_csv(dir, &Limits::panda()))
+            },
+        ),
+        case(
+            "csv: read state from a missing file",
+            &["missing_state.csv"],
+            || fails(JointTrajectory::read_state_csv(tmp("missing_state.csv"))),
+        ),
         case("csv: read state from garbage", &["garbage.csv"], || {
             let p = write_tmp("garbage.csv", b"\x00\x01\x02,zz\n1,2\n");
             fails(JointTrajectory::read_state_csv(p))

@@ -79,6 +79,9 @@ fn four_planning_threads_and_a_sweep_neither_deadlock_nor_disturb_each_other() {
         .expect("concurrent plans and sweep did not finish in time: deadlock?");
     assert_eq!(swept.expect("the sweep beside the plans"), 2);
     for (t, (c, s)) in concurrent.iter().zip(&sequential).enumerate() {
-        assert!(c == s, "thread {t}: a concurrent solve differs from the sequential one");
+        assert!(
+            c == s,
+            "thread {t}: a concurrent solve differs from the sequential one"
+        );
     }
 }

@@ -35,7 +35,6 @@ fn plan(planner: &Planner, task: &Task, model: PlanModel) -> Plan {
     Plan { optimum, execution }
 }
 
-
 /// A planner on the authors' URDF (frame `pendulum_rod`) with its position limits, as the reference used.
 fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Planner {
     let chain = Chain::from_urdf_file(data::authors_urdf(), "panda_link0", "pendulum_rod")

@@ -68,7 +68,11 @@ fn run_case(planner: &Planner, task: &Task, model: PlanModel, tally: &Mutex<Tall
         return;
     }
     assert!(
-        optimum.states.iter().chain(optimum.controls.iter()).all(|v| v.is_finite()),
+        optimum
+            .states
+            .iter()
+            .chain(optimum.controls.iter())
+            .all(|v| v.is_finite()),
         "{}: non-finite optimum",
         task.name
     );
@@ -124,7 +128,9 @@ fn random_tasks_end_in_an_optimum_within_limits_or_a_typed_outcome() {
             } else {
                 PlanModel::RigidArm
             };
-            let r = catch_unwind(AssertUnwindSafe(|| run_case(&planner, &task, model, &tally)));
+            let r = catch_unwind(AssertUnwindSafe(|| {
+                run_case(&planner, &task, model, &tally)
+            }));
             prop_assert!(r.is_ok(), "{} ({model:?}) panicked: {task:?}", task.name);
             Ok(())
         })
