@@ -37,6 +37,12 @@
 //! vibration, see [`Shaper::residual_vibration`]; the sensitivity curve is V
 //! over ω/ω_n ∈ [0.5, 1.5].
 //!
+//! **Limits.** Designs take ω_n in [`OMEGA_N_RANGE`] and last at most
+//! [`MAX_SHAPER_DURATION`] (custom shapers too): outside them the input is
+//! almost surely a unit mistake, and a 1 kHz convolution keeps one row per
+//! sample of the shaper. Snapping refuses a dt that would make more than
+//! [`MAX_SIMULATION_SAMPLES`](crate::execution::MAX_SIMULATION_SAMPLES) samples.
+//!
 //! **Sampling.** [`Shaper::snap`] rounds each impulse time to the nearest
 //! multiple of dt (what a discrete convolution can apply) and reports V at
 //! the design point before and after; at 1 kHz the shift is ≤ 0.5 ms.
