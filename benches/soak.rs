@@ -40,7 +40,7 @@ fn main() {
     let (mut baseline, mut peak) = (rss_bytes(), 0.0_f64);
     let mut objective = [f64::NAN; 2];
     for i in 0..plans {
-        let model = if i % 2 == 0 {
+        let model = if i.is_multiple_of(2) {
             PlanModel::Beam
         } else {
             PlanModel::RigidArm

@@ -28,7 +28,7 @@ fn fingerprint(o: &Optimum) -> (Vec<u64>, Vec<u64>, u64, usize) {
 
 /// The jobs of one thread: (task, t_f, model).
 fn jobs(thread: usize) -> Vec<(PaperTask, f64, PlanModel)> {
-    let model = if thread % 2 == 0 {
+    let model = if thread.is_multiple_of(2) {
         PlanModel::Beam
     } else {
         PlanModel::RigidArm
