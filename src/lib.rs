@@ -63,6 +63,7 @@ pub mod evaluation;
 pub mod execution;
 mod fmt;
 pub mod integrator;
+mod io;
 pub mod kinematics;
 pub mod model;
 pub mod ocp;

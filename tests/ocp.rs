@@ -2,6 +2,7 @@
 //! (`tests/data/`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
+use beam_handling::Error;
 use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, FrameKinematics, KinematicsError, Limits};
 use beam_handling::model::BeamAcceleration;
@@ -273,23 +274,23 @@ fn bad_tasks_give_typed_errors() {
     task.q0[2] = f64::NAN;
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::NonFinite { .. })
+        Err(Error::Ocp(OcpError::NonFinite { .. }))
     ));
     // wrong length
     let mut task = PaperTask::T1.task(0.44);
     task.q0.pop();
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::WrongLength { .. })
+        Err(Error::Ocp(OcpError::WrongLength { .. }))
     ));
     // travel time not on the grid / non-positive
     assert!(matches!(
         planner.plan(&PaperTask::T1.task(0.445), PlanModel::Beam),
-        Err(OcpError::TravelTimeGrid { .. })
+        Err(Error::Ocp(OcpError::TravelTimeGrid { .. }))
     ));
     assert!(matches!(
         planner.plan(&PaperTask::T1.task(-1.0), PlanModel::Beam),
-        Err(OcpError::InvalidTask(_))
+        Err(Error::Ocp(OcpError::InvalidTask(_)))
     ));
     // unreachable: 3 m away
     let task = Task {
@@ -301,9 +302,7 @@ fn bad_tasks_give_typed_errors() {
     };
     assert!(matches!(
         planner.plan(&task, PlanModel::Beam),
-        Err(OcpError::Kinematics(
-            KinematicsError::UnreachablePose { .. }
-        ))
+        Err(Error::Kinematics(KinematicsError::UnreachablePose { .. }))
     ));
     // reachable only outside the joint limits: every joint boxed to q0 ± 0.01 rad
     let q0 = PaperTask::T1.task(0.44).q0;
@@ -319,14 +318,17 @@ fn bad_tasks_give_typed_errors() {
     let tight = Planner::panda(OcpSettings::default().with_limits(boxed)).unwrap();
     assert!(matches!(
         tight.plan(&PaperTask::T1.task(0.44), PlanModel::Beam),
-        Err(OcpError::Kinematics(
+        Err(Error::Kinematics(
             KinematicsError::OutsideJointLimits { .. }
         ))
     ));
     // travel time far too short for the limits
     let task = PaperTask::T2.task(0.05);
     let err = planner.plan(&task, PlanModel::RigidArm).unwrap_err();
-    assert!(matches!(err, OcpError::NotConverged { .. }), "{err}");
+    assert!(
+        matches!(err, Error::Ocp(OcpError::NotConverged { .. })),
+        "{err}"
+    );
 }
 
 #[test]
@@ -402,7 +404,7 @@ fn settings_are_validated_when_the_planner_is_built() {
     let settings = OcpSettings::default().with_weights(w);
     assert!(matches!(
         settings.validate(7),
-        Err(OcpError::InvalidSettings(_))
+        Err(Error::Ocp(OcpError::InvalidSettings(_)))
     ));
     let mut d = beam_handling::ocp::Derating::default();
     d.acceleration_margin = 1e9;
@@ -458,4 +460,83 @@ fn execution_of_an_optimum_matches_a_direct_simulation() {
             .check_limits(&planner.settings().limits)
             .unwrap()
     );
+}
+
+/// The result types serialise with serde: a solve's statistics (the status as
+/// Ipopt names it) and an execution's residual, with the fields' values.
+#[test]
+fn stats_and_residual_serialise_to_json() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let p = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
+    let stats = serde_json::to_value(p.stats).unwrap();
+    assert_eq!(stats["status"], "Solve_Succeeded");
+    assert_eq!(stats["iterations"], p.stats.iterations as u64);
+    assert_eq!(stats["objective"].as_f64(), Some(p.stats.objective));
+    assert_eq!(
+        stats["constraint_violation"].as_f64(),
+        Some(p.stats.constraint_violation)
+    );
+    let timings = &stats["timings"];
+    for key in ["build", "solve", "callbacks"] {
+        assert!(timings[key].as_f64().is_some_and(|t| t >= 0.0), "{key}");
+    }
+    assert_eq!(timings["solve"].as_f64(), Some(p.stats.timings.solve));
+
+    let r = p.execution.residual;
+    let residual = serde_json::to_value(r).unwrap();
+    let obj = residual.as_object().unwrap();
+    let mut keys: Vec<&str> = obj.keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["integral_abs", "peak_abs", "theta_eq"]);
+    assert_eq!(residual["theta_eq"].as_f64(), Some(r.theta_eq));
+    assert_eq!(residual["integral_abs"].as_f64(), Some(r.integral_abs));
+    assert_eq!(residual["peak_abs"].as_f64(), Some(r.peak_abs));
+    assert!(r.integral_abs > 0.0);
+    // Limit usage and kinds serialise too (fractions per joint).
+    let usage = serde_json::to_value(&p.execution.limit_usage).unwrap();
+    assert_eq!(usage["velocity"].as_array().unwrap().len(), 7);
+    assert_eq!(
+        serde_json::to_value(beam_handling::execution::LimitKind::Jerk).unwrap(),
+        "Jerk"
+    );
+}
+
+/// `write_solution_csv`: header `t, q, dq, u`, one row per node with the
+/// states as solved, and NaN for the u of the last node.
+#[test]
+fn solution_csv_has_one_row_per_node() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let p = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
+    let dir = std::env::temp_dir().join(format!("beam_handling_sol_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("solution.csv");
+    p.write_solution_csv(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 7 + 7 + 7);
+    assert_eq!(
+        (header[0], header[1], header[8], header[15]),
+        ("t", "q1", "dq1", "u1")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), p.states.nrows());
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], p.grid.time(k));
+        for i in 0..14 {
+            assert_eq!(r[1 + i], p.states[(k, i)], "row {k} state {i}");
+        }
+    }
+    assert_eq!(rows[0][15], p.controls[(0, 0)]);
+    assert!(rows.last().unwrap()[15..].iter().all(|u| u.is_nan()));
+    let e = p
+        .write_solution_csv(dir.join("no_such_dir").join("s.csv"))
+        .unwrap_err();
+    assert!(
+        matches!(e, OcpError::Io { .. }) && e.to_string().contains("no_such_dir"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

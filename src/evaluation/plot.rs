@@ -5,7 +5,7 @@
 //! `<text>` elements, which the viewer renders with its own sans-serif font.
 //! Labels may therefore be a little wider or narrower than plotters assumed.
 
-use super::{Comparison, EntryKind, EvaluationError, Sweep};
+use super::{Comparison, EntryKind, EvaluationError, Insensitivity, Sweep};
 use crate::execution::JointTrajectory;
 use crate::execution::Simulation;
 use crate::kinematics::Limits;
@@ -40,7 +40,8 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> EvaluationError {
     }
 }
 
-/// Draw into an SVG string of `size` px and write it to `path`.
+/// Draw into an SVG string of `size` px and write it to `path` atomically
+/// ([`crate::io::write_atomic`]).
 fn render(
     path: &Path,
     size: (u32, u32),
@@ -53,10 +54,12 @@ fn render(
         draw(&root)?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    std::fs::write(path, svg).map_err(|source| EvaluationError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    crate::io::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes())).map_err(
+        |source| EvaluationError::Io {
+            path: path.display().to_string(),
+            source,
+        },
+    )
 }
 
 /// (min, max) of finite values, padded by 5 % (a unit range if empty or flat).
@@ -224,7 +227,7 @@ pub fn plot_joint_trajectory(
     traj: &JointTrajectory,
     limits: &Limits,
     title: &str,
-) -> Result<(), EvaluationError> {
+) -> crate::Result<()> {
     let path = path.as_ref();
     traj.validate()?;
     let n = traj.dof();
@@ -232,7 +235,8 @@ pub fn plot_joint_trajectory(
         return Err(EvaluationError::InvalidOptions(format!(
             "limits for {} joints but the trajectory has {n}",
             limits.dof()
-        )));
+        ))
+        .into());
     }
     let t_end = traj.duration().max(traj.dt);
     let col = |m: &nalgebra::DMatrix<f64>, j: usize| -> Vec<(f64, f64)> {
@@ -256,7 +260,7 @@ pub fn plot_joint_trajectory(
         .map(|(&a, &b)| (a, b))
         .collect();
     let labels: Vec<String> = (1..=n).map(|j| format!("joint {j}")).collect();
-    render(path, (1000, 1340), |root| {
+    Ok(render(path, (1000, 1340), |root| {
         let (top, rest) = root.split_vertically(80);
         top.draw(&Text::new(
             title.to_string(),
@@ -302,7 +306,7 @@ pub fn plot_joint_trajectory(
             &jerk,
             &sym(&limits.jerk),
         )
-    })
+    })?)
 }
 
 /// θ(t) of one simulation, for [`plot_theta`].
@@ -653,6 +657,64 @@ pub fn plot_tradeoff(path: impl AsRef<Path>, sweep: &Sweep) -> Result<(), Evalua
     })
 }
 
+/// Insensitivity curves: V / V_ref (%, log scale) against ω_n,plant /
+/// ω_n,planning, one line per motion ([`super::insensitivity`]).
+pub fn plot_insensitivity(
+    path: impl AsRef<Path>,
+    curves: &Insensitivity,
+    title: &str,
+) -> Result<(), EvaluationError> {
+    let path = path.as_ref();
+    if curves.ratios.is_empty() || curves.curves.is_empty() {
+        return Err(EvaluationError::InvalidOptions(
+            "empty insensitivity table: nothing to plot".into(),
+        ));
+    }
+    let (x0, x1) = padded_range(curves.ratios.iter().copied());
+    let y = log_range(curves.curves.iter().flat_map(|c| c.percent.iter().copied()));
+    render(path, (760, 520), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 19))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(75)
+            .build_cartesian_2d(x0..x1, (y.0..y.1).log_scale())
+            .map_err(|e| plot_error(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("ω_n of the plant / ω_n of the planning model")
+            .y_desc("V / V_ref [%]")
+            .y_label_formatter(&tick)
+            .label_style(("sans-serif", TICK_FONT))
+            .axis_desc_style(("sans-serif", DESC_FONT))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
+        for (i, c) in curves.curves.iter().enumerate() {
+            let colour = colour(i);
+            let pts: Vec<(f64, f64)> = curves
+                .ratios
+                .iter()
+                .copied()
+                .zip(c.percent.iter().copied())
+                .filter(|p| p.1.is_finite() && p.1 > 0.0)
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|e| plot_error(path, e))?
+                .label(format!("{} ({:.2} s)", c.label, c.duration))
+                .legend(legend_line(colour));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| plot_error(path, e))
+    })
+}
+
 impl Comparison {
     /// Write the comparison's plots into `dir` (created if missing):
     /// `<task>_joints_<entry>.svg` for the aOCP, the OCP at t_f1 and each
@@ -662,7 +724,7 @@ impl Comparison {
         &self,
         dir: impl AsRef<Path>,
         limits: &Limits,
-    ) -> Result<Vec<PathBuf>, EvaluationError> {
+    ) -> crate::Result<Vec<PathBuf>> {
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(|source| EvaluationError::Io {
             path: dir.display().to_string(),

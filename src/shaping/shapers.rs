@@ -30,7 +30,7 @@ pub const MAX_SHAPER_DURATION: f64 = 60.0;
 
 /// The shaper families. See the [module documentation](super) for the formula
 /// and source of each.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 pub enum ShaperKind {
     /// Zero vibration, 2 impulses (Singer & Seering 1990).
     Zv,
@@ -135,7 +135,7 @@ impl FromStr for ShaperKind {
 /// Convolving a command with it (Σ A_i u(t − t_i)) delays the end of the
 /// motion by [`Shaper::duration`]. Amplitudes sum to 1 for every kind, so the
 /// shaped command reaches the same final value.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Shaper {
     /// Family.
     pub kind: ShaperKind,
@@ -152,7 +152,7 @@ pub struct Shaper {
 }
 
 /// One point of a sensitivity curve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SensitivityPoint {
     /// ω/ω_n (dimensionless).
     pub ratio: f64,
@@ -161,7 +161,7 @@ pub struct SensitivityPoint {
 }
 
 /// A shaper whose impulse times were rounded to a sampling grid.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SnappedShaper {
     /// The snapped shaper (times are multiples of `dt`; impulses that rounded
     /// to the same sample are merged by adding their amplitudes).

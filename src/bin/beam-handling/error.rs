@@ -102,7 +102,6 @@ from_layer!(
     beam_handling::model::ModelError,
     beam_handling::ocp::OcpError,
     beam_handling::execution::TrajectoryError,
-    beam_handling::execution::ExecutionError,
     beam_handling::estimation::EstimationError,
     beam_handling::shaping::ShapingError,
     beam_handling::evaluation::EvaluationError
