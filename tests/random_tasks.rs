@@ -54,7 +54,7 @@ fn run_case(planner: &Planner, task: &Task, model: PlanModel, tally: &Mutex<Tall
     let optimum = match planner.solve(task, model) {
         Ok(o) => o,
         Err(e) => {
-            let e: beam_handling::Error = e.into();
+            let e: beam_handling::Error = e;
             assert!(!e.to_string().is_empty(), "an error must say what failed");
             tally.lock().unwrap().errors += 1;
             return;
