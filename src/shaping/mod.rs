@@ -37,6 +37,12 @@
 //! vibration, see [`Shaper::residual_vibration`]; the sensitivity curve is V
 //! over ω/ω_n ∈ [0.5, 1.5].
 //!
+//! **Limits.** Designs take ω_n in [`OMEGA_N_RANGE`] and last at most
+//! [`MAX_SHAPER_DURATION`] (custom shapers too): outside them the input is
+//! almost surely a unit mistake, and a 1 kHz convolution keeps one row per
+//! sample of the shaper. Snapping refuses a dt that would make more than
+//! [`MAX_SIMULATION_SAMPLES`](crate::execution::MAX_SIMULATION_SAMPLES) samples.
+//!
 //! **Sampling.** [`Shaper::snap`] rounds each impulse time to the nearest
 //! multiple of dt (what a discrete convolution can apply) and reports V at
 //! the design point before and after; at 1 kHz the shift is ≤ 0.5 ms.
@@ -65,8 +71,12 @@ pub use cartesian::{
     BeamReference, BeamTracking, CartesianOptions, CartesianShaped, beam_path_deviation,
     shape_cartesian_trajectory, track_beam_reference,
 };
-pub use shapers::{DEFAULT_TOLERANCE, SensitivityPoint, Shaper, ShaperKind, SnappedShaper};
+pub use shapers::{
+    DEFAULT_TOLERANCE, MAX_SHAPER_DURATION, OMEGA_N_RANGE, SensitivityPoint, Shaper, ShaperKind,
+    SnappedShaper,
+};
 
+use crate::fmt::Num;
 use thiserror::Error;
 
 /// Errors of shaper design and application.
@@ -91,6 +101,23 @@ pub enum ShapingError {
         zeta: f64,
         /// What went wrong.
         reason: String,
+    },
+    /// The shaper lasts longer than [`MAX_SHAPER_DURATION`].
+    #[error(
+        "the {kind} shaper for omega_n = {} rad/s lasts {} s, more than the limit of {limit} s; \
+         check omega_n (rad/s, not Hz) or shape a faster mode",
+        Num(*omega_n),
+        Num(*duration)
+    )]
+    DurationTooLong {
+        /// Shaper kind.
+        kind: String,
+        /// Design frequency, rad/s.
+        omega_n: f64,
+        /// Duration t_m, s.
+        duration: f64,
+        /// [`MAX_SHAPER_DURATION`], s.
+        limit: f64,
     },
     /// The trajectory to shape does not start or end at rest.
     #[error(
