@@ -107,11 +107,9 @@ fn temp_path(path: &Path) -> io::Result<PathBuf> {
 mod tests {
     use super::*;
 
-    fn scratch(name: &str) -> PathBuf {
-        let d =
-            std::env::temp_dir().join(format!("beam_handling_io_{}_{name}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A folder removed when the guard drops, also when the test fails.
+    fn scratch(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new().prefix(name).tempdir().unwrap()
     }
 
     fn entries(dir: &Path) -> Vec<String> {
@@ -125,18 +123,19 @@ mod tests {
 
     #[test]
     fn writes_and_replaces() {
-        let dir = scratch("replace");
+        let guard = scratch("replace");
+        let dir = guard.path();
         let path = dir.join("a.csv");
         write_atomic(&path, |w| w.write_all(b"old\n")).unwrap();
         write_atomic(&path, |w| w.write_all(b"new\n")).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "new\n");
-        assert_eq!(entries(&dir), ["a.csv"]);
-        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(entries(dir), ["a.csv"]);
     }
 
     #[test]
     fn a_failing_write_keeps_the_old_file_and_leaves_no_temporary() {
-        let dir = scratch("fail");
+        let guard = scratch("fail");
+        let dir = guard.path();
         let path = dir.join("a.csv");
         std::fs::write(&path, "old\n").unwrap();
         let e = write_atomic(&path, |w| {
@@ -146,13 +145,13 @@ mod tests {
         .unwrap_err();
         assert_eq!(e.to_string(), "disk full");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "old\n");
-        assert_eq!(entries(&dir), ["a.csv"]);
-        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(entries(dir), ["a.csv"]);
     }
 
     #[test]
     fn a_missing_directory_is_an_error() {
-        let path = std::env::temp_dir().join("beam_handling_no_such_dir_x/a.csv");
+        let guard = scratch("missing");
+        let path = guard.path().join("no_such_dir/a.csv");
         let e = write_atomic(&path, |w| w.write_all(b"x")).unwrap_err();
         assert_eq!(e.kind(), io::ErrorKind::NotFound);
     }

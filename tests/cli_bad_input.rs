@@ -6,13 +6,13 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 const BIN: &str = env!("CARGO_BIN_EXE_beam-handling");
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("beam_handling_cli_bad_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::shared("cli_bad_input").join(name)
 }
 
 fn file(name: &str, bytes: &[u8]) -> String {

@@ -15,6 +15,8 @@ use std::sync::OnceLock;
 
 #[path = "common/data.rs"]
 mod data;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 /// Decompressed CSV text of a log.
 fn csv_text(rel: &str) -> String {
@@ -125,7 +127,8 @@ fn truncated_gzip_is_an_error_with_line() {
         other => panic!("expected Truncated, got {other:?}"),
     }
     // The same through the file API.
-    let path = std::env::temp_dir().join(format!("beam_est_cut_{}.csv.gz", std::process::id()));
+    let dir = scratch::scratch("estimation");
+    let path = dir.path().join("cut.csv.gz");
     std::fs::File::create(&path)
         .unwrap()
         .write_all(cut)

@@ -12,6 +12,8 @@ use beam_handling::solver::{Nlp, SolverError};
 
 #[path = "common/hs071.rs"]
 mod hs071;
+#[path = "common/scratch.rs"]
+mod scratch;
 use hs071::*;
 
 fn solver(options: IpoptOptions) -> IpoptSolver {
@@ -593,7 +595,8 @@ fn nested_solve_is_an_error_not_a_deadlock() {
 
 #[test]
 fn log_file_is_written_and_a_bad_path_is_reported() {
-    let path = std::env::temp_dir().join(format!("beam_handling_ipopt_{}.log", std::process::id()));
+    let dir = scratch::scratch("ipopt_log");
+    let path = dir.path().join("ipopt.log");
     let s = solver(IpoptOptions {
         log_file: Some(path.clone()),
         ..IpoptOptions::default()
@@ -626,16 +629,15 @@ fn stray_ipopt_opt_is_ignored() {
         assert_hs071_optimum(&s);
         return;
     }
-    let dir = std::env::temp_dir().join(format!("beam_handling_ipopt_opt_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let guard = scratch::scratch("ipopt_opt");
+    let dir = guard.path();
     std::fs::write(dir.join("ipopt.opt"), "max_iter 1\nlinear_solver ma97\n").unwrap();
     let out = std::process::Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "stray_ipopt_opt_is_ignored", "--test-threads=1"])
-        .current_dir(&dir)
+        .current_dir(dir)
         .env(CHILD, "1")
         .output()
         .unwrap();
-    std::fs::remove_dir_all(&dir).ok();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success() && stdout.contains("1 passed"),

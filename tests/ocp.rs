@@ -2,6 +2,8 @@
 //! (`tests/data/`), the paper's nine tasks, and bad tasks.
 
 use approx::assert_relative_eq;
+#[path = "common/scratch.rs"]
+mod scratch;
 use beam_handling::Error;
 use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, FrameKinematics, KinematicsError, Limits};
@@ -507,9 +509,8 @@ fn stats_and_residual_serialise_to_json() {
 fn solution_csv_has_one_row_per_node() {
     let planner = Planner::panda(OcpSettings::default()).unwrap();
     let p = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
-    let dir = std::env::temp_dir().join(format!("beam_handling_sol_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("solution.csv");
+    let dir = scratch::scratch("solution");
+    let path = dir.path().join("solution.csv");
     p.write_solution_csv(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
@@ -532,11 +533,10 @@ fn solution_csv_has_one_row_per_node() {
     assert_eq!(rows[0][15], p.controls[(0, 0)]);
     assert!(rows.last().unwrap()[15..].iter().all(|u| u.is_nan()));
     let e = p
-        .write_solution_csv(dir.join("no_such_dir").join("s.csv"))
+        .write_solution_csv(dir.path().join("no_such_dir").join("s.csv"))
         .unwrap_err();
     assert!(
         matches!(e, OcpError::Io { .. }) && e.to_string().contains("no_such_dir"),
         "{e}"
     );
-    std::fs::remove_dir_all(&dir).ok();
 }

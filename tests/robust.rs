@@ -17,6 +17,8 @@ use beam_handling::ocp::{
 };
 use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use nalgebra::DMatrix;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 const VARIANTS: [BeamAcceleration; 2] = [BeamAcceleration::Classical, BeamAcceleration::Spatial];
 
@@ -294,7 +296,8 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     assert!((curves.curves[0].percent[4] - 100.0).abs() < 1e-9);
     assert!(curves.worst_percent(2, 0.9, 1.1) < 0.5 * curves.worst_percent(1, 0.9, 1.1));
     assert_eq!(curves.table().lines().count(), ratios.len() + 1);
-    let svg = std::env::temp_dir().join(format!("robust_insensitivity_{}.svg", std::process::id()));
+    let dir = scratch::scratch("robust");
+    let svg = dir.path().join("insensitivity.svg");
     plot_insensitivity(&svg, &curves, "T1: residual vs ω_n").unwrap();
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains("<svg") && text.contains("robust OCP"));

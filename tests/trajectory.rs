@@ -6,6 +6,8 @@ use beam_handling::execution::{JointTrajectory, LimitKind, LimitViolation, Traje
 use beam_handling::kinematics::Limits;
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 const DT: f64 = 1e-3;
 
@@ -370,9 +372,7 @@ fn resampling_holds_accelerations_exactly() {
 }
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("beam_handling_traj_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::shared("trajectory").join(name)
 }
 
 #[test]
@@ -447,9 +447,8 @@ fn state_csv_round_trips_and_violations_are_not_written() {
 #[test]
 fn csv_writes_are_atomic() {
     let t = sine_motion(&AMP, 0.3);
-    let dir = std::env::temp_dir().join(format!("beam_handling_atomic_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let guard = scratch::scratch("atomic");
+    let dir = guard.path().to_path_buf();
     let entries = || {
         let mut v: Vec<String> = std::fs::read_dir(&dir)
             .unwrap()
@@ -497,5 +496,4 @@ fn csv_writes_are_atomic() {
     }
     assert!(e.to_string().contains("no_such_dir"), "{e}");
     assert_eq!(entries(), ["blocked.csv", "state.csv"]);
-    std::fs::remove_dir_all(&dir).ok();
 }
