@@ -8,12 +8,15 @@
 //! converts into it) and by message text, not by variant.
 
 use beam_handling::Error;
-use beam_handling::estimation::{LogOptions, parse_log_bytes, read_log};
+use beam_handling::estimation::{
+    LogOptions, ReplayOptions, parse_log_bytes, read_log, replay_signals,
+};
 use beam_handling::evaluation::{minimum_travel_time, travel_time_grid};
 use beam_handling::execution::{
     JointTrajectory, Motion, Plant, SimulationOptions, free_oscillation, simulate,
 };
 use beam_handling::kinematics::{Chain, Limits};
+use beam_handling::model::BeamParams;
 use beam_handling::ocp::{
     OcpSettings, PANDA_BEAM_URDF, PaperTask, PlanModel, Planner, Target, TargetOrientation,
     TimeGrid,
@@ -24,6 +27,8 @@ use std::io::Write as _;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 use std::sync::OnceLock;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 type Outcome = Result<(), Error>;
 
@@ -62,9 +67,7 @@ fn chain() -> Chain {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("beam_handling_bad_input_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::shared("beam_handling_bad_input").join(name)
 }
 
 fn write_tmp(name: &str, bytes: &[u8]) -> PathBuf {
@@ -495,6 +498,42 @@ fn log_cases() -> Vec<Case> {
             let s = log_text(6, |k| if k < 5 { k as i64 } else { 1_000_000_000_000 });
             fails(parse_log_bytes(s.as_bytes(), "gap.csv", &opts))
         }),
+        case(
+            "replay: derivative half-width 0",
+            &["derivative_half_width", "1 to 1000"],
+            move || {
+                let log = parse_log_bytes(log_text(200, |k| k as i64).as_bytes(), "ok.csv", &opts)
+                    .unwrap();
+                let options = ReplayOptions {
+                    derivative_half_width: 0,
+                    ..ReplayOptions::default()
+                };
+                fails(replay_signals(
+                    &chain(),
+                    &log,
+                    BeamParams::estimated(),
+                    &options,
+                ))
+            },
+        ),
+        case(
+            "replay: derivative half-width 1e6",
+            &["1000000", "1 to 1000"],
+            move || {
+                let log = parse_log_bytes(log_text(200, |k| k as i64).as_bytes(), "ok.csv", &opts)
+                    .unwrap();
+                let options = ReplayOptions {
+                    derivative_half_width: 1_000_000,
+                    ..ReplayOptions::default()
+                };
+                fails(replay_signals(
+                    &chain(),
+                    &log,
+                    BeamParams::estimated(),
+                    &options,
+                ))
+            },
+        ),
         case("log: i64 extreme stamps", &["ext.csv"], move || {
             let s = log_text(6, |k| match k {
                 0 => i64::MIN,
@@ -585,6 +624,66 @@ fn shaper_cases() -> Vec<Case> {
                     .snap(f64::NAN),
             )
         }),
+        case(
+            "shaper: curve with 0 points",
+            &["0 curve points", "101"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.sensitivity_curve(0))
+            },
+        ),
+        case(
+            "shaper: curve with 1e9 points",
+            &["1000000000", "1000000"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.sensitivity_curve(1_000_000_000))
+            },
+        ),
+        case(
+            "shaper: curve over [NaN, 1.5]",
+            &["NaN", "0 < lo <= hi"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.sensitivity_curve_over(f64::NAN, 1.5, 11, 0.0))
+            },
+        ),
+        case(
+            "shaper: curve over [1.5, 0.5]",
+            &["[1.5, 0.5]", "lo <= hi"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.sensitivity_curve_over(1.5, 0.5, 11, 0.0))
+            },
+        ),
+        case("shaper: curve over [0, 1]", &["[0, 1]", "0 < lo"], || {
+            let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+            fails(zv.sensitivity_curve_over(0.0, 1.0, 11, 0.0))
+        }),
+        case(
+            "shaper: curve at plant zeta 2",
+            &["zeta = 2", "0 <= zeta < 1"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.sensitivity_curve_over(0.5, 1.5, 11, 2.0))
+            },
+        ),
+        case(
+            "shaper: insensitivity at tolerance NaN",
+            &["NaN", "0.05"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.insensitivity(f64::NAN))
+            },
+        ),
+        case(
+            "shaper: insensitivity at tolerance -1",
+            &["-1", "> 0"],
+            || {
+                let zv = Shaper::design(ShaperKind::Zv, 18.57, 0.0).unwrap();
+                fails(zv.insensitivity(-1.0))
+            },
+        ),
         case(
             "shaper: edited to last 1e9 s, then snapped",
             &["1e9", "60"],
@@ -724,7 +823,7 @@ fn execution_cases() -> Vec<Case> {
 
 fn writer_cases() -> Vec<Case> {
     let missing_dir = || {
-        std::env::temp_dir()
+        PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
             .join("beam_handling_no_such_dir")
             .join("out.csv")
     };

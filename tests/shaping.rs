@@ -156,7 +156,7 @@ fn zv_family_durations_and_closed_forms() {
     }
     // Undamped ZV: V(r) = |cos(πr/2)|.
     let zv = Shaper::design(ShaperKind::Zv, W, 0.0).unwrap();
-    for p in zv.sensitivity_curve(11) {
+    for p in zv.sensitivity_curve(11).unwrap() {
         assert_abs_diff_eq!(
             p.vibration,
             (PI * p.ratio / 2.0).cos().abs(),
@@ -286,7 +286,7 @@ fn residual_vibration_derivative_matches_finite_differences() {
 #[test]
 fn sensitivity_curve_and_insensitivity() {
     let s = Shaper::design(ShaperKind::Zvd, W, Z).unwrap();
-    let c = s.sensitivity_curve(101);
+    let c = s.sensitivity_curve(101).unwrap();
     assert_eq!(c.len(), 101);
     assert_eq!(c[0].ratio, 0.5);
     assert_abs_diff_eq!(c[100].ratio, 1.5, epsilon = 1e-15);
@@ -294,7 +294,7 @@ fn sensitivity_curve_and_insensitivity() {
     // Undamped ZV: V ≤ 5 % for |cos(πr/2)| ≤ 0.05, a band of 2 − 4·acos(0.05)/π.
     let zv = Shaper::design(ShaperKind::Zv, W, 0.0).unwrap();
     assert_abs_diff_eq!(
-        zv.insensitivity(0.05),
+        zv.insensitivity(0.05).unwrap(),
         2.0 - 4.0 * 0.05f64.acos() / PI,
         epsilon = 1e-9
     );
@@ -306,7 +306,7 @@ fn sensitivity_curve_and_insensitivity() {
         (ShaperKind::Ei3, 0.97),
     ] {
         let s = Shaper::design(kind, W, 0.0).unwrap();
-        assert_abs_diff_eq!(s.insensitivity(0.05), expect, epsilon = 0.01);
+        assert_abs_diff_eq!(s.insensitivity(0.05).unwrap(), expect, epsilon = 0.01);
     }
 }
 

@@ -36,7 +36,8 @@ pub use log::{
 };
 pub use metric::{MeanOver, ResidualVibration, VibrationOptions, residual_vibration, simpson};
 pub use replay::{
-    Decay, LaggedFit, ReplayOptions, ReplayReport, ReplaySignals, replay, replay_signals,
+    Decay, LaggedFit, MAX_DERIVATIVE_HALF_WIDTH, ReplayOptions, ReplayReport, ReplaySignals,
+    replay, replay_signals,
 };
 pub use wrench::{WrenchComponent, WrenchFrame, Wrenches, estimate_wrenches};
 

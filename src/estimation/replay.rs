@@ -25,7 +25,7 @@ pub struct ReplayOptions {
     /// Which acceleration of {b} drives the pendulum (default classical).
     pub acceleration: BeamAcceleration,
     /// Half-width of the smoothing derivative for q̈, samples (default 10: a
-    /// 21 ms local quadratic fit of q̇).
+    /// 21 ms local quadratic fit of q̇; 1 to [`MAX_DERIVATIVE_HALF_WIDTH`]).
     pub derivative_half_width: usize,
     /// Joint speed below which the arm counts as at rest, rad/s (default 0.05;
     /// the beam's reaction keeps the arm moving at ~0.01–0.02 rad/s after a motion);
@@ -246,8 +246,20 @@ fn check_options(options: &ReplayOptions) -> Result<(), EstimationError> {
             });
         }
     }
+    // At 0 the local fit degenerates to one-sided differences; beyond a second
+    // the "derivative" averages over the whole motion.
+    if !(1..=MAX_DERIVATIVE_HALF_WIDTH).contains(&options.derivative_half_width) {
+        return Err(EstimationError::InvalidParameter {
+            name: "derivative_half_width (samples)",
+            value: options.derivative_half_width as f64,
+            reason: "must be 1 to 1000 samples (default 10: a 21 ms fit at 1 kHz)",
+        });
+    }
     Ok(())
 }
+
+/// Largest [`ReplayOptions::derivative_half_width`], samples (1 s at 1 kHz).
+pub const MAX_DERIVATIVE_HALF_WIDTH: usize = 1000;
 
 /// Drive the pendulum with `params` by the measured motion of `log` (θ from
 /// rest at θ*(R_b(q₀))) and compute the measured τ_z^b. `chain` is the

@@ -72,8 +72,8 @@ pub use cartesian::{
     shape_cartesian_trajectory, track_beam_reference,
 };
 pub use shapers::{
-    DEFAULT_TOLERANCE, MAX_SHAPER_DURATION, OMEGA_N_RANGE, SensitivityPoint, Shaper, ShaperKind,
-    SnappedShaper,
+    DEFAULT_TOLERANCE, MAX_CURVE_POINTS, MAX_SHAPER_DURATION, OMEGA_N_RANGE, SensitivityPoint,
+    Shaper, ShaperKind, SnappedShaper,
 };
 
 use crate::fmt::Num;

@@ -28,6 +28,10 @@ pub const OMEGA_N_RANGE: (f64, f64) = (1e-2, 1e5);
 /// ([`ShapingError::DurationTooLong`]).
 pub const MAX_SHAPER_DURATION: f64 = 60.0;
 
+/// Most points of one sensitivity curve ([`Shaper::sensitivity_curve_over`]):
+/// a curve is a plot or a table, and a point costs one evaluation of V.
+pub const MAX_CURVE_POINTS: usize = 1_000_000;
+
 /// The shaper families. See the [module documentation](super) for the formula
 /// and source of each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -420,20 +424,42 @@ impl Shaper {
     }
 
     /// Sensitivity curve: V(r·ω_n, ζ) at `points` ratios r evenly spaced over
-    /// [0.5, 1.5] (design ζ).
-    pub fn sensitivity_curve(&self, points: usize) -> Vec<SensitivityPoint> {
+    /// [0.5, 1.5] (design ζ). Errors as [`Shaper::sensitivity_curve_over`].
+    pub fn sensitivity_curve(&self, points: usize) -> Result<Vec<SensitivityPoint>, ShapingError> {
         self.sensitivity_curve_over(0.5, 1.5, points, self.zeta)
     }
 
-    /// Sensitivity curve over ω/ω_n ∈ [lo, hi] for a plant damping `zeta`.
+    /// Sensitivity curve over ω/ω_n ∈ [lo, hi] for a plant damping `zeta`:
+    /// `points` ratios evenly spaced, both ends included (one point: `lo`).
+    ///
+    /// Refused with [`ShapingError::InvalidParameter`]: `lo`, `hi` not finite
+    /// with 0 < lo ≤ hi; `points` not in 1..=[`MAX_CURVE_POINTS`]; `zeta` not
+    /// in [0, 1).
     pub fn sensitivity_curve_over(
         &self,
         lo: f64,
         hi: f64,
         points: usize,
         zeta: f64,
-    ) -> Vec<SensitivityPoint> {
-        (0..points)
+    ) -> Result<Vec<SensitivityPoint>, ShapingError> {
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+            return Err(ShapingError::InvalidParameter(format!(
+                "frequency ratios [{lo}, {hi}]; they must be finite with 0 < lo <= hi \
+                 (e.g. 0.5 and 1.5)"
+            )));
+        }
+        if !(1..=MAX_CURVE_POINTS).contains(&points) {
+            return Err(ShapingError::InvalidParameter(format!(
+                "{points} curve points; a sensitivity curve has 1 to {MAX_CURVE_POINTS} points \
+                 (e.g. 101)"
+            )));
+        }
+        if !(zeta.is_finite() && (0.0..1.0).contains(&zeta)) {
+            return Err(ShapingError::InvalidParameter(format!(
+                "plant damping zeta = {zeta}; it must satisfy 0 <= zeta < 1"
+            )));
+        }
+        Ok((0..points)
             .map(|i| {
                 let ratio = if points > 1 {
                     lo + (hi - lo) * i as f64 / (points - 1) as f64
@@ -445,17 +471,25 @@ impl Shaper {
                     vibration: self.residual_vibration(ratio * self.omega_n, zeta),
                 }
             })
-            .collect()
+            .collect())
     }
 
     /// Insensitivity: the width in ω/ω_n of the band around the design point
     /// where V ≤ `v_tol` (design ζ), found by stepping out from r = 1 in steps
     /// of 1e-3 and bisecting the crossings. 0 if V(ω_n) > v_tol.
-    pub fn insensitivity(&self, v_tol: f64) -> f64 {
+    ///
+    /// Refused with [`ShapingError::InvalidParameter`] unless `v_tol` is finite
+    /// and > 0 (e.g. 0.05 for 5 %).
+    pub fn insensitivity(&self, v_tol: f64) -> Result<f64, ShapingError> {
+        if !(v_tol.is_finite() && v_tol > 0.0) {
+            return Err(ShapingError::InvalidParameter(format!(
+                "residual tolerance v_tol = {v_tol}; it must be finite and > 0 (e.g. 0.05 for 5 %)"
+            )));
+        }
         let v = |r: f64| self.residual_vibration(r * self.omega_n, self.zeta);
         let limit = v_tol * (1.0 + 1e-9);
         if v(1.0).is_nan() || v(1.0) > limit {
-            return 0.0;
+            return Ok(0.0);
         }
         let edge = |dir: f64| {
             let mut r = 1.0;
@@ -473,7 +507,7 @@ impl Shaper {
             }
             r
         };
-        edge(1.0) - edge(-1.0)
+        Ok(edge(1.0) - edge(-1.0))
     }
 
     /// Round the impulse times to the grid `dt` (s; nearest sample,
@@ -518,17 +552,17 @@ impl Shaper {
             amplitudes: amps,
             ..self.clone()
         };
-        let band = |s: &Shaper| {
-            s.sensitivity_curve_over(0.9, 1.1, 401, self.zeta)
+        let band = |s: &Shaper| -> Result<f64, ShapingError> {
+            Ok(s.sensitivity_curve_over(0.9, 1.1, 401, self.zeta)?
                 .iter()
                 .map(|p| p.vibration)
-                .fold(0.0, f64::max)
+                .fold(0.0, f64::max))
         };
         Ok(SnappedShaper {
             residual_exact: self.residual_at_design(),
             residual_snapped: shaper.residual_at_design(),
-            band_max_exact: band(self),
-            band_max_snapped: band(&shaper),
+            band_max_exact: band(self)?,
+            band_max_snapped: band(&shaper)?,
             shaper,
             delays,
             dt,
