@@ -7,6 +7,8 @@ use beam_handling::kinematics::{Chain, FrameKinematics};
 use nalgebra::{Matrix3, Vector3};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+#[path = "common/scratch.rs"]
+mod scratch;
 
 const BIN: &str = env!("CARGO_BIN_EXE_beam-handling");
 
@@ -68,7 +70,7 @@ fn fails_with(args: &[&str], needles: &[&str]) {
 
 /// A fresh empty folder for one test's files.
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("beam_handling_cli_{}_{name}", std::process::id()));
+    let d = scratch::shared("cli").join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create scratch folder");
     d
@@ -136,6 +138,8 @@ fn plan_summary_names_the_task_and_status() {
         "{out}"
     );
     assert!(out.contains("Solve_Succeeded"), "{out}");
+    // stderr is not a terminal here: no progress spinner, nothing at all.
+    assert_eq!(stderr(&o), "");
 }
 
 #[test]

@@ -5,8 +5,8 @@ use approx::assert_relative_eq;
 use beam_handling::Error;
 use beam_handling::evaluation::{
     CompareOptions, Comparison, EntryKind, EvaluationError, Feasibility, Mismatch, Planned,
-    ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time, shape_plan, sweep,
-    travel_time_grid, try_plan,
+    Progress, ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time,
+    shape_plan, sweep, travel_time_grid, try_plan,
 };
 use beam_handling::execution::{Motion, Plant, residual_of};
 use beam_handling::execution::{SimulationOptions, simulate};
@@ -17,6 +17,8 @@ use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use beam_handling::solver::ipopt::HessianApproximation;
 use nalgebra::Vector3;
 use std::sync::OnceLock;
+#[path = "common/scratch.rs"]
+mod scratch;
 
 fn planner() -> Planner {
     Planner::panda(OcpSettings::default().with_hessian(HessianApproximation::Exact))
@@ -47,18 +49,20 @@ fn t1_aocp() -> &'static Planned {
 fn t1_comparison() -> &'static Comparison {
     static C: OnceLock<Comparison> = OnceLock::new();
     C.get_or_init(|| {
-        compare(
-            &planner(),
-            &PaperTask::T1.task(0.44),
-            &CompareOptions::paper(PaperTask::T1),
-        )
-        .expect("T1 comparison")
+        let mut options = CompareOptions::paper(PaperTask::T1);
+        let progress = Progress::new(|_, _| {});
+        options.progress = progress.clone();
+        let c = compare(&planner(), &PaperTask::T1.task(0.44), &options).expect("T1 comparison");
+        // aOCP + 4 OCPs (3 travel times and the shaper's duration) + 2 shaped
+        // motions + the simulations, all finished.
+        assert_eq!(progress.counts(), (8, 8));
+        c
     })
 }
 
 #[cfg(feature = "plot")]
 fn out_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("beam_handling_eval_{}_{name}", std::process::id()));
+    let d = scratch::shared("evaluation").join(name);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
@@ -517,8 +521,16 @@ fn small_sweep_and_tradeoff_plot() {
     let mut options = SweepOptions::new(vec![0.38, 0.44, 0.50], ShapingSpace::Joint);
     options.mismatches = vec![Mismatch::Nominal, Mismatch::NaturalFrequency(1.05)];
     options.shapers = vec![ShaperKind::Zv, ShaperKind::Zvd];
+    let reports = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let r = reports.clone();
+    options.progress = Progress::new(move |done, total| r.lock().unwrap().push((done, total)));
     let s = sweep(&planner, &task, &options).unwrap();
     assert_eq!(s.points.len(), 3);
+    // One announcement of the 3 travel times, then one report per finished one.
+    let mut seen = reports.lock().unwrap().clone();
+    assert_eq!(seen.remove(0), (0, 3));
+    seen.sort();
+    assert_eq!(seen, [(1, 3), (2, 3), (3, 3)]);
     // 0.38 s is too short for both (see the bisection test), the others feasible.
     assert!(!s.points[0].aocp.is_feasible() && !s.points[0].ocp.is_feasible());
     assert!(s.points[0].ocp.residual.iter().all(|v| v.is_nan()));

@@ -3,7 +3,9 @@
 //! mismatched plants; residual vibration as a percentage of the aOCP's.
 
 use super::outcome::{Executable, Feasibility, Infeasibility, execute_all, plants, try_plan};
-use super::{EvaluationError, Mismatch, ShapedMotion, ShapingSpace, design_frequency, shape_plan};
+use super::{
+    EvaluationError, Mismatch, Progress, ShapedMotion, ShapingSpace, design_frequency, shape_plan,
+};
 use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
 use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
@@ -36,6 +38,9 @@ pub struct CompareOptions {
     pub cartesian: CartesianOptions,
     /// Simulation step and settle time (V is ∫|θ − θ*| over the settle time).
     pub simulation: SimulationOptions,
+    /// Told of each finished solve, each shaped motion and the simulations
+    /// (default silent).
+    pub progress: Progress,
 }
 
 impl CompareOptions {
@@ -52,6 +57,7 @@ impl CompareOptions {
             ocp_at_shaper_duration: true,
             cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
+            progress: Progress::silent(),
         }
     }
 }
@@ -197,8 +203,15 @@ pub fn compare(
     let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
         .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
         .collect();
+    let progress = &options.progress;
+    // Solves, shaped motions, and the simulations as one job.
+    progress.expect(jobs.len() + options.spaces.len() + 1);
     let solved: Vec<crate::Result<Feasibility>> = super::par::jobs(&jobs)
-        .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
+        .map(|&(model, g)| {
+            let r = try_plan(planner, task, model, g, &options.simulation);
+            progress.finished_one();
+            r
+        })
         .collect();
     let mut solved = solved.into_iter();
     let aocp = match solved.next().expect("the aOCP job is first")? {
@@ -218,14 +231,16 @@ pub fn compare(
     let t_shape0 = Instant::now();
     let shaped: Vec<ShapedMotion> = super::par::jobs(&options.spaces)
         .map(|&space| {
-            shape_plan(
+            let s = shape_plan(
                 planner,
                 &aocp.execution.trajectory,
                 options.shaper,
                 omega,
                 space,
                 &options.cartesian,
-            )
+            );
+            progress.finished_one();
+            s
         })
         .collect::<Result<_, _>>()?;
     let t_shape = t_shape0.elapsed().as_secs_f64();
@@ -247,6 +262,7 @@ pub fn compare(
         &planner.settings().limits,
         &options.simulation,
     )?;
+    progress.finished_one();
     let t_sim = t_sim0.elapsed().as_secs_f64();
     let nominal_col = options
         .mismatches

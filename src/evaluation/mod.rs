@@ -57,6 +57,7 @@ mod outcome;
 mod par;
 #[cfg(feature = "plot")]
 mod plot;
+mod progress;
 mod sweep;
 
 pub use baseline::{ShapedMotion, ShapingSpace, design_frequency, shape_plan};
@@ -71,4 +72,5 @@ pub use plot::{
     ThetaSeries, plot_insensitivity, plot_joint_trajectory, plot_residual_comparison, plot_theta,
     plot_tradeoff,
 };
+pub use progress::Progress;
 pub use sweep::{Sweep, SweepOptions, SweepOutcome, SweepPoint, sweep, travel_time_grid};

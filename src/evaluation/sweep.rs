@@ -2,7 +2,7 @@
 //! residual vibration on several plants.
 
 use super::outcome::{Executable, Feasibility, execute_all, plants, try_plan};
-use super::{EvaluationError, Mismatch, ShapingSpace, design_frequency, shape_plan};
+use super::{EvaluationError, Mismatch, Progress, ShapingSpace, design_frequency, shape_plan};
 use crate::execution::{Motion, SimulationOptions};
 use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, ShaperKind};
@@ -30,6 +30,8 @@ pub struct SweepOptions {
     /// Worker threads (0: rayon's default, one per core; 1 without the
     /// `parallel` feature).
     pub threads: usize,
+    /// Told of each finished travel time (default silent).
+    pub progress: Progress,
 }
 
 impl SweepOptions {
@@ -49,6 +51,7 @@ impl SweepOptions {
             cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
             threads: 0,
+            progress: Progress::silent(),
         }
     }
 }
@@ -296,9 +299,14 @@ pub fn sweep(planner: &Planner, task: &Task, options: &SweepOptions) -> crate::R
         .collect::<Result<_, _>>()?;
     let omega = design_frequency(planner, &task.q0)?;
     let plants = plants(&planner.setup_model()?, &options.mismatches)?;
+    options.progress.expect(grids.len());
     let (points, threads) = super::par::with_threads(options.threads, || {
         super::par::jobs(&grids)
-            .map(|&g| point(planner, task, g, omega, &plants, options))
+            .map(|&g| {
+                let p = point(planner, task, g, omega, &plants, options);
+                options.progress.finished_one();
+                p
+            })
             .collect::<Result<Vec<SweepPoint>, _>>()
     })?;
     let mut points = points?;

@@ -5,6 +5,7 @@
 
 use crate::args::{HessianArg, MismatchArg, ShaperArg, TaskArg};
 use crate::error::CliResult;
+use crate::progress;
 use beam_handling::evaluation::{CompareOptions, DEFAULT_LAGS, compare};
 use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
 use clap::Args;
@@ -41,7 +42,11 @@ pub fn run(a: &CompareArgs) -> CliResult {
     let mut options = CompareOptions::paper(paper);
     options.mismatches = a.mismatch.plants(&a.lag_ms, &DEFAULT_LAGS)?;
     options.shaper = a.shaper.into();
-    let c = compare(&planner, &task, &options)?;
+    let (observer, bar) = progress::bar(&format!("compare {}", task.name));
+    options.progress = observer;
+    let c = compare(&planner, &task, &options);
+    bar.finish_and_clear();
+    let c = c?;
     print!("{}", c.table());
     println!(
         "\n(* the paper's shaping space for {}; ! infeasible)\ntime: plan {:.2} s (parallel solves, Ipopt serialised), shape {:.2} s, \

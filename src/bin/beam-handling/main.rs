@@ -20,6 +20,7 @@ mod kinematics;
 mod oscillation;
 mod paper_tables;
 mod plan;
+mod progress;
 mod replay;
 mod shaper;
 mod sweep;

@@ -144,7 +144,10 @@ pub fn run(a: &PlanArgs) -> CliResult {
 /// and fail on a hardware-limit violation before anything is written.
 fn plan_and_execute(planner: &Planner, task: &Task, model: PlanModel) -> CliResult<Outcome> {
     let start = Instant::now();
-    let optimum = planner.plan(task, model)?;
+    let spin = crate::progress::spinner(format!("planning {}", task.name));
+    let optimum = planner.plan(task, model);
+    spin.finish_and_clear();
+    let optimum = optimum?;
     let executing = Instant::now();
     let plant = Plant::Setup(planner.setup_model()?);
     let limits = &planner.settings().limits;

@@ -9,6 +9,7 @@
 
 use crate::args::{HessianArg, MismatchArg, SpaceArg, TaskArg};
 use crate::error::{CliError, CliResult};
+use crate::progress;
 use beam_handling::evaluation::{
     ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_time, model_name, plot_tradeoff,
     sweep, travel_time_grid,
@@ -90,7 +91,11 @@ pub fn run(a: &SweepArgs) -> CliResult {
         options.mismatches = m.plants(&a.lag_ms, &[0.01])?;
     }
     options.threads = a.threads;
-    let parallel = sweep(&planner, &task, &options)?;
+    let (observer, bar) = progress::bar(&format!("sweep {}", task.name));
+    options.progress = observer;
+    let parallel = sweep(&planner, &task, &options);
+    bar.finish_and_clear();
+    let parallel = parallel?;
     print!("{}", parallel.table());
     println!("\n(! infeasible but simulated; — no motion)");
 
@@ -102,7 +107,13 @@ pub fn run(a: &SweepArgs) -> CliResult {
                 model_name(model)
             ),
             Some((lo, hi)) => {
-                let m = minimum_travel_time(&planner, &task, model, lo, hi)?;
+                let spin = progress::spinner(format!(
+                    "shortest feasible t_f of the {}: bisection on N in [{lo}, {hi}]",
+                    model_name(model)
+                ));
+                let m = minimum_travel_time(&planner, &task, model, lo, hi);
+                spin.finish_and_clear();
+                let m = m?;
                 println!(
                     "  {:<4}: t_f = {:.2} s (N = {}; N − 1 {}), {} solves in {:.2} s: {:?}",
                     model_name(model),
@@ -136,14 +147,18 @@ pub fn run(a: &SweepArgs) -> CliResult {
         parallel.locked_seconds()
     );
     if !a.no_speedup && parallel.threads > 1 {
+        let (observer, bar) = progress::bar(&format!("sweep {} on 1 thread", task.name));
         let serial = sweep(
             &planner,
             &task,
             &SweepOptions {
                 threads: 1,
+                progress: observer,
                 ..options.clone()
             },
-        )?;
+        );
+        bar.finish_and_clear();
+        let serial = serial?;
         let serial_part = serial.plan_seconds();
         println!(
             "  1 thread : wall {:.2} s; Σ Planner::plan {:.2} s ({:.0} % of the wall time: the \
