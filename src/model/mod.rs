@@ -2,8 +2,9 @@
 //! beam frame {b} (paper eq. 6), the arm as a double integrator q̈ = u (eq. 1),
 //! and their combination x = [q, θ, q̇, θ̇] (eq. 10); plus a plant with a lagging
 //! velocity loop ([`LaggedSetup`]) for model-mismatch studies, and K copies of
-//! the beam at perturbed ω_n driven by one arm ([`ScenarioSetup`]) for robust
-//! planning.
+//! the beam at perturbed ω_n driven by one arm ([`ScenarioSetup`]) or the
+//! setup with the sensitivities ∂θ/∂ω_n (and ∂θ/∂ζ) ([`SensitivitySetup`]) for
+//! robust planning.
 
 mod arm;
 mod beam;
@@ -11,6 +12,7 @@ mod error;
 mod lagged;
 mod scenarios;
 mod second_order;
+mod sensitivity;
 mod setup;
 mod state;
 
@@ -20,6 +22,9 @@ pub use error::ModelError;
 pub use lagged::LaggedSetup;
 pub use scenarios::{ScenarioSetup, ScenarioWorkspace};
 pub use second_order::{PendulumHessian, PendulumPoint};
+pub use sensitivity::{
+    SensitivityParameter, SensitivitySetup, SensitivityWorkspace, equilibrium_sensitivity,
+};
 pub use setup::{SetupModel, SetupWorkspace};
 pub use state::{StateLayout, rest_state};
 

@@ -213,6 +213,35 @@ struct Forms {
 }
 
 impl Forms {
+    /// The forms of θ̈ (`derivative` false) or of ∂θ̈/∂θ (`derivative` true):
+    /// ∂θ̈/∂θ = −ω_n² + ℓ_θ(A) + B_θ(V, V) has the structure of θ̈ with every
+    /// form replaced by its θ-derivative (and no θ̇ term), so its Hessian is
+    /// the same fill with (ℓ, ℓ_θ, ℓ_θθ, B, B_θ, B_θθ) shifted by one order.
+    fn of(pendulum: &Pendulum, rotation: &Matrix3<f64>, theta: f64, derivative: bool) -> Self {
+        let f = Self::new(pendulum, rotation, theta);
+        if !derivative {
+            return f;
+        }
+        // ℓ_θθθ = −ℓ_θ (e''' = −e'); B_θθθ from d/dθ of B_θθ's terms:
+        // 4(e'·X)(e'·Y) − 4(e·X)(e·Y), m_θθθ = −c e (= −m_θ).
+        let (e, ep) = (f.b_tt.terms[0].0, f.b_tt.terms[0].1);
+        let b_ttt = Bilinear {
+            terms: [(ep, ep, 4.0), (e, e, -4.0)],
+            m: -f.b_t.m,
+        };
+        Self {
+            ell: f.ell_t,
+            ell_t: f.ell_tt,
+            ell_tt: Cov {
+                v: -f.ell_t.v,
+                w: f.ell_t.w,
+            },
+            b: f.b_t,
+            b_t: f.b_tt,
+            b_tt: b_ttt,
+        }
+    }
+
     fn new(pendulum: &Pendulum, rotation: &Matrix3<f64>, theta: f64) -> Self {
         let il = 1.0 / pendulum.params.length;
         let c = match pendulum.acceleration {
@@ -340,8 +369,65 @@ impl PendulumHessian {
         out: &mut DMatrix<f64>,
     ) -> Result<(), ModelError> {
         self.check(p)?;
+        self.check_square(out)?;
+        self.prefix(p);
+        self.fill(&Forms::new(pendulum, p.rotation, p.theta), scale, out);
+        Ok(())
+    }
+
+    /// `scale`·∇²(∂θ̈/∂θ) over z = (q, θ, q̇, θ̇, u) into `out` (nz×nz, full
+    /// symmetric, every entry overwritten): the third derivatives of θ̈ with
+    /// one θ-derivative, for models that carry ∂θ/∂(parameter)
+    /// ([`super::SensitivitySetup`]). Same structure as [`Self::hessian`].
+    pub fn theta_derivative_hessian(
+        &mut self,
+        pendulum: &Pendulum,
+        p: &PendulumPoint,
+        scale: f64,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), ModelError> {
+        self.check(p)?;
+        self.check_square(out)?;
+        self.prefix(p);
+        self.fill(&Forms::of(pendulum, p.rotation, p.theta, true), scale, out);
+        Ok(())
+    }
+
+    /// ∂²θ̈/∂θ∂z over z = (q, θ, q̇, θ̇, u) into `out` (3n + 2 entries, every
+    /// one overwritten; the θ̇ entry is 0): the θ row of ∇²θ̈, i.e. the
+    /// gradient of ∂θ̈/∂θ, without the rest of the Hessian.
+    pub fn theta_row(
+        &mut self,
+        pendulum: &Pendulum,
+        p: &PendulumPoint,
+        out: &mut [f64],
+    ) -> Result<(), ModelError> {
+        self.check(p)?;
         let n = self.n;
-        let nz = 3 * n + 2;
+        if out.len() != 3 * n + 2 {
+            return Err(ModelError::WrongLength {
+                what: "θ row of the Hessian".into(),
+                expected: 3 * n + 2,
+                got: out.len(),
+            });
+        }
+        self.prefix(p);
+        let f = Forms::new(pendulum, p.rotation, p.theta);
+        let ix = Idx { n };
+        let beta_t_v = f.b_t.sym_cov(&self.vlt[n]);
+        out.fill(0.0);
+        for k in 0..n {
+            let [q_k, dq_k, u_k] = self.theta_mixed(&f, &beta_t_v, k);
+            out[ix.q(k)] = q_k;
+            out[ix.dq(k)] = dq_k;
+            out[ix.u(k)] = u_k;
+        }
+        out[ix.theta()] = self.theta_theta(&f);
+        Ok(())
+    }
+
+    fn check_square(&self, out: &DMatrix<f64>) -> Result<(), ModelError> {
+        let nz = 3 * self.n + 2;
         if out.nrows() != nz || out.ncols() != nz {
             return Err(ModelError::WrongLength {
                 what: format!("Hessian output ({}×{})", out.nrows(), out.ncols()),
@@ -349,18 +435,38 @@ impl PendulumHessian {
                 got: out.nrows().max(out.ncols()),
             });
         }
-        self.prefix(p);
-        self.fill(pendulum, p, scale, out);
         Ok(())
+    }
+
+    /// ∂²/∂θ∂(q_k, q̇_k, u_k) of ℓ(A) + B(V, V); `prefix` has run and
+    /// `beta_t_v` = Bs_θ(·, V).
+    fn theta_mixed(&self, f: &Forms, beta_t_v: &Cov, k: usize) -> [f64; 3] {
+        let (xi, y, vlt) = (self.xi[k], self.y[k], self.vlt[k]);
+        let v = self.vlt[self.n];
+        // θ–q_k: −ℓ_θ(D_k A) − Bs_θ(Y_k, V), D_k A = X_k + [Y_k, V_{≥k}].
+        let dka = xi
+            .bracket(&self.alt[k])
+            .add_scaled(1.0, &y.bracket(&v.sub(&vlt)));
+        // θ–q̇_k: ℓ_θ([S_k, ξ_k]) + Bs_θ(ξ_k, V); θ–u_k: ℓ_θ(ξ_k).
+        let s_m = vlt.sub(&v.sub(&self.vlt[k + 1]));
+        [
+            -f.ell_t.dot(&dka) - beta_t_v.dot(&y),
+            f.ell_t.dot(&s_m.bracket(&xi)) + beta_t_v.dot(&xi),
+            f.ell_t.dot(&xi),
+        ]
+    }
+
+    /// θ–θ: ℓ_θθ(A) + B_θθ(V, V); `prefix` has run.
+    fn theta_theta(&self, f: &Forms) -> f64 {
+        f.ell_tt.dot(&self.alt[self.n]) + f.b_tt.quadratic(&self.vlt[self.n])
     }
 
     /// The blocks; `prefix` has run. Formulas are in the module docs' notation,
     /// S_m = V_{<m} − V_{>m} = ∂(Σ_{i<j} q̇_i q̇_j [ξ_i, ξ_j])/∂q̇_m bracketed with ξ_m.
-    fn fill(&mut self, pendulum: &Pendulum, p: &PendulumPoint, scale: f64, out: &mut DMatrix<f64>) {
+    fn fill(&mut self, f: &Forms, scale: f64, out: &mut DMatrix<f64>) {
         let n = self.n;
         let ix = Idx { n };
-        let f = Forms::new(pendulum, p.rotation, p.theta);
-        let (a, v) = (self.alt[n], self.vlt[n]);
+        let v = self.vlt[n];
         let beta_v = f.b.sym_cov(&v);
         let beta_t_v = f.b_t.sym_cov(&v);
         out.fill(0.0);
@@ -396,24 +502,12 @@ impl PendulumHessian {
             let psi = beta_v.ad_t(&xi);
             self.phi[k] = chi.add(&psi).sub(&pi);
 
-            // θ–q_k: −ℓ_θ(D_k A) − Bs_θ(Y_k, V), D_k A = X_k + [Y_k, V_{≥k}].
-            let dka = x_k.add_scaled(1.0, &y.bracket(&v_ge));
-            set(ix.theta(), ix.q(k), -f.ell_t.dot(&dka) - beta_t_v.dot(&y));
-            // θ–q̇_k: ℓ_θ([S_k, ξ_k]) + Bs_θ(ξ_k, V).
-            set(
-                ix.theta(),
-                ix.dq(k),
-                f.ell_t.dot(&s_m.bracket(&xi)) + beta_t_v.dot(&xi),
-            );
-            // θ–u_k: ℓ_θ(ξ_k).
-            set(ix.theta(), ix.u(k), f.ell_t.dot(&xi));
+            let [q_k, dq_k, u_k] = self.theta_mixed(f, &beta_t_v, k);
+            set(ix.theta(), ix.q(k), q_k);
+            set(ix.theta(), ix.dq(k), dq_k);
+            set(ix.theta(), ix.u(k), u_k);
         }
-        // θ–θ: ℓ_θθ(A) + B_θθ(V, V).
-        set(
-            ix.theta(),
-            ix.theta(),
-            f.ell_tt.dot(&a) + f.b_tt.quadratic(&v),
-        );
+        set(ix.theta(), ix.theta(), self.theta_theta(f));
 
         for k in 0..n {
             for l in k..n {

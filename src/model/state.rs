@@ -7,6 +7,9 @@
 //! q̇ = x[n+K..2n+K] (rad/s), θ̇_j = x[2n+K+j] (rad/s), nx = 2n + 2K. K = 1 is
 //! the beam setup (θ = x[n], θ̇ = x[2n+1]); K = 0 the rigid arm (nx = 2n).
 //! [`super::LaggedSetup`] appends its reference velocity after this layout.
+//! [`super::SensitivitySetup`] uses the K-beam layout with K = 1 + P: θ_1 = θ
+//! and θ_{1+p} = S_p = ∂θ/∂(parameter p), θ̇_{1+p} = Ṡ_p
+//! ([`StateLayout::sensitivity`]).
 
 use super::{ModelError, Pendulum};
 use crate::kinematics::Chain;
@@ -34,6 +37,40 @@ impl StateLayout {
     /// x = [q, θ_1..θ_K, q̇, θ̇_1..θ̇_K] for `n` joints and K = `beams` copies.
     pub const fn scenarios(n: usize, beams: usize) -> Self {
         Self { n, beams }
+    }
+    /// x = [q, θ, S_1..S_P, q̇, θ̇, Ṡ_1..Ṡ_P] for `n` joints and P =
+    /// `parameters` sensitivities S_p = ∂θ/∂(parameter p) (rad per unit of
+    /// the parameter): the K-beam layout with K = 1 + P, S_p at
+    /// [`StateLayout::theta_of`]`(1 + p)`, Ṡ_p at [`StateLayout::dtheta_of`]`(1 + p)`.
+    pub const fn sensitivity(n: usize, parameters: usize) -> Self {
+        Self {
+            n,
+            beams: 1 + parameters,
+        }
+    }
+    /// Where entry `i` of a one-beam point z = (q, θ, q̇, θ̇, u) (3n + 2
+    /// entries) lives in (x, u) of this layout when its θ, θ̇ are beam `j`'s:
+    /// for scattering a one-beam derivative (e.g. ∇²θ̈) into a K-beam model's.
+    pub const fn beam_point_index(&self, j: usize, i: usize) -> usize {
+        let n = self.n;
+        if i < n {
+            i
+        } else if i == n {
+            self.theta_of(j)
+        } else if i <= 2 * n {
+            self.dq() + i - n - 1
+        } else if i == 2 * n + 1 {
+            self.dtheta_of(j)
+        } else {
+            self.nx() + i - 2 * n - 2
+        }
+    }
+    /// The kinematic rows of ẋ for this layout: d(q, θ_1..θ_K)/dt =
+    /// (q̇, θ̇_1..θ̇_K) and dq̇/dt = u (the θ̈_j rows are left to the caller).
+    pub fn kinematic_rows(&self, x: &[f64], u: &[f64], xdot: &mut [f64]) {
+        let dq0 = self.dq();
+        xdot[..dq0].copy_from_slice(&x[dq0..dq0 + self.n + self.beams]);
+        xdot[self.dq_range()].copy_from_slice(u);
     }
     /// Whether x carries at least one beam angle.
     pub const fn has_beam(&self) -> bool {
@@ -132,5 +169,12 @@ mod tests {
         assert_eq!((s.theta_of(0), s.theta_of(2), s.dq()), (7, 9, 10));
         assert_eq!(s.dq_range(), 10..17);
         assert_eq!((s.dtheta_of(0), s.dtheta_of(2)), (17, 19));
+        assert_eq!(StateLayout::sensitivity(7, 2), s);
+        // z = (q, θ, q̇, θ̇, u) of beam 1 into (x, u).
+        let z: Vec<usize> = [0, 6, 7, 8, 14, 15, 16, 22]
+            .iter()
+            .map(|&i| s.beam_point_index(1, i))
+            .collect();
+        assert_eq!(z, vec![0, 6, 8, 10, 16, 18, 20, 26]);
     }
 }

@@ -18,7 +18,15 @@
 //! its own θ*_j(R_f) ([`ScenarioTerminal::Hard`]) or adds
 //! w_j(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) to the objective
 //! ([`ScenarioTerminal::Penalty`], [`ScenarioTerminal::ResidualPenalty`]),
-//! whose Hessian is a constant diagonal on x_N.
+//! whose Hessian is a constant diagonal on x_N. With
+//! [`RobustMethod::Sensitivity`], the model carries the nominal beam and its
+//! sensitivity S = ∂θ/∂ω_n ([`crate::model::SensitivitySetup`], S_0 =
+//! ∂θ*/∂ω_n(R_b(q0)), Ṡ_0 = 0); besides θ_N = θ*(R_f), θ̇_N = 0 the beam ends
+//! at rest to first order in ω_n, S_N = ∂θ*/∂ω_n(R_f), Ṡ_N = 0
+//! ([`SensitivityTerminal::Hard`], bounds on x_N) or adds
+//! w(δω_n)²(ω_n²(S_N − ∂θ*/∂ω_n)² + Ṡ_N²) to the objective
+//! ([`SensitivityTerminal::Penalty`], again a constant diagonal Hessian). R_f
+//! is the target, so both terminal values are constants.
 //!
 //! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
 //! at the [`Optimum`]; [`crate::execution`] runs it on a plant.
@@ -41,6 +49,6 @@ pub use nlp::{Objective, OcpNlp, Terminal};
 pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};
 pub use settings::{
     Bounds, Derating, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
-    TerminalConstraints, Weights, default_ipopt_options, parse_hessian,
+    SensitivityTerminal, TerminalConstraints, Weights, default_ipopt_options, parse_hessian,
 };
 pub use task::{PaperTask, Q_O1, Q_O2, Q_O3, ResolvedTarget, Target, TargetOrientation, Task};

@@ -17,11 +17,15 @@ use super::layout::Layout;
 use super::nlp::{CopyTerminal, Objective, OcpNlp, Terminal};
 use super::settings::{
     Bounds, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
+    SensitivityTerminal,
 };
 use super::task::Task;
 use crate::integrator::Rk4;
 use crate::kinematics::Chain;
-use crate::model::{Dynamics, Pendulum, RigidArm, ScenarioSetup, SetupModel, StateLayout};
+use crate::model::{
+    Dynamics, Pendulum, RigidArm, ScenarioSetup, SensitivityParameter, SensitivitySetup,
+    SetupModel, StateLayout, equilibrium_sensitivity,
+};
 use crate::solver::ipopt::{IpoptSolver, Solution, SolveStatus, WarmStart};
 use nalgebra::DMatrix;
 use std::time::Instant;
@@ -174,6 +178,17 @@ struct Beams<'a> {
     offsets: &'a [f64],
     nominal: usize,
     others: Option<ScenarioTerminal>,
+    /// Sensitivity rows after the copies ([`RobustMethod::Sensitivity`]).
+    sensitivity: Option<SensitivityRows>,
+}
+
+/// The sensitivities S_p = ∂θ/∂p a model carries after its beam (one copy),
+/// and the penalty weight of their terminal rest (`None`: hard).
+#[derive(Clone, Copy)]
+struct SensitivityRows {
+    pendulum: Pendulum,
+    parameters: &'static [SensitivityParameter],
+    penalty: Option<f64>,
 }
 
 impl<'a> Beams<'a> {
@@ -188,6 +203,7 @@ impl<'a> Beams<'a> {
             offsets,
             nominal,
             others,
+            sensitivity: None,
         }
     }
 }
@@ -295,17 +311,67 @@ impl Planner {
     /// rest as in OCP (11), the others as [`RobustMethod::Scenarios`]'s
     /// `terminal` says.
     pub fn build_robust(&self, task: &Task) -> crate::Result<OcpNlp<ScenarioSetup>> {
-        let robust = self.settings.robust.ok_or_else(|| {
-            OcpError::InvalidSettings(
-                "robust planning needs OcpSettings::robust; set it with with_robust".into(),
-            )
-        })?;
+        let robust = self.robust_settings()?;
         let model = self.scenario_model(&robust)?;
-        let RobustMethod::Scenarios { terminal, .. } = robust.method;
+        let RobustMethod::Scenarios { terminal, .. } = robust.method else {
+            return Err(OcpError::InvalidSettings(
+                "build_robust builds the scenario method; \
+                 RobustMethod::Sensitivity is built by build_sensitivity"
+                    .into(),
+            )
+            .into());
+        };
         let pendulums = model.pendulums().to_vec();
         let nominal = model.nominal_copy();
         let offsets = model.offsets().to_vec();
         let beams = Beams::copies(&pendulums, &offsets, nominal, Some(terminal));
+        self.build(task, model, beams)
+    }
+
+    fn robust_settings(&self) -> Result<RobustSettings, OcpError> {
+        self.settings.robust.ok_or_else(|| {
+            OcpError::InvalidSettings(
+                "robust planning needs OcpSettings::robust; set it with with_robust".into(),
+            )
+        })
+    }
+
+    /// The sensitivity model of these settings: the nominal beam with
+    /// S = ∂θ/∂ω_n ([`SensitivitySetup`]).
+    pub fn sensitivity_model(&self) -> crate::Result<SensitivitySetup> {
+        let nominal = self.setup_model()?.pendulum;
+        Ok(SensitivitySetup::new(self.chain.clone(), nominal)?)
+    }
+
+    /// Build the robust NLP of `task` for [`RobustMethod::Sensitivity`]
+    /// ([`OcpSettings::robust`], required): OCP (11) on the
+    /// [`Planner::sensitivity_model`], with S_N = ∂θ*/∂ω_n(R_f) and Ṡ_N = 0 as
+    /// bounds or as a penalty ([`SensitivityTerminal`]).
+    pub fn build_sensitivity(&self, task: &Task) -> crate::Result<OcpNlp<SensitivitySetup>> {
+        let robust = self.robust_settings()?;
+        robust.validate()?;
+        let RobustMethod::Sensitivity { terminal } = robust.method else {
+            return Err(OcpError::InvalidSettings(
+                "build_sensitivity builds RobustMethod::Sensitivity; \
+                 the scenario method is built by build_robust"
+                    .into(),
+            )
+            .into());
+        };
+        let model = self.sensitivity_model()?;
+        // First-order energy of a beam at ω_n(1 ± δ): (δω_n)² times S's.
+        let dw = robust.half_width * model.pendulum.params.omega_n;
+        let penalty = match terminal {
+            SensitivityTerminal::Hard => None,
+            SensitivityTerminal::Penalty { weight } => Some(weight * dw * dw),
+        };
+        let nominal = [model.pendulum];
+        let mut beams = Beams::copies(&nominal, &[0.0], 0, None);
+        beams.sensitivity = Some(SensitivityRows {
+            pendulum: model.pendulum,
+            parameters: model.parameters(),
+            penalty,
+        });
         self.build(task, model, beams)
     }
 
@@ -340,7 +406,8 @@ impl Planner {
         )?;
 
         let k_beams = beams.pendulums.len();
-        let state = StateLayout::scenarios(n, k_beams);
+        let k_sens = beams.sensitivity.map_or(0, |s| s.parameters.len());
+        let state = StateLayout::scenarios(n, k_beams + k_sens);
         let t = &self.settings.terminal;
         let terminal_rows = 3 * usize::from(t.position) + 3 * usize::from(t.orientation);
         let layout = Layout {
@@ -361,11 +428,31 @@ impl Planner {
                 None
             });
         }
+        // S_p,0 = ∂θ*/∂p(R_b(q0)) and ∂θ*/∂p(R_f) of each sensitivity.
+        let mut sensitivity_rests = Vec::with_capacity(k_sens);
+        if let Some(sens) = beams.sensitivity {
+            let at = |rotation: &nalgebra::Matrix3<f64>| {
+                equilibrium_sensitivity(&sens.pendulum, rotation)
+            };
+            let mut kin = crate::kinematics::FrameKinematics::new(n);
+            self.chain.pose_jacobian(&task.q0, &mut kin)?;
+            let start = at(&kin.rotation)?;
+            let end = at(&target.rotation)?;
+            for (p, param) in sens.parameters.iter().enumerate() {
+                let (s0, sf) = match param {
+                    SensitivityParameter::OmegaN => (start, end),
+                    SensitivityParameter::Zeta => (0.0, 0.0),
+                };
+                x0[state.theta_of(k_beams + p)] = s0;
+                sensitivity_rests.push(sf);
+            }
+        }
 
         // Only the nominal copy carries the stage weights of θ and θ̇.
         let w = &self.settings.weights;
-        let beam_weights =
-            |weight: f64| (0..k_beams).map(move |j| if j == beams.nominal { weight } else { 0.0 });
+        let beam_weights = |weight: f64| {
+            (0..state.beams).map(move |j| if j == beams.nominal { weight } else { 0.0 })
+        };
         let mut q = vec![w.q; n];
         q.extend(beam_weights(w.theta));
         q.extend(std::iter::repeat_n(w.dq, n));
@@ -377,7 +464,7 @@ impl Planner {
         };
         // One beam: θ_N through `Terminal::theta` (as OCP 11, re-solvable with
         // new beam parameters); copies: each through its `CopyTerminal`.
-        let single = k_beams == 1;
+        let single = state.beams == 1;
         let terminal = Terminal {
             target,
             position: t.position,
@@ -401,6 +488,17 @@ impl Planner {
                     rest_angle,
                     omega: p.params.omega_n,
                     penalty,
+                });
+            }
+        }
+        if let (Some(sens), true) = (beams.sensitivity, t.beam_at_rest) {
+            for (p, &rest_angle) in sensitivity_rests.iter().enumerate() {
+                copies.push(CopyTerminal {
+                    theta: state.theta_of(k_beams + p),
+                    dtheta: state.dtheta_of(k_beams + p),
+                    rest_angle,
+                    omega: sens.pendulum.params.omega_n,
+                    penalty: sens.penalty,
                 });
             }
         }
@@ -501,6 +599,15 @@ impl Planner {
     pub fn solve(&self, task: &Task, model: PlanModel) -> crate::Result<Optimum> {
         let start = Instant::now();
         match model {
+            PlanModel::Beam
+                if matches!(
+                    self.settings.robust.map(|r| r.method),
+                    Some(RobustMethod::Sensitivity { .. })
+                ) =>
+            {
+                let mut nlp = self.build_sensitivity(task)?;
+                self.solve_nlp(task, model, &mut nlp, start, None)
+            }
             PlanModel::Beam if self.settings.robust.is_some() => {
                 let mut nlp = self.build_robust(task)?;
                 self.solve_nlp(task, model, &mut nlp, start, None)

@@ -189,14 +189,26 @@ impl RobustSettings {
                     )));
                 }
             }
+            RobustMethod::Sensitivity { terminal } => {
+                if let SensitivityTerminal::Penalty { weight } = terminal
+                    && !(weight.is_finite() && weight > 0.0)
+                {
+                    return Err(OcpError::InvalidSettings(format!(
+                        "robust sensitivity: penalty weight {weight} must be finite and > 0 \
+                         (e.g. 1e8), or use SensitivityTerminal::Hard"
+                    )));
+                }
+            }
         }
         Ok(())
     }
 
     /// Relative offsets δ_j of the copies' ω_n (the nominal copy, 0, in the
-    /// middle): `copies` points evenly spaced over [−δ, δ].
+    /// middle): `copies` points evenly spaced over [−δ, δ]; [0] for
+    /// [`RobustMethod::Sensitivity`], whose model carries the nominal beam only.
     pub fn offsets(&self) -> Vec<f64> {
         match self.method {
+            RobustMethod::Sensitivity { .. } => vec![0.0],
             RobustMethod::Scenarios { copies, .. } => {
                 let half = (copies / 2) as f64;
                 (0..copies)
@@ -207,9 +219,9 @@ impl RobustSettings {
     }
 }
 
-/// How the ω_n band enters the OCP. More methods (e.g. penalising the
-/// sensitivity of the terminal state to ω_n) may be added later, hence
-/// `#[non_exhaustive]`.
+/// How the ω_n band enters the OCP: beam copies over the band, or the
+/// first-order sensitivity of the beam to ω_n (`#[non_exhaustive]`: more may
+/// be added).
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RobustMethod {
@@ -228,6 +240,50 @@ pub enum RobustMethod {
         /// than the plain energy penalty).
         terminal: ScenarioTerminal,
     },
+    /// The beam with its sensitivity S = ∂θ/∂ω_n driven by the same arm
+    /// ([`crate::model::SensitivitySetup`]): θ_N = θ*(R_f), θ̇_N = 0 as in
+    /// OCP (11), and the beam at rest to first order in ω_n, S_N = ∂θ*/∂ω_n(R_f),
+    /// Ṡ_N = 0, as `terminal` says. S carries no stage weight.
+    Sensitivity {
+        /// How S ends (see [`SensitivityTerminal`]; [`RobustMethod::sensitivity`]
+        /// gives the documented default).
+        terminal: SensitivityTerminal,
+    },
+}
+
+impl RobustMethod {
+    /// [`RobustMethod::Sensitivity`] with its default terminal,
+    /// [`SensitivityTerminal::default`].
+    pub fn sensitivity() -> Self {
+        RobustMethod::Sensitivity {
+            terminal: SensitivityTerminal::default(),
+        }
+    }
+}
+
+/// How the sensitivity S = ∂θ/∂ω_n ends at t_f ([`RobustMethod::Sensitivity`]).
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SensitivityTerminal {
+    /// S_N = ∂θ*/∂ω_n(R_f), Ṡ_N = 0 as constraints. Infeasible at short travel
+    /// times.
+    Hard,
+    /// w·(δω_n)²·(ω_n²(S_N − ∂θ*/∂ω_n)² + Ṡ_N²) (rad²/s², times `weight`) is
+    /// added to the objective: to first order, the terminal oscillation energy
+    /// of a beam at either band edge ω_n(1 ± δ), the quantity a scenario copy
+    /// at ±δ penalises with [`ScenarioTerminal::Penalty`].
+    Penalty {
+        /// w, dimensionless (> 0).
+        weight: f64,
+    },
+}
+
+impl Default for SensitivityTerminal {
+    /// [`SensitivityTerminal::Penalty`] of weight 1e8 (feasible at every
+    /// travel time, like the scenarios' default).
+    fn default() -> Self {
+        SensitivityTerminal::Penalty { weight: 1e8 }
+    }
 }
 
 impl Default for RobustMethod {

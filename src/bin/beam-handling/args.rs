@@ -4,7 +4,9 @@
 use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{InitialGuess, PaperTask, RobustMethod, ScenarioTerminal};
+use beam_handling::ocp::{
+    InitialGuess, PaperTask, RobustMethod, ScenarioTerminal, SensitivityTerminal,
+};
 use beam_handling::shaping::ShaperKind;
 use beam_handling::solver::ipopt::HessianApproximation;
 use clap::ValueEnum;
@@ -85,7 +87,8 @@ impl From<GuessArg> for InitialGuess {
     }
 }
 
-/// How the off-nominal beam copies of a robust plan end at t_f.
+/// How the ω_n band enters a robust plan: beam copies over the band, or the
+/// beam's sensitivity to ω_n, each with a penalised or hard terminal rest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum RobustMethodArg {
     /// Beam copies at ω_n(1 + δ_j) over the band; the off-nominal copies'
@@ -95,12 +98,25 @@ pub enum RobustMethodArg {
     /// Beam copies over the band, every copy at rest at t_f as a hard
     /// constraint (infeasible at short travel times, tighter where feasible).
     ScenariosHard,
+    /// The beam's sensitivity ∂θ/∂ω_n carried by the OCP; its terminal
+    /// first-order oscillation at the band edges is penalised (feasible at
+    /// short travel times).
+    Sensitivity,
+    /// The sensitivity at rest at t_f as a hard constraint (infeasible at
+    /// short travel times).
+    SensitivityHard,
 }
 
 impl RobustMethodArg {
     /// The library's method with `copies` beam copies.
     pub fn method(self, copies: usize) -> RobustMethod {
         let terminal = match self {
+            RobustMethodArg::Sensitivity => return RobustMethod::sensitivity(),
+            RobustMethodArg::SensitivityHard => {
+                return RobustMethod::Sensitivity {
+                    terminal: SensitivityTerminal::Hard,
+                };
+            }
             RobustMethodArg::Scenarios => match RobustMethod::default() {
                 RobustMethod::Scenarios { terminal, .. } => terminal,
                 _ => ScenarioTerminal::ResidualPenalty { weight: 1e8 },

@@ -67,7 +67,8 @@ pub struct PlanArgs {
     /// How the ω_n band enters the OCP (with --robust).
     #[arg(long, value_enum, default_value_t = RobustMethodArg::Scenarios, requires = "robust")]
     robust_method: RobustMethodArg,
-    /// Number of beam copies over the band, odd and ≥ 3 (with --robust).
+    /// Number of beam copies over the band, odd and ≥ 3 (with --robust and a
+    /// scenarios method).
     #[arg(long, value_name = "K", default_value_t = 3, requires = "robust")]
     robust_copies: usize,
     /// Hessian of the Lagrangian.
@@ -302,10 +303,15 @@ fn print_summary(a: &PlanArgs, o: &Outcome) {
     let kind = if a.arm_only {
         "aOCP (rigid arm)"
     } else if let Some(delta) = a.robust {
+        let how = match a.robust_method {
+            RobustMethodArg::Sensitivity | RobustMethodArg::SensitivityHard => {
+                "sensitivity ∂θ/∂ω_n".to_string()
+            }
+            _ => format!("{} copies", a.robust_copies),
+        };
         robust = format!(
-            "robust OCP (arm + beam, ω_n ± {:.0} %, {} copies)",
-            100.0 * delta,
-            a.robust_copies
+            "robust OCP (arm + beam, ω_n ± {:.0} %, {how})",
+            100.0 * delta
         );
         &robust
     } else {
