@@ -365,6 +365,38 @@ fn paper_tables_from_logs() {
     assert!(out.contains("Table II "), "{out}");
 }
 
+/// `plan --robust 0.1 --robust-method sensitivity`: the sensitivity
+/// formulation from the command line, at rest on the nominal beam; the
+/// method needs --robust.
+#[test]
+fn robust_sensitivity_plan_from_the_command_line() {
+    let m = run_json(&[
+        "plan",
+        "--task",
+        "T1",
+        "--travel-time",
+        "0.61",
+        "--robust",
+        "0.1",
+        "--robust-method",
+        "sensitivity",
+        "--json",
+    ]);
+    assert_eq!(m["status"], "Solve_Succeeded");
+    let residual = m["residual_vibration"].as_f64().expect("a number");
+    assert!(residual < 0.01 * 0.311, "nominal residual {residual} rad·s");
+    fails_with(
+        &[
+            "plan",
+            "--task",
+            "T1",
+            "--robust-method",
+            "sensitivity-hard",
+        ],
+        &["--robust"],
+    );
+}
+
 /// `plan --robust 0.1` (issue #13's command): a plan for ω_n ± 10 % that
 /// writes its checked 1 kHz trajectory and, on the nominal beam, still leaves
 /// ≤ 1 % of what the rigid plan leaves (0.311 rad·s at 0.44 s).

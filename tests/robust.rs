@@ -13,7 +13,7 @@ use beam_handling::model::{
 };
 use beam_handling::ocp::{
     OcpError, OcpSettings, Optimum, PANDA_BEAM_URDF, PaperTask, PlanModel, Planner, RobustMethod,
-    RobustSettings, ScenarioTerminal,
+    RobustSettings, ScenarioTerminal, SensitivityTerminal,
 };
 use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use nalgebra::DMatrix;
@@ -305,7 +305,8 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
 
 /// The figures of issue #13: worst residual over ω_n ∈ {0.9, 0.95, 1, 1.05, 1.1}·ω_n
 /// (% of the aOCP's on the nominal beam at the shortest t_f) of the nominal
-/// OCP, the robust OCP (hard, penalty) and the ZVD-shaped aOCP. Slow: run with
+/// OCP, the robust OCP (scenarios and sensitivity, hard and penalty) and the
+/// ZVD-shaped aOCP. Slow: run with
 /// `cargo test --release --test robust -- --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -323,11 +324,23 @@ fn measure_robustness_table() {
         };
         let pen = |weight| ScenarioTerminal::Penalty { weight };
         let res = |weight| ScenarioTerminal::ResidualPenalty { weight };
+        let sens = |terminal| {
+            RobustSettings::band(0.1).with_method(RobustMethod::Sensitivity { terminal })
+        };
         vec![
             ("hard K=3".to_string(), m(3, ScenarioTerminal::Hard)),
             ("pen 1e8 K=3".into(), m(3, pen(1e8))),
             ("res 1e8 K=3".into(), m(3, res(1e8))),
             ("res 1e8 K=5".into(), m(5, res(1e8))),
+            ("sens hard".into(), sens(SensitivityTerminal::Hard)),
+            (
+                "sens 1e8".into(),
+                sens(SensitivityTerminal::Penalty { weight: 1e8 }),
+            ),
+            (
+                "sens 1e10".into(),
+                sens(SensitivityTerminal::Penalty { weight: 1e10 }),
+            ),
         ]
     };
     let factors = [0.9, 0.95, 1.0, 1.05, 1.1];
@@ -385,10 +398,11 @@ fn measure_robustness_table() {
                         .unwrap()
                         .is_within_limits();
                         row += &format!(
-                            " | {name} {}{} [{:.1} s]",
+                            " | {name} {}{} [{:.1} s, {} it]",
                             worst(&o),
                             if ok { "" } else { " LIMITS" },
-                            t0.elapsed().as_secs_f64()
+                            t0.elapsed().as_secs_f64(),
+                            o.stats.iterations
                         )
                     }
                     Ok(o) => row += &format!(" | {name} {:?}", o.stats.status),
