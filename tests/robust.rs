@@ -7,64 +7,20 @@ use beam_handling::evaluation::{
     ShapingSpace, insensitivity, plot_insensitivity, ratio_grid, shape_plan,
 };
 use beam_handling::execution::{Motion, Plant, SimulationOptions, execute};
-use beam_handling::kinematics::Chain;
-use beam_handling::model::{
-    BeamAcceleration, BeamParams, Dynamics, Pendulum, ScenarioSetup, SetupModel,
-};
+use beam_handling::model::{BeamAcceleration, Dynamics, ScenarioSetup, SetupModel};
 use beam_handling::ocp::{
-    OcpError, OcpSettings, Optimum, PANDA_BEAM_URDF, PaperTask, PlanModel, Planner, RobustMethod,
-    RobustSettings, ScenarioTerminal, SensitivityTerminal,
+    OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings,
+    ScenarioTerminal, SensitivityTerminal,
 };
 use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use nalgebra::DMatrix;
 
-const VARIANTS: [BeamAcceleration; 2] = [BeamAcceleration::Classical, BeamAcceleration::Spatial];
-
-fn chain() -> Chain {
-    Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "beam").unwrap()
-}
-
-fn pendulum(variant: BeamAcceleration) -> Pendulum {
-    Pendulum::new(BeamParams::estimated(), variant).unwrap()
-}
-
-/// Small deterministic generator (xorshift64*), uniform in [lo, hi).
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let r = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-        lo + (hi - lo) * (r as f64 / (1u64 << 53) as f64)
-    }
-}
-
-/// A random state and input of a model with `n` joints and `k` beams.
-fn random_point(rng: &mut Rng, n: usize, k: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x: Vec<f64> = (0..n).map(|_| rng.uniform(-2.0, 2.0)).collect();
-    x.extend((0..k).map(|_| rng.uniform(-0.3, 0.3)));
-    x.extend((0..n).map(|_| rng.uniform(-2.0, 2.0)));
-    x.extend((0..k).map(|_| rng.uniform(-3.0, 3.0)));
-    let u = (0..n).map(|_| rng.uniform(-15.0, 15.0)).collect();
-    (x, u)
-}
-
-/// (ẋ, ∂f/∂x, ∂f/∂u) of a model.
-fn jacobians<D: Dynamics>(
-    m: &D,
-    ws: &mut D::Workspace,
-    x: &[f64],
-    u: &[f64],
-) -> (Vec<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let (nx, nu) = (m.nx(), m.nu());
-    let mut f = vec![0.0; nx];
-    let mut a = DMatrix::from_element(nx, nx, f64::NAN);
-    let mut b = DMatrix::from_element(nx, nu, f64::NAN);
-    m.eval_with_jacobians(ws, x, u, &mut f, &mut a, &mut b);
-    (f, a, b)
-}
+#[path = "common/robust.rs"]
+mod robust;
+use robust::{
+    Rng, VARIANTS, assert_within_limits, chain, check_derivatives, invalid, jacobians, pendulum,
+    random_point, residual, worst_edge_residual,
+};
 
 #[test]
 fn one_nominal_copy_equals_the_setup_model_bit_for_bit() {
@@ -102,75 +58,13 @@ fn scenario_jacobians_and_hessian_match_central_differences() {
     let mut rng = Rng(5);
     for variant in VARIANTS {
         let m = ScenarioSetup::new(chain(), pendulum(variant), &[-0.1, 0.0, 0.1]).unwrap();
-        let (nx, nu) = (m.nx(), m.nu());
+        let nx = m.nx();
         assert_eq!(nx, 20);
         let mut ws = m.new_workspace();
-        let pattern = m.jacobian_pattern();
         for _ in 0..4 {
             let (x, u) = random_point(&mut rng, 7, 3);
-            let (f, a, b) = jacobians(&m, &mut ws, &x, &u);
-            let mut fe = vec![0.0; nx];
-            m.eval(&mut ws, &x, &u, &mut fe);
-            assert_eq!(f, fe, "eval and eval_with_jacobians disagree");
-            // Structural zeros outside the declared pattern.
-            let (mut ma, mut mb) = (a.clone(), b.clone());
-            pattern.dfdx.iter().for_each(|&(r, c)| ma[(r, c)] = 0.0);
-            pattern.dfdu.iter().for_each(|&(r, c)| mb[(r, c)] = 0.0);
-            assert!(ma.iter().chain(mb.iter()).all(|v| *v == 0.0));
-            // First derivatives.
-            let eps = 1e-6;
-            let shifted = |j: usize, s: f64| {
-                let (mut xs, mut us) = (x.clone(), u.clone());
-                if j < nx {
-                    xs[j] += s;
-                } else {
-                    us[j - nx] += s;
-                }
-                (xs, us)
-            };
-            let (mut fp, mut fm) = (vec![0.0; nx], vec![0.0; nx]);
-            for j in 0..nx + nu {
-                let (xp, up) = shifted(j, eps);
-                let (xm, um) = shifted(j, -eps);
-                m.eval(&mut ws, &xp, &up, &mut fp);
-                m.eval(&mut ws, &xm, &um, &mut fm);
-                for i in 0..nx {
-                    let fd = (fp[i] - fm[i]) / (2.0 * eps);
-                    let an = if j < nx { a[(i, j)] } else { b[(i, j - nx)] };
-                    assert!(
-                        (an - fd).abs() < 1e-6 * (1.0 + an.abs()),
-                        "∂f[{i}]/∂z[{j}]: analytic {an}, FD {fd}"
-                    );
-                }
-            }
-            // Second derivatives: ∇(wᵀ ∂f/∂z) by central differences of the Jacobians.
             let w: Vec<f64> = (0..nx).map(|_| rng.uniform(-2.0, 2.0)).collect();
-            let mut h = DMatrix::zeros(nx + nu, nx + nu);
-            assert!(m.hessian_contraction(&mut ws, &x, &u, &w, &mut h));
-            let grad = |ws: &mut _, xs: &[f64], us: &[f64]| -> Vec<f64> {
-                let (_, a, b) = jacobians(&m, ws, xs, us);
-                (0..nx + nu)
-                    .map(|c| {
-                        (0..nx)
-                            .map(|r| w[r] * if c < nx { a[(r, c)] } else { b[(r, c - nx)] })
-                            .sum()
-                    })
-                    .collect()
-            };
-            let eps = 1e-5;
-            for j in 0..nx + nu {
-                let (xp, up) = shifted(j, eps);
-                let (xm, um) = shifted(j, -eps);
-                let (gp, gm) = (grad(&mut ws, &xp, &up), grad(&mut ws, &xm, &um));
-                for i in 0..nx + nu {
-                    let fd = (gp[i] - gm[i]) / (2.0 * eps);
-                    assert!(
-                        (h[(i, j)] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-                        "∇²[{i}, {j}]: exact {}, FD {fd}",
-                        h[(i, j)]
-                    );
-                }
-            }
+            check_derivatives(&m, &mut ws, &x, &u, &w);
         }
     }
 }
@@ -181,14 +75,6 @@ fn scenario_model_rejects_bad_offsets() {
     assert!(ScenarioSetup::new(chain(), p, &[]).is_err());
     assert!(ScenarioSetup::new(chain(), p, &[0.0, -1.0]).is_err());
     assert!(ScenarioSetup::new(chain(), p, &[f64::NAN]).is_err());
-}
-
-fn invalid(robust: RobustSettings) -> String {
-    let settings = OcpSettings::default().with_robust(Some(robust));
-    match Planner::panda(settings) {
-        Err(Error::Ocp(OcpError::InvalidSettings(msg))) => msg,
-        other => panic!("expected InvalidSettings, got {:?}", other.map(|_| ())),
-    }
 }
 
 #[test]
@@ -219,22 +105,6 @@ fn robust_settings_are_validated() {
     ));
 }
 
-/// Residual V (rad·s) of an optimum on the beam with ω_n × `factor`.
-fn residual(planner: &Planner, optimum: &Optimum, factor: f64) -> f64 {
-    let mut beam = planner.settings().beam;
-    beam.omega_n *= factor;
-    let plant = Plant::Setup(planner.with_beam(beam).unwrap().setup_model().unwrap());
-    execute(
-        optimum,
-        &plant,
-        &planner.settings().limits,
-        &SimulationOptions::default(),
-    )
-    .unwrap()
-    .residual
-    .integral_abs
-}
-
 #[test]
 fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     let nominal = Planner::panda(OcpSettings::default()).unwrap();
@@ -250,12 +120,7 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     let rob = robust.plan(&task, PlanModel::Beam).unwrap();
     assert_eq!(rob.layout.beams, 3);
     assert_eq!(rob.states.ncols(), 20);
-    let worst = |o: &Optimum| {
-        [0.9, 1.1]
-            .iter()
-            .map(|&f| residual(&nominal, o, f))
-            .fold(0.0, f64::max)
-    };
+    let worst = |o: &Optimum| worst_edge_residual(&nominal, o);
     let (w_ocp, w_rob) = (worst(&ocp), worst(&rob));
     assert!(
         w_rob < 0.5 * w_ocp,
@@ -268,19 +133,7 @@ fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
         "robust plan on the nominal beam: {v_nominal} rad·s vs aOCP {reference}"
     );
     // Its 1 kHz execution respects every hardware limit.
-    let plant = Plant::Setup(nominal.setup_model().unwrap());
-    let exe = execute(
-        &rob,
-        &plant,
-        &nominal.settings().limits,
-        &SimulationOptions::default(),
-    )
-    .unwrap();
-    assert!(
-        exe.checked_trajectory().is_ok(),
-        "{:?}",
-        exe.limit_violation
-    );
+    assert_within_limits(&nominal, &rob);
     // The insensitivity curves say the same, and plot.
     let motions = [
         ("aOCP".to_string(), Motion::from_optimum(&aocp)),

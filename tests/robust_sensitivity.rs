@@ -4,78 +4,24 @@
 //! ω_n, ∂θ*/∂ω_n, the settings, and the robust plan of T1 on perturbed beams.
 
 use beam_handling::Error;
-use beam_handling::execution::{Plant, SimulationOptions, execute, simulate};
+use beam_handling::execution::{SimulationOptions, simulate};
 use beam_handling::kinematics::{Chain, FrameKinematics};
 use beam_handling::model::{
-    BeamAcceleration, BeamParams, Dynamics, Pendulum, PendulumHessian, PendulumPoint,
-    SensitivityParameter, SensitivitySetup, SetupModel, equilibrium_sensitivity,
+    BeamAcceleration, BeamParams, Dynamics, PendulumHessian, PendulumPoint, SensitivityParameter,
+    SensitivitySetup, SetupModel, equilibrium_sensitivity,
 };
 use beam_handling::ocp::{
-    OcpError, OcpSettings, Optimum, PANDA_BEAM_URDF, PaperTask, PlanModel, Planner, RobustMethod,
-    RobustSettings, ScenarioTerminal, SensitivityTerminal,
+    OcpError, OcpSettings, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings,
+    ScenarioTerminal, SensitivityTerminal,
 };
 use nalgebra::DMatrix;
 
-const VARIANTS: [BeamAcceleration; 2] = [BeamAcceleration::Classical, BeamAcceleration::Spatial];
-
-fn chain() -> Chain {
-    Chain::from_urdf_str(PANDA_BEAM_URDF, "panda_link0", "beam").unwrap()
-}
-
-fn pendulum(variant: BeamAcceleration) -> Pendulum {
-    Pendulum::new(BeamParams::estimated(), variant).unwrap()
-}
-
-/// Small deterministic generator (xorshift64*), uniform in [lo, hi).
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let r = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-        lo + (hi - lo) * (r as f64 / (1u64 << 53) as f64)
-    }
-    fn vec(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
-        (0..n).map(|_| self.uniform(lo, hi)).collect()
-    }
-}
-
-/// A random state [q, θ, S.., q̇, θ̇, Ṡ..] and input for `k` beam rows.
-fn random_point(rng: &mut Rng, n: usize, k: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut x = rng.vec(n, -2.0, 2.0);
-    x.extend(rng.vec(k, -0.3, 0.3));
-    x.extend(rng.vec(n, -2.0, 2.0));
-    x.extend(rng.vec(k, -3.0, 3.0));
-    (x, rng.vec(n, -15.0, 15.0))
-}
-
-/// (ẋ, ∂f/∂x, ∂f/∂u) of a model.
-fn jacobians<D: Dynamics>(
-    m: &D,
-    ws: &mut D::Workspace,
-    x: &[f64],
-    u: &[f64],
-) -> (Vec<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let (nx, nu) = (m.nx(), m.nu());
-    let mut f = vec![0.0; nx];
-    let mut a = DMatrix::from_element(nx, nx, f64::NAN);
-    let mut b = DMatrix::from_element(nx, nu, f64::NAN);
-    m.eval_with_jacobians(ws, x, u, &mut f, &mut a, &mut b);
-    (f, a, b)
-}
-
-/// (x, u) with entry `j` of z = (x, u) moved by `s`.
-fn shifted(x: &[f64], u: &[f64], j: usize, s: f64) -> (Vec<f64>, Vec<f64>) {
-    let (mut xs, mut us) = (x.to_vec(), u.to_vec());
-    if j < x.len() {
-        xs[j] += s;
-    } else {
-        us[j - x.len()] += s;
-    }
-    (xs, us)
-}
+#[path = "common/robust.rs"]
+mod robust;
+use robust::{
+    Rng, VARIANTS, assert_within_limits, chain, check_derivatives, invalid, pendulum, random_point,
+    residual, worst_edge_residual,
+};
 
 fn models(variant: BeamAcceleration) -> [SensitivitySetup; 2] {
     let m = SensitivitySetup::new(chain(), pendulum(variant)).unwrap();
@@ -119,65 +65,17 @@ fn sensitivity_jacobians_and_hessian_match_central_differences() {
     let mut rng = Rng(17);
     for variant in VARIANTS {
         for m in models(variant) {
-            let (nx, nu) = (m.nx(), m.nu());
             let k = m.layout().beams;
             let mut ws = m.new_workspace();
-            let pattern = m.jacobian_pattern();
             for _ in 0..3 {
                 let (x, u) = random_point(&mut rng, 7, k);
-                let (f, a, b) = jacobians(&m, &mut ws, &x, &u);
-                let mut fe = vec![0.0; nx];
-                m.eval(&mut ws, &x, &u, &mut fe);
-                assert_eq!(f, fe, "eval and eval_with_jacobians disagree");
-                let (mut ma, mut mb) = (a.clone(), b.clone());
-                pattern.dfdx.iter().for_each(|&(r, c)| ma[(r, c)] = 0.0);
-                pattern.dfdu.iter().for_each(|&(r, c)| mb[(r, c)] = 0.0);
-                assert!(ma.iter().chain(mb.iter()).all(|v| *v == 0.0));
-                let eps = 1e-6;
-                let (mut fp, mut fm) = (vec![0.0; nx], vec![0.0; nx]);
-                for j in 0..nx + nu {
-                    let (xp, up) = shifted(&x, &u, j, eps);
-                    let (xm, um) = shifted(&x, &u, j, -eps);
-                    m.eval(&mut ws, &xp, &up, &mut fp);
-                    m.eval(&mut ws, &xm, &um, &mut fm);
-                    for i in 0..nx {
-                        let fd = (fp[i] - fm[i]) / (2.0 * eps);
-                        let an = if j < nx { a[(i, j)] } else { b[(i, j - nx)] };
-                        assert!(
-                            (an - fd).abs() < 1e-6 * (1.0 + an.abs()),
-                            "∂f[{i}]/∂z[{j}]: analytic {an}, FD {fd}"
-                        );
-                    }
-                }
-                // ∇(wᵀ ∂f/∂z) by central differences of the Jacobians.
-                let w = rng.vec(nx, -2.0, 2.0);
-                let mut h = DMatrix::from_element(nx + nu, nx + nu, f64::NAN);
+                let w = rng.vec(m.nx(), -2.0, 2.0);
+                check_derivatives(&m, &mut ws, &x, &u, &w);
+                // The contraction is symmetric (the check reads one triangle's FD).
+                let nz = m.nx() + m.nu();
+                let mut h = DMatrix::from_element(nz, nz, f64::NAN);
                 assert!(m.hessian_contraction(&mut ws, &x, &u, &w, &mut h));
                 assert_eq!(h, h.transpose());
-                let grad = |ws: &mut _, xs: &[f64], us: &[f64]| -> Vec<f64> {
-                    let (_, a, b) = jacobians(&m, ws, xs, us);
-                    (0..nx + nu)
-                        .map(|c| {
-                            (0..nx)
-                                .map(|r| w[r] * if c < nx { a[(r, c)] } else { b[(r, c - nx)] })
-                                .sum()
-                        })
-                        .collect()
-                };
-                let eps = 1e-5;
-                for j in 0..nx + nu {
-                    let (xp, up) = shifted(&x, &u, j, eps);
-                    let (xm, um) = shifted(&x, &u, j, -eps);
-                    let (gp, gm) = (grad(&mut ws, &xp, &up), grad(&mut ws, &xm, &um));
-                    for i in 0..nx + nu {
-                        let fd = (gp[i] - gm[i]) / (2.0 * eps);
-                        assert!(
-                            (h[(i, j)] - fd).abs() < 1e-5 * (1.0 + fd.abs()),
-                            "∇²[{i}, {j}]: exact {}, FD {fd}",
-                            h[(i, j)]
-                        );
-                    }
-                }
             }
         }
     }
@@ -348,14 +246,6 @@ fn sensitivity_states_match_differences_of_simulations() {
     }
 }
 
-fn invalid(robust: RobustSettings) -> String {
-    let settings = OcpSettings::default().with_robust(Some(robust));
-    match Planner::panda(settings) {
-        Err(Error::Ocp(OcpError::InvalidSettings(msg))) => msg,
-        other => panic!("expected InvalidSettings, got {:?}", other.map(|_| ())),
-    }
-}
-
 #[test]
 fn sensitivity_settings_are_validated_and_routed() {
     for weight in [0.0, -1.0, f64::NAN, f64::INFINITY] {
@@ -397,22 +287,6 @@ fn sensitivity_settings_are_validated_and_routed() {
     assert!(plain.build_sensitivity(&task).is_err());
 }
 
-/// Residual V (rad·s) of an optimum on the beam with ω_n × `factor`.
-fn residual(planner: &Planner, optimum: &Optimum, factor: f64) -> f64 {
-    let mut beam = planner.settings().beam;
-    beam.omega_n *= factor;
-    let plant = Plant::Setup(planner.with_beam(beam).unwrap().setup_model().unwrap());
-    execute(
-        optimum,
-        &plant,
-        &planner.settings().limits,
-        &SimulationOptions::default(),
-    )
-    .unwrap()
-    .residual
-    .integral_abs
-}
-
 #[test]
 fn sensitivity_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     let nominal = Planner::panda(OcpSettings::default()).unwrap();
@@ -444,13 +318,10 @@ fn sensitivity_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     .unwrap();
     let last = rob.states.nrows() - 1;
     assert!((sim.states[(sim.motion_end, 8)] - rob.states[(last, 8)]).abs() < 1e-6);
-    let worst = |o: &Optimum| {
-        [0.9, 1.1]
-            .iter()
-            .map(|&f| residual(&nominal, o, f))
-            .fold(0.0, f64::max)
-    };
-    let (w_ocp, w_rob) = (worst(&ocp), worst(&rob));
+    let (w_ocp, w_rob) = (
+        worst_edge_residual(&nominal, &ocp),
+        worst_edge_residual(&nominal, &rob),
+    );
     assert!(
         w_rob < 0.5 * w_ocp,
         "sensitivity plan's worst edge residual {w_rob} rad·s vs nominal OCP's {w_ocp}"
@@ -464,16 +335,5 @@ fn sensitivity_plan_of_t1_is_insensitive_to_the_beam_frequency() {
         v_nominal <= 0.01 * reference,
         "sensitivity plan on the nominal beam: {v_nominal} rad·s vs aOCP {reference}"
     );
-    let exe = execute(
-        &rob,
-        &Plant::Setup(nominal.setup_model().unwrap()),
-        &nominal.settings().limits,
-        &SimulationOptions::default(),
-    )
-    .unwrap();
-    assert!(
-        exe.checked_trajectory().is_ok(),
-        "{:?}",
-        exe.limit_violation
-    );
+    assert_within_limits(&nominal, &rob);
 }

@@ -368,11 +368,7 @@ impl PendulumHessian {
         scale: f64,
         out: &mut DMatrix<f64>,
     ) -> Result<(), ModelError> {
-        self.check(p)?;
-        self.check_square(out)?;
-        self.prefix(p);
-        self.fill(&Forms::new(pendulum, p.rotation, p.theta), scale, out);
-        Ok(())
+        self.checked_fill(pendulum, p, false, scale, out)
     }
 
     /// `scale`·∇²(∂θ̈/∂θ) over z = (q, θ, q̇, θ̇, u) into `out` (nz×nz, full
@@ -386,10 +382,23 @@ impl PendulumHessian {
         scale: f64,
         out: &mut DMatrix<f64>,
     ) -> Result<(), ModelError> {
+        self.checked_fill(pendulum, p, true, scale, out)
+    }
+
+    /// The Hessian of θ̈ (or of ∂θ̈/∂θ if `derivative`) after checking the sizes.
+    fn checked_fill(
+        &mut self,
+        pendulum: &Pendulum,
+        p: &PendulumPoint,
+        derivative: bool,
+        scale: f64,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), ModelError> {
         self.check(p)?;
         self.check_square(out)?;
         self.prefix(p);
-        self.fill(&Forms::of(pendulum, p.rotation, p.theta, true), scale, out);
+        let forms = Forms::of(pendulum, p.rotation, p.theta, derivative);
+        self.fill(&forms, scale, out);
         Ok(())
     }
 
