@@ -385,16 +385,16 @@ fn robust_sensitivity_plan_from_the_command_line() {
     assert_eq!(m["status"], "Solve_Succeeded");
     let residual = m["residual_vibration"].as_f64().expect("a number");
     assert!(residual < 0.01 * 0.311, "nominal residual {residual} rad·s");
-    fails_with(
-        &[
-            "plan",
-            "--task",
-            "T1",
-            "--robust-method",
-            "sensitivity-hard",
-        ],
-        &["--robust"],
-    );
+    // A usage error of clap's (exit status 2), naming the missing flag.
+    let o = run(&[
+        "plan",
+        "--task",
+        "T1",
+        "--robust-method",
+        "sensitivity-hard",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--robust <DELTA>"), "{}", stderr(&o));
 }
 
 /// `plan --robust 0.1` (issue #13's command): a plan for ω_n ± 10 % that

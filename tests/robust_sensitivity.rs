@@ -336,4 +336,14 @@ fn sensitivity_plan_of_t1_is_insensitive_to_the_beam_frequency() {
         "sensitivity plan on the nominal beam: {v_nominal} rad·s vs aOCP {reference}"
     );
     assert_within_limits(&nominal, &rob);
+    // solution.csv names the sensitivity columns.
+    assert_eq!(rob.sensitivities, &[SensitivityParameter::OmegaN]);
+    let csv = std::env::temp_dir().join(format!("sensitivity_plan_{}.csv", std::process::id()));
+    rob.write_solution_csv(&csv).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::remove_file(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 18 + 7);
+    assert_eq!((header[8], header[9]), ("theta", "S_omega_n"));
+    assert_eq!((header[17], header[18]), ("dtheta", "dS_omega_n"));
 }

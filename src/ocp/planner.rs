@@ -97,6 +97,10 @@ pub struct Optimum {
     pub stats: SolveStats,
     /// Ipopt's raw solution (x in the NLP layout, multipliers): warm start.
     pub solution: Solution,
+    /// The parameters of the sensitivities S_p = ∂θ/∂p the states carry after
+    /// θ (as beam rows of [`Optimum::layout`]; empty unless planned with
+    /// [`RobustMethod::Sensitivity`]).
+    pub sensitivities: &'static [SensitivityParameter],
 }
 
 impl Optimum {
@@ -125,14 +129,25 @@ impl Optimum {
     }
 
     /// Write the solution at h: `t, q1..qn, [theta,] dq1..dqn, [dtheta,] u1..un`
+    /// (K scenario copies: `theta1..thetaK`; [`Optimum::sensitivities`]:
+    /// `S_omega_n` after `theta` and `dS_omega_n` after `dtheta`)
     /// (row k is node k; `u` of row k is held on [t_k, t_{k+1}); the last row's u is `nan`).
     pub fn write_solution_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), OcpError> {
         let path = path.as_ref();
         let (l, nx) = (self.layout, self.layout.nx());
         let mut header = vec!["t".to_string()];
         // One beam: `theta`, `dtheta`; K scenario copies: `theta1`..`thetaK`.
-        let beam_name = |base: &str, j: usize| match l.beams {
-            1 => base.to_string(),
+        // Sensitivity rows after θ: `S_omega_n`, `dS_omega_n`, … .
+        let copies = l.beams.saturating_sub(self.sensitivities.len());
+        let beam_name = |base: &str, j: usize| match (copies, j.checked_sub(copies)) {
+            (_, Some(p)) => {
+                let dot = if base == "theta" { "" } else { "d" };
+                match self.sensitivities[p] {
+                    SensitivityParameter::OmegaN => format!("{dot}S_omega_n"),
+                    SensitivityParameter::Zeta => format!("{dot}S_zeta"),
+                }
+            }
+            (1, None) => base.to_string(),
             _ => format!("{base}{}", j + 1),
         };
         header.extend((1..=l.n).map(|j| format!("q{j}")));
@@ -606,7 +621,9 @@ impl Planner {
                 ) =>
             {
                 let mut nlp = self.build_sensitivity(task)?;
-                self.solve_nlp(task, model, &mut nlp, start, None)
+                let mut optimum = self.solve_nlp(task, model, &mut nlp, start, None)?;
+                optimum.sensitivities = nlp.model().parameters();
+                Ok(optimum)
             }
             PlanModel::Beam if self.settings.robust.is_some() => {
                 let mut nlp = self.build_robust(task)?;
@@ -684,6 +701,7 @@ impl Planner {
                 },
             },
             solution,
+            sensitivities: &[],
         })
     }
 }
