@@ -23,6 +23,21 @@ use robust::{
     residual, worst_edge_residual,
 };
 
+// Counts allocations per thread so that tests running in parallel do not interfere.
+struct Counting;
+thread_local! { static ALLOCS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) }; }
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
 fn models(variant: BeamAcceleration) -> [SensitivitySetup; 2] {
     let m = SensitivitySetup::new(chain(), pendulum(variant)).unwrap();
     [m.clone(), m.with_zeta()]
@@ -79,6 +94,27 @@ fn sensitivity_jacobians_and_hessian_match_central_differences() {
             }
         }
     }
+}
+
+/// The solver callbacks' model evaluations allocate nothing once the
+/// workspace exists.
+#[test]
+fn sensitivity_model_allocates_nothing() {
+    let [_, m] = models(BeamAcceleration::Classical);
+    let (nx, nu) = (m.nx(), m.nu());
+    let mut ws = m.new_workspace();
+    let (x, u) = random_point(&mut Rng(31), 7, m.layout().beams);
+    let w = vec![1.0; nx];
+    let mut f = vec![0.0; nx];
+    let (mut a, mut b) = (DMatrix::zeros(nx, nx), DMatrix::zeros(nx, nu));
+    let mut h = DMatrix::zeros(nx + nu, nx + nu);
+    let before = ALLOCS.with(|c| c.get());
+    for _ in 0..10 {
+        m.eval(&mut ws, &x, &u, &mut f);
+        m.eval_with_jacobians(&mut ws, &x, &u, &mut f, &mut a, &mut b);
+        assert!(m.hessian_contraction(&mut ws, &x, &u, &w, &mut h));
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before, "an evaluation allocated");
 }
 
 /// Run `f` at the point z = (q, θ, q̇, θ̇, u) of the chain `c`.
