@@ -18,6 +18,8 @@ use nalgebra::DMatrix;
 
 #[path = "common/robust.rs"]
 mod robust;
+#[path = "common/scratch.rs"]
+mod scratch;
 use robust::{
     Rng, VARIANTS, assert_within_limits, chain, check_derivatives, invalid, pendulum, random_point,
     residual, worst_edge_residual,
@@ -374,10 +376,10 @@ fn sensitivity_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     assert_within_limits(&nominal, &rob);
     // solution.csv names the sensitivity columns.
     assert_eq!(rob.sensitivities, &[SensitivityParameter::OmegaN]);
-    let csv = std::env::temp_dir().join(format!("sensitivity_plan_{}.csv", std::process::id()));
+    let dir = scratch::scratch("sensitivity_plan");
+    let csv = dir.path().join("solution.csv");
     rob.write_solution_csv(&csv).unwrap();
     let text = std::fs::read_to_string(&csv).unwrap();
-    std::fs::remove_file(&csv).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     assert_eq!(header.len(), 1 + 18 + 7);
     assert_eq!((header[8], header[9]), ("theta", "S_omega_n"));
