@@ -7,6 +7,7 @@
 
 mod error;
 pub mod ipopt;
+pub mod riccati;
 
 pub use error::SolverError;
 

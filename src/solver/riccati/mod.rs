@@ -1,0 +1,81 @@
+//! A structure-exploiting backend: a stagewise primal-dual interior point
+//! whose Newton systems are solved by a Riccati recursion over the stages.
+//!
+//! # Problem ([`StagewiseProblem`])
+//! min Σ_{k=0}^{N} ℓ_k(x_k, u_k) s.t. x_0 = x̄_0, x_{k+1} = F_k(x_k, u_k),
+//! c_k(x_k, u_k) = 0, g_lo ≤ g_k(x_k, u_k) ≤ g_hi, z_lo ≤ z_k ≤ z_hi, with
+//! z_k = (x_k, u_k) and no control at k = N. Every term of stage k depends on
+//! z_k only.
+//!
+//! ## Couplings across stages: state augmentation
+//! A term coupling u_k and u_{k−1} (the OCP's jerk rows |u_k − u_{k−1}| ≤ h·j̄
+//! and its cost ρ‖u_k − u_{k−1}‖², see [`crate::ocp::OcpNlp`]) is made
+//! stagewise by carrying w_k = u_{k−1} in the state: x̃_k = (x_k, w_k),
+//! F̃_k(x̃_k, u_k) = (F_k(x_k, u_k), u_k). The rows become u_k − w_k with
+//! bounds ±h·j̄ and the cost ρ‖u_k − w_k‖² is a stage cost. Substituting
+//! w_k = u_{k−1} recovers the original problem, so the optimum is unchanged;
+//! w_0 is fixed at any value (it enters no term at k = 0).
+//!
+//! # Newton step (interior point, [`ipm`])
+//! Bounds and inequalities get barrier terms −μ Σ ln(distance to bound), with
+//! inequality slacks s_k: g_k − s_k = 0. Eliminating the bound multipliers
+//! (Σ = z/distance) and the slacks leaves, per stage, the equality-constrained
+//! QP of [`kkt`]:
+//!
+//! min Σ ½ dz_kᵀ H_k dz_k + h_kᵀ dz_k
+//! s.t. dx_0 = x̄_0 − x_0, dx_{k+1} = A_k dx_k + B_k du_k + b_k,
+//!      C_k dx_k + D_k du_k + e_k = 0,
+//!
+//! with H_k = ∇²_{z_k}L + Σ_z + G_kᵀ Σ_s G_k + δ_w I (δ_w the inertia
+//! correction), b_k = F_k − x_{k+1}, e_k = c_k, and h_k the barrier
+//! gradient plus G_kᵀ(Σ_s (g_k − s_k) + ∇_s barrier). The QP's multipliers
+//! are the new λ, μ directly.
+//!
+//! # Generalised Riccati recursion ([`kkt`])
+//! The cost-to-go V_{k+1}(x) = ½ xᵀP_{k+1}x + p_{k+1}ᵀx is defined on the
+//! affine set Γ_{k+1} x + γ_{k+1} = 0 (the constraints that later stages
+//! could not satisfy with their controls). At stage k, with x' = A x + B u + b:
+//!
+//! Ĥ = H_k + [A B]ᵀ P_{k+1} [A B], ĥ = h_k + [A B]ᵀ(P_{k+1} b + p_{k+1}),
+//! stacked constraints M_u u + M_x x + m = 0 with
+//! [M_u M_x m] = [D C e; Γ B, Γ A, Γ b + γ].
+//!
+//! Gaussian elimination with full pivoting over the u columns (E, a product of
+//! row swaps and eliminations) gives E[M_u M_x m] = [U M̃_x m̃; 0 Γ_k γ_k; 0 0 ·]:
+//! ρ rows that fix the pivot controls u_1 = −U_1⁻¹(U_2 u_2 + M̃_x x + m̃), the
+//! x-only rows (Γ_k, γ_k) passed on to stage k−1 after a second elimination
+//! over the x columns (which also drops dependent rows), and zero rows. With
+//! u = T v + K₀ x + k₀ (T spanning the null space of U), the reduced Hessian
+//! H_v = TᵀĤ_uu T must be positive definite (Cholesky); v = −H_v⁻¹(H_vx x + h_v)
+//! gives u = K x + k and V_k(x) = ½ xᵀP_k x + p_kᵀx with
+//! P_k = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K), p_k = ĥ_x + Ĥ_xu k + Kᵀ(Ĥ_uu k + ĥ_u).
+//!
+//! The KKT matrix has the inertia of a minimum (n primal positive, n_c
+//! negative eigenvalues) iff every H_v is positive definite and the
+//! constraints have full rank, which is how the recursion detects inertia
+//! (Fatrop's argument); the interior point then raises δ_w as Ipopt does.
+//!
+//! Forward: x_0 = x̄_0, u_k = K_k x_k + k_k, x_{k+1} = A x + B u + b. The
+//! multipliers ω = (μ_k, ν_{k+1}) of the stacked rows follow from
+//! ω = Eᵀ(ω̃_1, ν_k, 0) with ω̃_1 solving U_1ᵀω̃_1 = −(Ĥ_ux x + Ĥ_uu u + ĥ_u)
+//! (ν_0 = 0: x_0 is fixed); the costates then follow backwards from
+//! stationarity in x: λ_N = H_N x_N + h_N + C_Nᵀμ_N,
+//! λ_k = H_xx x_k + H_xu u_k + h_x + A_kᵀλ_{k+1} + C_kᵀμ_k (λ_0 belongs to
+//! x_0 = x̄_0). Iterative refinement re-solves with the KKT residual.
+
+mod problem;
+
+pub use problem::{
+    StageDerivatives, StageDims, StageMultipliers, StageValues, StagewiseProblem, validate,
+};
+
+use thiserror::Error;
+
+/// What can go wrong when setting up or running the Riccati backend.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum RiccatiError {
+    /// The problem's sizes or bounds are inconsistent.
+    #[error("invalid stagewise problem: {0}")]
+    InvalidProblem(String),
+}
