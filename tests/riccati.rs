@@ -86,7 +86,12 @@ impl StagewiseProblem for Cart {
             return true;
         }
         let a = z[3];
-        *out.cost += a * a + if k >= 1 { self.rho * (a - w) * (a - w) } else { 0.0 };
+        *out.cost += a * a
+            + if k >= 1 {
+                self.rho * (a - w) * (a - w)
+            } else {
+                0.0
+            };
         out.next[0] = p + self.h * v + 0.5 * self.h * self.h * a;
         out.next[1] = v + self.h * a;
         out.next[2] = a;
@@ -161,11 +166,256 @@ fn validate_rejects_fixed_bounds_terminal_controls_and_empty_horizons() {
     let mut cart = Cart::new(4);
     cart.fixed_bound = true;
     let e = validate(&cart).unwrap_err();
-    assert!(matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("equality row")), "{e}");
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("equality row")),
+        "{e}"
+    );
     let mut cart = Cart::new(4);
     cart.terminal_control = true;
     let e = validate(&cart).unwrap_err();
-    assert!(matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("terminal")), "{e}");
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("terminal")),
+        "{e}"
+    );
     let e = validate(&Cart::new(0)).unwrap_err();
-    assert!(matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("N = 0")), "{e}");
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("N = 0")),
+        "{e}"
+    );
+}
+
+// ---------------------------------------------------------------------------
+// KKT solve against a dense reference.
+
+use beam_handling::solver::riccati::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices};
+use nalgebra::DVector;
+
+/// A small deterministic generator (xorshift), uniform in [−1, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(r, c, |_, _| self.next())
+    }
+    fn vector(&mut self, n: usize) -> DVector<f64> {
+        DVector::from_fn(n, |_, _| self.next())
+    }
+    /// M Mᵀ + shift·I.
+    fn spd(&mut self, n: usize, shift: f64) -> DMatrix<f64> {
+        let m = self.matrix(n, n);
+        &m * m.transpose() + DMatrix::identity(n, n) * shift
+    }
+}
+
+struct RandomQp {
+    dims: Vec<StageDims>,
+    m: Vec<StageMatrices>,
+    v: KktVectors,
+}
+
+/// Stage sizes from (nx, nu, ne) triples (nu = 0 at the last).
+fn random_qp(rng: &mut Rng, sizes: &[(usize, usize, usize)]) -> RandomQp {
+    let dims: Vec<StageDims> = sizes
+        .iter()
+        .map(|&(nx, nu, ne)| StageDims { nx, nu, ng: 0, ne })
+        .collect();
+    let n = dims.len() - 1;
+    let m = (0..=n)
+        .map(|k| {
+            let nxn = if k < n { dims[k + 1].nx } else { 0 };
+            StageMatrices {
+                hess: rng.spd(dims[k].nz(), 0.1),
+                dynamics: rng.matrix(nxn, dims[k].nz()),
+                eq: rng.matrix(dims[k].ne, dims[k].nz()),
+            }
+        })
+        .collect();
+    let mut v = KktVectors::zeros(&dims);
+    v.x0 = rng.vector(dims[0].nx);
+    for s in &mut v.stages {
+        s.grad = rng.vector(s.grad.len());
+        s.dynamics = rng.vector(s.dynamics.len());
+        s.eq = rng.vector(s.eq.len());
+    }
+    RandomQp { dims, m, v }
+}
+
+/// The dense KKT matrix [H Jᵀ; J 0] and right-hand side −(h, c) over
+/// (z_0..z_N, λ_0..λ_N, μ_0..μ_N), with the rows of J: x̄_0 − x_0,
+/// [A B]z_k + b_k − x_{k+1}, [C D]z_k + e_k.
+fn dense_kkt(qp: &RandomQp) -> (DMatrix<f64>, DVector<f64>) {
+    let d = &qp.dims;
+    let n = d.len() - 1;
+    let zo: Vec<usize> = d
+        .iter()
+        .scan(0, |o, s| {
+            let r = *o;
+            *o += s.nz();
+            Some(r)
+        })
+        .collect();
+    let nzt: usize = d.iter().map(|s| s.nz()).sum();
+    let lo: Vec<usize> = d
+        .iter()
+        .scan(nzt, |o, s| {
+            let r = *o;
+            *o += s.nx;
+            Some(r)
+        })
+        .collect();
+    let nlt: usize = d.iter().map(|s| s.nx).sum();
+    let mo: Vec<usize> = d
+        .iter()
+        .scan(nzt + nlt, |o, s| {
+            let r = *o;
+            *o += s.ne;
+            Some(r)
+        })
+        .collect();
+    let dim = nzt + nlt + d.iter().map(|s| s.ne).sum::<usize>();
+    let mut k_mat = DMatrix::zeros(dim, dim);
+    let mut rhs = DVector::zeros(dim);
+    let put = |k_mat: &mut DMatrix<f64>, r: usize, c: usize, v: f64| {
+        k_mat[(r, c)] += v;
+        k_mat[(c, r)] += v;
+    };
+    for k in 0..=n {
+        let (m, v) = (&qp.m[k], &qp.v.stages[k]);
+        for i in 0..d[k].nz() {
+            for j in 0..d[k].nz() {
+                k_mat[(zo[k] + i, zo[k] + j)] = m.hess[(i, j)];
+            }
+            rhs[zo[k] + i] = -v.grad[i];
+        }
+        for r in 0..d[k].ne {
+            for c in 0..d[k].nz() {
+                put(&mut k_mat, mo[k] + r, zo[k] + c, m.eq[(r, c)]);
+            }
+            rhs[mo[k] + r] = -v.eq[r];
+        }
+        if k < n {
+            for r in 0..d[k + 1].nx {
+                for c in 0..d[k].nz() {
+                    put(&mut k_mat, lo[k + 1] + r, zo[k] + c, m.dynamics[(r, c)]);
+                }
+                put(&mut k_mat, lo[k + 1] + r, zo[k + 1] + r, -1.0);
+                rhs[lo[k + 1] + r] = -v.dynamics[r];
+            }
+        }
+    }
+    for r in 0..d[0].nx {
+        put(&mut k_mat, lo[0] + r, zo[0] + r, -1.0);
+        rhs[lo[0] + r] = -qp.v.x0[r];
+    }
+    (k_mat, rhs)
+}
+
+fn flatten(p: &KktPoint) -> DVector<f64> {
+    let all: Vec<f64> =
+        p.z.iter()
+            .chain(&p.lambda)
+            .chain(&p.mu)
+            .flat_map(|v| v.iter().copied())
+            .collect();
+    DVector::from_vec(all)
+}
+
+fn riccati_solution(qp: &RandomQp) -> (Result<(), KktFailure>, KktPoint, f64) {
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    let mut sol = KktPoint::zeros(&qp.dims);
+    let f = kkt.factor(&qp.m, 0.0);
+    let res = if f.is_ok() {
+        kkt.solve(&qp.m, &qp.v, &mut sol)
+    } else {
+        f64::NAN
+    };
+    (f, sol, res)
+}
+
+fn assert_matches_dense(qp: &RandomQp) {
+    let (f, sol, res) = riccati_solution(qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "refined residual {res:e}");
+    let (k_mat, rhs) = dense_kkt(qp);
+    let x = flatten(&sol);
+    let rel = (&k_mat * &x - &rhs).amax() / rhs.amax().max(1.0);
+    assert!(
+        rel <= 1e-9,
+        "dense residual of the Riccati solution {rel:e}"
+    );
+    let reference = k_mat.lu().solve(&rhs).expect("nonsingular KKT");
+    let err = (&x - &reference).amax() / reference.amax().max(1.0);
+    assert!(err <= 1e-8, "Riccati vs dense LU: {err:e}");
+}
+
+#[test]
+fn riccati_matches_a_dense_lu_on_random_stagewise_qps() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for case in 0..20 {
+        let n = 3 + case % 5;
+        let mut sizes: Vec<(usize, usize, usize)> = (0..=n)
+            .map(|k| {
+                let nx = 3 + (k + case) % 3;
+                let nu = if k == n { 0 } else { 2 + (k * 7 + case) % 3 };
+                (nx, nu, 0)
+            })
+            .collect();
+        // Initial-stage, mid-horizon and terminal equality rows.
+        sizes[0].2 = 1;
+        sizes[n / 2].2 = 2;
+        sizes[n].2 = (case % 4).min(sizes[n].0);
+        let qp = random_qp(&mut rng, &sizes);
+        assert_matches_dense(&qp);
+    }
+}
+
+#[test]
+fn riccati_accepts_curvature_that_is_negative_only_on_constrained_directions() {
+    let mut rng = Rng(42);
+    // x_N fully fixed by 3 terminal rows; H_N = −I is harmless there.
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 3)]);
+    qp.m[3].hess = -DMatrix::identity(3, 3);
+    qp.m[3].eq = DMatrix::identity(3, 3);
+    assert_matches_dense(&qp);
+}
+
+#[test]
+fn riccati_detects_wrong_inertia_and_regularisation_repairs_it() {
+    let mut rng = Rng(7);
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 1)]);
+    // Negative curvature in u_1, which no equality row fixes.
+    let (nx, nu) = (3, 2);
+    for i in 0..nu {
+        qp.m[1].hess[(nx + i, nx + i)] -= 50.0;
+    }
+    let (f, _, _) = riccati_solution(&qp);
+    assert_eq!(f, Err(KktFailure::WrongInertia { stage: 1 }));
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    kkt.factor(&qp.m, 100.0).unwrap();
+    let mut sol = KktPoint::zeros(&qp.dims);
+    assert!(kkt.solve(&qp.m, &qp.v, &mut sol) <= 1e-12);
+}
+
+#[test]
+fn riccati_drops_a_duplicated_terminal_row_and_reports_uncontrollable_rows() {
+    let mut rng = Rng(11);
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 2)]);
+    let row = qp.m[3].eq.row(0).clone_owned();
+    qp.m[3].eq.set_row(1, &row);
+    qp.v.stages[3].eq[1] = qp.v.stages[3].eq[0];
+    let (f, sol, res) = riccati_solution(&qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "residual {res:e}");
+    let x3 = &sol.z[3];
+    assert!((row.dot(&x3.transpose()) + qp.v.stages[3].eq[0]).abs() <= 1e-10);
+    // One interval, 2 controls, 3 terminal rows: one row reaches x_0.
+    let qp = random_qp(&mut rng, &[(3, 2, 0), (3, 0, 3)]);
+    let (f, _, _) = riccati_solution(&qp);
+    assert_eq!(f, Err(KktFailure::DependentConstraints { rows: 1 }));
 }
