@@ -8,8 +8,9 @@ use beam_handling::solver::riccati::{
 use nalgebra::DMatrix;
 
 /// A cart (p, v) driven by its acceleration a, with a jerk limit carried by
-/// state augmentation (w_k = a_{k−1}): min Σ a_k² + ρ(a_k − w_k)² to rest at
-/// p = target, with |a| ≤ a_max, |a_k − w_k| ≤ da and a terminal equality.
+/// state augmentation (w_k = a_{k−1}, w_0 = 0): min Σ a_k² + ρ(a_k − w_k)²
+/// (k ≥ 1) to rest at p = target, with |a| ≤ a_max, |a_k − w_k| ≤ da (k ≥ 0)
+/// and a terminal equality.
 #[derive(Debug, Clone)]
 struct Cart {
     n: usize,
@@ -20,6 +21,8 @@ struct Cart {
     rho: f64,
     /// Coefficient of a cubic cost term ε·p³ (makes the problem non-convex).
     cubic: f64,
+    /// Coefficient of a quadratic cost term γ·p² (γ < 0: unbounded).
+    quadratic: f64,
     /// A lower == upper bound on u at stage 1 (invalid on purpose).
     fixed_bound: bool,
     /// A control at the terminal stage (invalid on purpose).
@@ -36,6 +39,7 @@ impl Cart {
             da: 10.0,
             rho: 0.1,
             cubic: 0.0,
+            quadratic: 0.0,
             fixed_bound: false,
             terminal_control: false,
         }
@@ -51,7 +55,7 @@ impl StagewiseProblem for Cart {
         StageDims {
             nx: 3,
             nu: usize::from(!terminal || self.terminal_control),
-            ng: usize::from(!terminal && k >= 1),
+            ng: usize::from(!terminal),
             ne: if terminal { 2 } else { 0 },
         }
     }
@@ -79,7 +83,7 @@ impl StagewiseProblem for Cart {
     }
     fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
         let (p, v, w) = (z[0], z[1], z[2]);
-        *out.cost = self.cubic * p * p * p;
+        *out.cost = self.cubic * p * p * p + self.quadratic * p * p;
         if k == self.n {
             out.eq[0] = p - self.target;
             out.eq[1] = v;
@@ -95,14 +99,12 @@ impl StagewiseProblem for Cart {
         out.next[0] = p + self.h * v + 0.5 * self.h * self.h * a;
         out.next[1] = v + self.h * a;
         out.next[2] = a;
-        if k >= 1 {
-            out.ineq[0] = a - w;
-        }
+        out.ineq[0] = a - w;
         true
     }
     fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
         out.grad.fill(0.0);
-        out.grad[0] = 3.0 * self.cubic * z[0] * z[0];
+        out.grad[0] = 3.0 * self.cubic * z[0] * z[0] + 2.0 * self.quadratic * z[0];
         if k == self.n {
             out.eq.fill(0.0);
             out.eq[(0, 0)] = 1.0;
@@ -114,10 +116,10 @@ impl StagewiseProblem for Cart {
         if k >= 1 {
             out.grad[3] += 2.0 * self.rho * (a - w);
             out.grad[2] = -2.0 * self.rho * (a - w);
-            out.ineq.fill(0.0);
-            out.ineq[(0, 3)] = 1.0;
-            out.ineq[(0, 2)] = -1.0;
         }
+        out.ineq.fill(0.0);
+        out.ineq[(0, 3)] = 1.0;
+        out.ineq[(0, 2)] = -1.0;
         let d = &mut *out.dynamics;
         d.fill(0.0);
         d[(0, 0)] = 1.0;
@@ -136,7 +138,7 @@ impl StagewiseProblem for Cart {
         hess: &mut DMatrix<f64>,
     ) -> bool {
         hess.fill(0.0);
-        hess[(0, 0)] = m.objective * 6.0 * self.cubic * z[0];
+        hess[(0, 0)] = m.objective * (6.0 * self.cubic * z[0] + 2.0 * self.quadratic);
         if k < self.n {
             hess[(3, 3)] = m.objective * 2.0;
             if k >= 1 {
@@ -418,4 +420,338 @@ fn riccati_drops_a_duplicated_terminal_row_and_reports_uncontrollable_rows() {
     let qp = random_qp(&mut rng, &[(3, 2, 0), (3, 0, 3)]);
     let (f, _, _) = riccati_solution(&qp);
     assert_eq!(f, Err(KktFailure::DependentConstraints { rows: 1 }));
+}
+
+// ---------------------------------------------------------------------------
+// Interior point against Ipopt on the same stagewise problem.
+
+use beam_handling::solver::Nlp;
+use beam_handling::solver::ipopt::{IpoptOptions, IpoptSolver};
+use beam_handling::solver::riccati::{IpmOptions, IpmSolver, IpmStatus};
+
+/// Any stagewise problem as a flat NLP for Ipopt: variables z_0..z_N,
+/// constraint rows per stage [F_k − x_{k+1}; c_k; g_k], dense stage blocks.
+struct Flat<P: StagewiseProblem> {
+    p: P,
+    dims: Vec<StageDims>,
+    zo: Vec<usize>,
+    ro: Vec<usize>,
+}
+
+impl<P: StagewiseProblem> Flat<P> {
+    fn new(p: P) -> Self {
+        let dims = validate(&p).unwrap();
+        let n = dims.len() - 1;
+        let (mut zo, mut ro, mut z, mut r) = (vec![], vec![], 0, 0);
+        for k in 0..=n {
+            zo.push(z);
+            ro.push(r);
+            z += dims[k].nz();
+            r += if k < n { dims[k + 1].nx } else { 0 } + dims[k].ne + dims[k].ng;
+        }
+        zo.push(z);
+        ro.push(r);
+        Self { p, dims, zo, ro }
+    }
+    fn nxn(&self, k: usize) -> usize {
+        if k + 1 < self.dims.len() {
+            self.dims[k + 1].nx
+        } else {
+            0
+        }
+    }
+    fn stage(&self, x: &[f64], k: usize) -> Vec<f64> {
+        x[self.zo[k]..self.zo[k + 1]].to_vec()
+    }
+    fn values(&mut self, x: &[f64], k: usize) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let d = self.dims[k];
+        let (mut cost, mut next, mut g, mut c) = (
+            0.0,
+            vec![0.0; self.nxn(k)],
+            vec![0.0; d.ng],
+            vec![0.0; d.ne],
+        );
+        let z = self.stage(x, k);
+        let out = StageValues {
+            cost: &mut cost,
+            next: &mut next,
+            ineq: &mut g,
+            eq: &mut c,
+        };
+        assert!(self.p.evaluate(k, &z, out));
+        (cost, next, g, c)
+    }
+    fn jacobians(
+        &mut self,
+        x: &[f64],
+        k: usize,
+    ) -> (Vec<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let d = self.dims[k];
+        let mut grad = vec![0.0; d.nz()];
+        let mut a = DMatrix::zeros(self.nxn(k), d.nz());
+        let mut gi = DMatrix::zeros(d.ng, d.nz());
+        let mut ce = DMatrix::zeros(d.ne, d.nz());
+        let z = self.stage(x, k);
+        let out = StageDerivatives {
+            grad: &mut grad,
+            dynamics: &mut a,
+            ineq: &mut gi,
+            eq: &mut ce,
+        };
+        assert!(self.p.derivatives(k, &z, out));
+        (grad, a, gi, ce)
+    }
+}
+
+impl<P: StagewiseProblem> Nlp for Flat<P> {
+    fn num_variables(&self) -> usize {
+        *self.zo.last().unwrap()
+    }
+    fn num_constraints(&self) -> usize {
+        *self.ro.last().unwrap()
+    }
+    fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        for k in 0..self.dims.len() {
+            let r = self.zo[k]..self.zo[k + 1];
+            self.p.bounds(k, &mut lower[r.clone()], &mut upper[r]);
+        }
+        let nx = self.dims[0].nx;
+        self.p.initial_state(&mut lower[..nx]);
+        self.p.initial_state(&mut upper[..nx]);
+    }
+    fn constraint_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(0.0);
+        upper.fill(0.0);
+        for k in 0..self.dims.len() {
+            let o = self.ro[k] + self.nxn(k) + self.dims[k].ne;
+            let r = o..o + self.dims[k].ng;
+            self.p.ineq_bounds(k, &mut lower[r.clone()], &mut upper[r]);
+        }
+    }
+    fn initial_point(&self, x: &mut [f64]) {
+        for k in 0..self.dims.len() {
+            self.p.initial_guess(k, &mut x[self.zo[k]..self.zo[k + 1]]);
+        }
+        self.p.initial_state(&mut x[..self.dims[0].nx]);
+    }
+    fn objective(&mut self, x: &[f64], _: bool) -> Option<f64> {
+        Some((0..self.dims.len()).map(|k| self.values(x, k).0).sum())
+    }
+    fn gradient(&mut self, x: &[f64], _: bool, grad: &mut [f64]) -> bool {
+        for k in 0..self.dims.len() {
+            let g = self.jacobians(x, k).0;
+            grad[self.zo[k]..self.zo[k + 1]].copy_from_slice(&g);
+        }
+        true
+    }
+    fn constraints(&mut self, x: &[f64], _: bool, out: &mut [f64]) -> bool {
+        for k in 0..self.dims.len() {
+            let (_, next, g, c) = self.values(x, k);
+            let mut r = self.ro[k];
+            for i in 0..next.len() {
+                out[r] = next[i] - x[self.zo[k + 1] + i];
+                r += 1;
+            }
+            for v in c.iter().chain(&g) {
+                out[r] = *v;
+                r += 1;
+            }
+        }
+        true
+    }
+    fn jacobian_nnz(&self) -> usize {
+        (0..self.dims.len())
+            .map(|k| {
+                let d = self.dims[k];
+                (self.nxn(k) + d.ne + d.ng) * d.nz() + self.nxn(k)
+            })
+            .sum()
+    }
+    fn jacobian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        let mut e = 0;
+        for k in 0..self.dims.len() {
+            let d = self.dims[k];
+            for r in 0..self.nxn(k) + d.ne + d.ng {
+                for c in 0..d.nz() {
+                    (rows[e], cols[e]) = (self.ro[k] + r, self.zo[k] + c);
+                    e += 1;
+                }
+            }
+            for i in 0..self.nxn(k) {
+                (rows[e], cols[e]) = (self.ro[k] + i, self.zo[k + 1] + i);
+                e += 1;
+            }
+        }
+    }
+    fn jacobian_values(&mut self, x: &[f64], _: bool, values: &mut [f64]) -> bool {
+        let mut e = 0;
+        for k in 0..self.dims.len() {
+            let (_, a, gi, ce) = self.jacobians(x, k);
+            for m in [&a, &ce, &gi] {
+                for r in 0..m.nrows() {
+                    for c in 0..m.ncols() {
+                        values[e] = m[(r, c)];
+                        e += 1;
+                    }
+                }
+            }
+            for _ in 0..self.nxn(k) {
+                values[e] = -1.0;
+                e += 1;
+            }
+        }
+        true
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian_nnz(&self) -> usize {
+        self.dims.iter().map(|d| d.nz() * (d.nz() + 1) / 2).sum()
+    }
+    fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
+        let mut e = 0;
+        for k in 0..self.dims.len() {
+            for r in 0..self.dims[k].nz() {
+                for c in 0..=r {
+                    (rows[e], cols[e]) = (self.zo[k] + r, self.zo[k] + c);
+                    e += 1;
+                }
+            }
+        }
+    }
+    fn hessian_values(
+        &mut self,
+        x: &[f64],
+        _: bool,
+        obj_factor: f64,
+        lambda: &[f64],
+        _: bool,
+        values: &mut [f64],
+    ) -> bool {
+        let mut e = 0;
+        for k in 0..self.dims.len() {
+            let d = self.dims[k];
+            let (o, nxn) = (self.ro[k], self.nxn(k));
+            let m = StageMultipliers {
+                objective: obj_factor,
+                dynamics: &lambda[o..o + nxn],
+                eq: &lambda[o + nxn..o + nxn + d.ne],
+                ineq: &lambda[o + nxn + d.ne..o + nxn + d.ne + d.ng],
+            };
+            let mut h = DMatrix::zeros(d.nz(), d.nz());
+            let z = self.stage(x, k);
+            assert!(self.p.hessian(k, &z, m, &mut h));
+            for r in 0..d.nz() {
+                for c in 0..=r {
+                    values[e] = h[(r, c)];
+                    e += 1;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Solve with both backends; returns (Riccati solution, Ipopt's x, Ipopt's f).
+fn both(cart: Cart) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f64) {
+    let mut p = cart.clone();
+    // Both converged tighter than the default so that their optima agree to
+    // 1e-8 relative.
+    let tol = 1e-12;
+    let mut ipm = IpmSolver::new(
+        &p,
+        IpmOptions {
+            tol,
+            ..IpmOptions::default()
+        },
+    )
+    .unwrap();
+    let sol = ipm.solve(&mut p).unwrap();
+    let mut flat = Flat::new(cart);
+    // Ipopt relaxes every bound by 1e-8 relative unless told not to.
+    let mut options = IpoptOptions {
+        tol,
+        ..IpoptOptions::default()
+    };
+    options.set_num("bound_relax_factor", 0.0);
+    let reference = IpoptSolver::new(options)
+        .unwrap()
+        .solve(&mut flat)
+        .unwrap()
+        .require_success()
+        .unwrap();
+    (sol, reference.x, reference.objective)
+}
+
+fn assert_same_optimum(cart: Cart) -> beam_handling::solver::riccati::IpmSolution {
+    let (sol, x, f) = both(cart);
+    assert_eq!(sol.status, IpmStatus::Solved, "{sol:?}");
+    assert!(
+        (sol.objective - f).abs() <= 1e-8 * f.abs().max(1.0),
+        "f {} vs Ipopt {f}",
+        sol.objective
+    );
+    let flat: Vec<f64> = sol.z.iter().flat_map(|z| z.iter().copied()).collect();
+    let dz = flat
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dz <= 1e-6, "max |z − z_Ipopt| = {dz:e}");
+    sol
+}
+
+#[test]
+fn interior_point_reaches_ipopts_optimum_on_an_unconstrained_lq_problem() {
+    assert_same_optimum(Cart::new(20));
+}
+
+#[test]
+fn interior_point_reaches_ipopts_optimum_with_active_bounds_and_jerk_rows() {
+    let mut cart = Cart::new(20);
+    cart.target = 0.5;
+    cart.a_max = 0.70;
+    cart.da = 0.3;
+    let sol = assert_same_optimum(cart.clone());
+    // Both kinds of inequality are active at the optimum.
+    let a_peak = sol.z[..20].iter().map(|z| z[3].abs()).fold(0.0, f64::max);
+    let jerk_peak = sol.z[..20]
+        .iter()
+        .map(|z| (z[3] - z[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        a_peak > cart.a_max - 1e-6,
+        "peak acceleration {a_peak} (increment {jerk_peak})"
+    );
+    assert!(jerk_peak > cart.da - 1e-6, "peak increment {jerk_peak}");
+}
+
+#[test]
+fn interior_point_corrects_the_inertia_on_a_non_convex_problem() {
+    let mut cart = Cart::new(20);
+    cart.cubic = -20.0;
+    cart.a_max = 3.0;
+    let sol = assert_same_optimum(cart);
+    assert!(sol.regularised_iterations > 0, "{sol:?}");
+}
+
+#[test]
+fn interior_point_reports_an_infeasible_problem() {
+    let mut cart = Cart::new(20);
+    cart.a_max = 0.1;
+    let mut ipm = IpmSolver::new(&cart, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut cart).unwrap();
+    assert_eq!(sol.status, IpmStatus::Infeasible, "{sol:?}");
+    assert!(sol.constraint_violation > 0.1);
+}
+
+#[test]
+fn interior_point_reports_diverging_iterates_on_an_unbounded_problem() {
+    let mut cart = Cart::new(20);
+    cart.quadratic = -1000.0;
+    cart.a_max = f64::INFINITY;
+    cart.da = f64::INFINITY;
+    let mut ipm = IpmSolver::new(&cart, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut cart).unwrap();
+    assert_eq!(sol.status, IpmStatus::Diverging, "{sol:?}");
 }

@@ -1,0 +1,903 @@
+//! The stagewise primal-dual interior point (barrier method, ℓ1-merit
+//! backtracking line search), whose Newton steps come from [`RiccatiKkt`].
+//!
+//! Per iteration: evaluate first and second derivatives; measure the
+//! optimality error E_0 = max(‖∇L‖_∞/s_d, ‖c‖_∞, ‖Z·dist‖_∞/s_c) with Ipopt's
+//! scalings s_d, s_c (s_max = 100); update the barrier parameter
+//! monotonically (μ ← max(tol/10, min(κ_μ μ, μ^θ_μ)) while E_μ ≤ κ_ε μ); form
+//! the condensed QP of the [module docs](super) and factorise it, raising δ_w
+//! as Ipopt does until every reduced Hessian is positive definite; recover
+//! the slack and bound-multiplier steps; cut the primal and dual steps by
+//! fraction-to-boundary (τ = max(τ_min, 1 − μ)); backtrack on
+//! φ_μ(z, s) + ν‖c(z, s)‖_1 from the largest primal step with the Armijo rule,
+//! where ν ≥ (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)‖c‖_1) (Nocedal–Wright 18.36)
+//! guarantees descent.
+//!
+//! Termination: [`IpmStatus::Solved`] when E_0 ≤ tol and the unscaled
+//! constraint violation, dual infeasibility and complementarity meet their
+//! tolerances; [`IpmStatus::Acceptable`] after `acceptable_iter` consecutive
+//! iterates meeting the acceptable levels; [`IpmStatus::Infeasible`] when
+//! the penalty ν needed for descent exceeds `max_penalty` while the
+//! constraints are violated, or the line search fails while they are;
+//! [`IpmStatus::Diverging`] when |z| exceeds `diverging_iterates_tol`.
+
+// Index loops mirror the maths (stages, bounds, rows of several arrays).
+#![allow(clippy::needless_range_loop)]
+
+use std::fmt;
+
+use nalgebra::{DMatrix, DVector};
+
+use super::kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices};
+use super::problem::{StageDerivatives, StageDims, StageMultipliers, StageValues, validate};
+use super::{RiccatiError, StagewiseProblem};
+
+/// Options of [`IpmSolver`] (names and defaults follow Ipopt's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IpmOptions {
+    /// Desired scaled optimality error (Ipopt `tol`).
+    pub tol: f64,
+    /// Unscaled constraint violation at convergence (`constr_viol_tol`).
+    pub constr_viol_tol: f64,
+    /// Unscaled dual infeasibility at convergence (`dual_inf_tol`).
+    pub dual_inf_tol: f64,
+    /// Unscaled complementarity at convergence (`compl_inf_tol`).
+    pub compl_inf_tol: f64,
+    /// Acceptable scaled optimality error (`acceptable_tol`).
+    pub acceptable_tol: f64,
+    /// Acceptable unscaled constraint violation (`acceptable_constr_viol_tol`).
+    pub acceptable_constr_viol_tol: f64,
+    /// Consecutive acceptable iterates that end the solve (`acceptable_iter`).
+    pub acceptable_iter: usize,
+    /// Maximum iterations (`max_iter`).
+    pub max_iter: usize,
+    /// Initial barrier parameter (`mu_init`).
+    pub mu_init: f64,
+    /// Minimum fraction-to-boundary parameter (`tau_min`).
+    pub tau_min: f64,
+    /// Bound push κ_1 and fraction κ_2 of the starting point (`bound_push`,
+    /// `bound_frac`).
+    pub bound_push: f64,
+    /// See [`IpmOptions::bound_push`].
+    pub bound_frac: f64,
+    /// |z| beyond which the iterates are diverging (`diverging_iterates_tol`).
+    pub diverging_iterates_tol: f64,
+    /// ℓ1 penalty beyond which the problem is declared infeasible.
+    pub max_penalty: f64,
+}
+
+impl Default for IpmOptions {
+    fn default() -> Self {
+        Self {
+            tol: 1e-8,
+            constr_viol_tol: 1e-4,
+            dual_inf_tol: 1.0,
+            compl_inf_tol: 1e-4,
+            acceptable_tol: 1e-6,
+            acceptable_constr_viol_tol: 1e-2,
+            acceptable_iter: 15,
+            max_iter: 3000,
+            mu_init: 0.1,
+            tau_min: 0.99,
+            bound_push: 1e-2,
+            bound_frac: 1e-2,
+            diverging_iterates_tol: 1e20,
+            max_penalty: 1e12,
+        }
+    }
+}
+
+/// How a solve ended (the meaning of Ipopt's return status of the same name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IpmStatus {
+    /// The optimality error met `tol` (Ipopt `Solve_Succeeded`).
+    Solved,
+    /// `acceptable_iter` consecutive iterates met the acceptable levels
+    /// (`Solved_To_Acceptable_Level`).
+    Acceptable,
+    /// `max_iter` reached (`Maximum_Iterations_Exceeded`).
+    MaxIterations,
+    /// The constraints cannot be met (`Infeasible_Problem_Detected`).
+    Infeasible,
+    /// The iterates grew beyond `diverging_iterates_tol`, e.g. an unbounded
+    /// objective (`Diverging_Iterates`).
+    Diverging,
+    /// No acceptable step along the Newton direction on a feasible iterate
+    /// (`Search_Direction_Becomes_Too_Small`).
+    LineSearchFailed,
+    /// A callback failed or returned NaN/∞ at the current iterate
+    /// (`Invalid_Number_Detected`).
+    EvaluationFailed,
+    /// No regularisation δ_w ≤ 1e40 gave the inertia of a minimum
+    /// (`Error_In_Step_Computation`).
+    RegularisationFailed,
+    /// Equality rows reach the fixed x_0: dependent or uncontrollable
+    /// constraints (`Not_Enough_Degrees_Of_Freedom`).
+    DependentConstraints,
+}
+
+impl IpmStatus {
+    /// Solved or acceptable.
+    pub fn is_success(self) -> bool {
+        matches!(self, Self::Solved | Self::Acceptable)
+    }
+}
+
+impl fmt::Display for IpmStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self, f)
+    }
+}
+
+/// The last iterate of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IpmSolution {
+    /// How the solve ended.
+    pub status: IpmStatus,
+    /// Iterations performed.
+    pub iterations: usize,
+    /// Σ ℓ_k at the last iterate.
+    pub objective: f64,
+    /// Unscaled max constraint violation.
+    pub constraint_violation: f64,
+    /// Unscaled max dual infeasibility.
+    pub dual_infeasibility: f64,
+    /// Unscaled max complementarity.
+    pub complementarity: f64,
+    /// Final barrier parameter.
+    pub mu: f64,
+    /// Iterations whose KKT matrix needed a regularisation δ_w > 0 (wrong
+    /// inertia: negative curvature on the constraints' null space).
+    pub regularised_iterations: usize,
+    /// z_k = (x_k, u_k), k = 0..=N.
+    pub z: Vec<DVector<f64>>,
+    /// λ_k: λ_0 of x_0 = x̄_0, λ_{k+1} of F_k − x_{k+1} = 0.
+    pub lambda: Vec<DVector<f64>>,
+    /// μ_k of c_k = 0.
+    pub mu_eq: Vec<DVector<f64>>,
+    /// y_k of the inequality rows (positive when the upper bound is active).
+    pub y: Vec<DVector<f64>>,
+}
+
+/// Per-stage state of the interior point.
+#[derive(Debug, Clone)]
+struct Stage {
+    d: StageDims,
+    lo: DVector<f64>,
+    hi: DVector<f64>,
+    glo: DVector<f64>,
+    ghi: DVector<f64>,
+    z: DVector<f64>,
+    s: DVector<f64>,
+    zl: DVector<f64>,
+    zu: DVector<f64>,
+    sl: DVector<f64>,
+    su: DVector<f64>,
+    y: DVector<f64>,
+    mu: DVector<f64>,
+    lam: DVector<f64>,
+    cost: f64,
+    next: DVector<f64>,
+    g: DVector<f64>,
+    c: DVector<f64>,
+    zt: DVector<f64>,
+    st: DVector<f64>,
+    cost_t: f64,
+    next_t: DVector<f64>,
+    g_t: DVector<f64>,
+    c_t: DVector<f64>,
+    grad: DVector<f64>,
+    jg: DMatrix<f64>,
+    hess: DMatrix<f64>,
+    /// ∇φ_μ in z, Σ_s, ζ = ∇_s barrier, Σ_s(g − s) + ζ.
+    bgrad: DVector<f64>,
+    sig_s: DVector<f64>,
+    zeta: DVector<f64>,
+    ws: DVector<f64>,
+    dz: DVector<f64>,
+    ds: DVector<f64>,
+    dzl: DVector<f64>,
+    dzu: DVector<f64>,
+    dsl: DVector<f64>,
+    dsu: DVector<f64>,
+    ynew: DVector<f64>,
+    tmp: DVector<f64>,
+}
+
+fn finite(v: f64) -> bool {
+    v.is_finite()
+}
+
+/// A stagewise interior-point solver; all its memory is allocated by
+/// [`IpmSolver::new`] for one problem's sizes.
+#[derive(Debug, Clone)]
+pub struct IpmSolver {
+    options: IpmOptions,
+    dims: Vec<StageDims>,
+    st: Vec<Stage>,
+    qm: Vec<StageMatrices>,
+    qv: KktVectors,
+    sol: KktPoint,
+    kkt: RiccatiKkt,
+    regularised: usize,
+}
+
+impl IpmSolver {
+    /// Validate `problem` ([`validate`]) and allocate the workspace.
+    ///
+    /// # Errors
+    /// [`RiccatiError::InvalidProblem`] as [`validate`].
+    pub fn new(problem: &impl StagewiseProblem, options: IpmOptions) -> Result<Self, RiccatiError> {
+        let dims = validate(problem)?;
+        let n = dims.len() - 1;
+        let v = |len: usize| DVector::zeros(len);
+        let st = (0..=n)
+            .map(|k| {
+                let d = dims[k];
+                let nxn = if k < n { dims[k + 1].nx } else { 0 };
+                let (nz, ng, ne) = (d.nz(), d.ng, d.ne);
+                Stage {
+                    d,
+                    lo: v(nz),
+                    hi: v(nz),
+                    glo: v(ng),
+                    ghi: v(ng),
+                    z: v(nz),
+                    s: v(ng),
+                    zl: v(nz),
+                    zu: v(nz),
+                    sl: v(ng),
+                    su: v(ng),
+                    y: v(ng),
+                    mu: v(ne),
+                    lam: v(d.nx),
+                    cost: 0.0,
+                    next: v(nxn),
+                    g: v(ng),
+                    c: v(ne),
+                    zt: v(nz),
+                    st: v(ng),
+                    cost_t: 0.0,
+                    next_t: v(nxn),
+                    g_t: v(ng),
+                    c_t: v(ne),
+                    grad: v(nz),
+                    jg: DMatrix::zeros(ng, nz),
+                    hess: DMatrix::zeros(nz, nz),
+                    bgrad: v(nz),
+                    sig_s: v(ng),
+                    zeta: v(ng),
+                    ws: v(ng),
+                    dz: v(nz),
+                    ds: v(ng),
+                    dzl: v(nz),
+                    dzu: v(nz),
+                    dsl: v(ng),
+                    dsu: v(ng),
+                    ynew: v(ng),
+                    tmp: v(nz),
+                }
+            })
+            .collect();
+        let qm = (0..=n)
+            .map(|k| StageMatrices::zeros(&dims[k], if k < n { dims[k + 1].nx } else { 0 }))
+            .collect();
+        Ok(Self {
+            options,
+            qv: KktVectors::zeros(&dims),
+            sol: KktPoint::zeros(&dims),
+            kkt: RiccatiKkt::new(&dims),
+            regularised: 0,
+            dims,
+            st,
+            qm,
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &IpmOptions {
+        &self.options
+    }
+
+    /// Solve `problem` from its initial guess.
+    ///
+    /// # Errors
+    /// [`RiccatiError::InvalidProblem`] when the problem's sizes differ from
+    /// those [`IpmSolver::new`] was built for. A solve that stops without
+    /// converging is not an error: see [`IpmSolution::status`].
+    pub fn solve(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+    ) -> Result<IpmSolution, RiccatiError> {
+        let n = self.dims.len() - 1;
+        if problem.num_intervals() != n || (0..=n).any(|k| problem.dims(k) != self.dims[k]) {
+            return Err(RiccatiError::InvalidProblem(
+                "the problem's stage sizes differ from those the solver was built for; \
+                 build a new IpmSolver for it"
+                    .into(),
+            ));
+        }
+        let status = self.run(problem);
+        Ok(self.solution(status.0, status.1, status.2))
+    }
+
+    fn initialise(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+        let (k1, k2) = (self.options.bound_push, self.options.bound_frac);
+        let n = self.dims.len() - 1;
+        for k in 0..=n {
+            let s = &mut self.st[k];
+            problem.bounds(k, s.lo.as_mut_slice(), s.hi.as_mut_slice());
+            problem.ineq_bounds(k, s.glo.as_mut_slice(), s.ghi.as_mut_slice());
+            problem.initial_guess(k, s.z.as_mut_slice());
+            if k == 0 {
+                let nx = s.d.nx;
+                problem.initial_state(&mut s.z.as_mut_slice()[..nx]);
+                for i in 0..nx {
+                    s.lo[i] = f64::NEG_INFINITY;
+                    s.hi[i] = f64::INFINITY;
+                }
+            }
+            for i in 0..s.d.nz() {
+                s.z[i] = push(s.z[i], s.lo[i], s.hi[i], k1, k2);
+                s.zl[i] = if finite(s.lo[i]) { 1.0 } else { 0.0 };
+                s.zu[i] = if finite(s.hi[i]) { 1.0 } else { 0.0 };
+            }
+            s.y.fill(0.0);
+            s.mu.fill(0.0);
+            s.lam.fill(0.0);
+        }
+        if !self.evaluate(problem, false) {
+            return false;
+        }
+        for s in &mut self.st {
+            for i in 0..s.d.ng {
+                s.s[i] = push(s.g[i], s.glo[i], s.ghi[i], k1, k2);
+                s.sl[i] = if finite(s.glo[i]) { 1.0 } else { 0.0 };
+                s.su[i] = if finite(s.ghi[i]) { 1.0 } else { 0.0 };
+            }
+        }
+        true
+    }
+
+    /// Values of every stage at z (or at the trial point zt).
+    fn evaluate(&mut self, problem: &mut impl StagewiseProblem, trial: bool) -> bool {
+        for (k, s) in self.st.iter_mut().enumerate() {
+            let (z, cost, next, g, c) = if trial {
+                (&s.zt, &mut s.cost_t, &mut s.next_t, &mut s.g_t, &mut s.c_t)
+            } else {
+                (&s.z, &mut s.cost, &mut s.next, &mut s.g, &mut s.c)
+            };
+            let out = StageValues {
+                cost,
+                next: next.as_mut_slice(),
+                ineq: g.as_mut_slice(),
+                eq: c.as_mut_slice(),
+            };
+            if !problem.evaluate(k, z.as_slice(), out) {
+                return false;
+            }
+            if !cost.is_finite()
+                || next
+                    .iter()
+                    .chain(g.iter())
+                    .chain(c.iter())
+                    .any(|v| !v.is_finite())
+            {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// First derivatives and the Lagrangian's Hessian at the current point.
+    fn derivatives(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+        let n = self.dims.len() - 1;
+        for k in 0..=n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            let s = &mut head[k];
+            let q = &mut self.qm[k];
+            let out = StageDerivatives {
+                grad: s.grad.as_mut_slice(),
+                dynamics: &mut q.dynamics,
+                ineq: &mut s.jg,
+                eq: &mut q.eq,
+            };
+            if !problem.derivatives(k, s.z.as_slice(), out) {
+                return false;
+            }
+            let lam_next: &[f64] = tail.first().map_or(&[], |t| t.lam.as_slice());
+            let m = StageMultipliers {
+                objective: 1.0,
+                dynamics: lam_next,
+                ineq: s.y.as_slice(),
+                eq: s.mu.as_slice(),
+            };
+            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess) {
+                return false;
+            }
+            let bad = |v: &f64| !v.is_finite();
+            if s.grad.iter().any(bad)
+                || q.dynamics.iter().any(bad)
+                || q.eq.iter().any(bad)
+                || s.jg.iter().any(bad)
+                || s.hess.iter().any(bad)
+            {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// (unscaled dual infeasibility, constraint violation, complementarity,
+    /// complementarity − μ, s_d, s_c).
+    fn errors(&mut self, mu: f64) -> [f64; 6] {
+        let n = self.dims.len() - 1;
+        let (mut dual, mut primal, mut compl, mut compl_mu) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut sum_mult, mut sum_z, mut count, mut count_z) = (0.0, 0.0, 0usize, 0usize);
+        for k in 0..=n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            let s = &mut head[k];
+            let q = &self.qm[k];
+            let nx = s.d.nx;
+            s.tmp.copy_from(&s.grad);
+            s.tmp -= &s.zl;
+            s.tmp += &s.zu;
+            s.tmp.gemv_tr(1.0, &s.jg, &s.y, 1.0);
+            s.tmp.gemv_tr(1.0, &q.eq, &s.mu, 1.0);
+            if let Some(t) = tail.first() {
+                s.tmp.gemv_tr(1.0, &q.dynamics, &t.lam, 1.0);
+                for i in 0..t.d.nx {
+                    primal = primal.max((s.next[i] - t.z[i]).abs());
+                }
+            }
+            let first = if k == 0 { nx } else { 0 };
+            for i in 0..nx {
+                s.tmp[i] -= s.lam[i];
+            }
+            for i in first..s.d.nz() {
+                dual = dual.max(s.tmp[i].abs());
+            }
+            for i in 0..s.d.ng {
+                dual = dual.max((s.y[i] + s.sl[i] - s.su[i]).abs());
+                primal = primal.max((s.g[i] - s.s[i]).abs());
+            }
+            primal = primal.max(s.c.amax());
+            let mut comp = |m: f64, dist: f64| {
+                compl = compl.max((m * dist).abs());
+                compl_mu = compl_mu.max((m * dist - mu).abs());
+            };
+            for i in first..s.d.nz() {
+                if finite(s.lo[i]) {
+                    comp(s.zl[i], s.z[i] - s.lo[i]);
+                }
+                if finite(s.hi[i]) {
+                    comp(s.zu[i], s.hi[i] - s.z[i]);
+                }
+            }
+            for i in 0..s.d.ng {
+                if finite(s.glo[i]) {
+                    comp(s.sl[i], s.s[i] - s.glo[i]);
+                }
+                if finite(s.ghi[i]) {
+                    comp(s.su[i], s.ghi[i] - s.s[i]);
+                }
+            }
+            let bm = s.zl.lp_norm(1) + s.zu.lp_norm(1) + s.sl.lp_norm(1) + s.su.lp_norm(1);
+            sum_z += bm;
+            sum_mult += bm + s.y.lp_norm(1) + s.mu.lp_norm(1) + s.lam.lp_norm(1);
+            count += s.d.nz() + s.d.ng * 2 + s.d.ne + nx;
+            count_z += s.d.nz() + s.d.ng;
+        }
+        let s_max = 100.0;
+        let s_d = (sum_mult / count.max(1) as f64).max(s_max) / s_max;
+        let s_c = (sum_z / count_z.max(1) as f64).max(s_max) / s_max;
+        [dual, primal, compl, compl_mu, s_d, s_c]
+    }
+
+    /// φ_μ and ‖c‖_1 at the current (or trial) point.
+    fn merit(&self, mu: f64, trial: bool) -> (f64, f64) {
+        let n = self.dims.len() - 1;
+        let (mut phi, mut theta) = (0.0, 0.0);
+        for k in 0..=n {
+            let s = &self.st[k];
+            let (z, sl, cost, next, g, c) = if trial {
+                (&s.zt, &s.st, s.cost_t, &s.next_t, &s.g_t, &s.c_t)
+            } else {
+                (&s.z, &s.s, s.cost, &s.next, &s.g, &s.c)
+            };
+            phi += cost;
+            let first = if k == 0 { s.d.nx } else { 0 };
+            for i in first..s.d.nz() {
+                phi -= barrier(mu, z[i], s.lo[i], s.hi[i]);
+            }
+            for i in 0..s.d.ng {
+                phi -= barrier(mu, sl[i], s.glo[i], s.ghi[i]);
+                theta += (g[i] - sl[i]).abs();
+            }
+            theta += c.lp_norm(1);
+            if k < n {
+                let zn = if trial {
+                    &self.st[k + 1].zt
+                } else {
+                    &self.st[k + 1].z
+                };
+                for i in 0..next.len() {
+                    theta += (next[i] - zn[i]).abs();
+                }
+            }
+        }
+        (phi, theta)
+    }
+
+    /// The condensed QP at the current point for barrier parameter μ.
+    fn assemble(&mut self, mu: f64) {
+        let n = self.dims.len() - 1;
+        for k in 0..=n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            let s = &mut head[k];
+            let (q, v) = (&mut self.qm[k], &mut self.qv.stages[k]);
+            q.hess.copy_from(&s.hess);
+            s.bgrad.copy_from(&s.grad);
+            let first = if k == 0 { s.d.nx } else { 0 };
+            for i in first..s.d.nz() {
+                let mut sig = 0.0;
+                if finite(s.lo[i]) {
+                    let d = s.z[i] - s.lo[i];
+                    sig += s.zl[i] / d;
+                    s.bgrad[i] -= mu / d;
+                }
+                if finite(s.hi[i]) {
+                    let d = s.hi[i] - s.z[i];
+                    sig += s.zu[i] / d;
+                    s.bgrad[i] += mu / d;
+                }
+                q.hess[(i, i)] += sig;
+            }
+            for i in 0..s.d.ng {
+                let (mut sig, mut zeta) = (0.0, 0.0);
+                if finite(s.glo[i]) {
+                    let d = s.s[i] - s.glo[i];
+                    sig += s.sl[i] / d;
+                    zeta -= mu / d;
+                }
+                if finite(s.ghi[i]) {
+                    let d = s.ghi[i] - s.s[i];
+                    sig += s.su[i] / d;
+                    zeta += mu / d;
+                }
+                s.sig_s[i] = sig;
+                s.zeta[i] = zeta;
+                s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta;
+            }
+            // H += Gᵀ Σ_s G (row by row, no temporary matrix).
+            for r in 0..s.d.ng {
+                let sig = s.sig_s[r];
+                for a in 0..s.d.nz() {
+                    let ga = s.jg[(r, a)];
+                    if ga == 0.0 {
+                        continue;
+                    }
+                    for b in 0..s.d.nz() {
+                        q.hess[(a, b)] += sig * ga * s.jg[(r, b)];
+                    }
+                }
+            }
+            v.grad.copy_from(&s.bgrad);
+            v.grad.gemv_tr(1.0, &s.jg, &s.ws, 1.0);
+            v.eq.copy_from(&s.c);
+            if let Some(t) = tail.first() {
+                v.dynamics.copy_from(&s.next);
+                v.dynamics -= &t.z.rows(0, t.d.nx);
+            }
+        }
+        self.qv.x0.fill(0.0);
+    }
+
+    /// Factorise with inertia correction; `Err(status)` if impossible.
+    fn factor(&mut self, delta_last: &mut f64) -> Result<f64, IpmStatus> {
+        let mut delta = 0.0;
+        loop {
+            match self.kkt.factor(&self.qm, delta) {
+                Ok(()) => {
+                    if delta > 0.0 {
+                        *delta_last = delta;
+                    }
+                    return Ok(delta);
+                }
+                Err(KktFailure::WrongInertia { .. }) => {
+                    delta = if delta == 0.0 {
+                        if *delta_last == 0.0 {
+                            1e-4
+                        } else {
+                            (*delta_last / 3.0).max(1e-20)
+                        }
+                    } else if *delta_last == 0.0 {
+                        delta * 100.0
+                    } else {
+                        delta * 8.0
+                    };
+                    if delta > 1e40 {
+                        return Err(IpmStatus::RegularisationFailed);
+                    }
+                }
+                Err(KktFailure::DependentConstraints { .. }) => {
+                    return Err(IpmStatus::DependentConstraints);
+                }
+                Err(KktFailure::Shape { .. }) => return Err(IpmStatus::EvaluationFailed),
+            }
+        }
+    }
+
+    fn run(&mut self, problem: &mut impl StagewiseProblem) -> (IpmStatus, usize, f64) {
+        let o = self.options.clone();
+        let mut mu = o.mu_init;
+        self.regularised = 0;
+        if !self.initialise(problem) {
+            return (IpmStatus::EvaluationFailed, 0, mu);
+        }
+        let n = self.dims.len() - 1;
+        let (mut nu_pen, mut delta_last, mut acceptable) = (1e-6f64, 0.0, 0usize);
+        for iter in 0..=o.max_iter {
+            if !self.derivatives(problem) {
+                return (IpmStatus::EvaluationFailed, iter, mu);
+            }
+            let [dual, primal, compl, _, s_d, s_c] = self.errors(0.0);
+            let e0 = (dual / s_d).max(primal).max(compl / s_c);
+            if e0 <= o.tol
+                && primal <= o.constr_viol_tol
+                && dual <= o.dual_inf_tol
+                && compl <= o.compl_inf_tol
+            {
+                return (IpmStatus::Solved, iter, mu);
+            }
+            if e0 <= o.acceptable_tol && primal <= o.acceptable_constr_viol_tol {
+                acceptable += 1;
+                if acceptable >= o.acceptable_iter {
+                    return (IpmStatus::Acceptable, iter, mu);
+                }
+            } else {
+                acceptable = 0;
+            }
+            if iter == o.max_iter {
+                return (IpmStatus::MaxIterations, iter, mu);
+            }
+            // Monotone barrier update.
+            loop {
+                let [dual, primal, _, compl_mu, s_d, s_c] = self.errors(mu);
+                let e_mu = (dual / s_d).max(primal).max(compl_mu / s_c);
+                let floor = o.tol / 10.0;
+                if e_mu > 10.0 * mu || mu <= floor {
+                    break;
+                }
+                mu = (0.2 * mu).min(mu.powf(1.5)).max(floor);
+            }
+            self.assemble(mu);
+            match self.factor(&mut delta_last) {
+                Ok(delta) => self.regularised += usize::from(delta > 0.0),
+                Err(status) => return (status, iter, mu),
+            }
+            self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
+            let tau = o.tau_min.max(1.0 - mu);
+            let (alpha_max, alpha_dual, slope) = self.steps(mu, tau);
+            let (phi0, theta0) = self.merit(mu, false);
+            // Penalty for descent (Nocedal–Wright 18.36, ρ = 0.1).
+            if theta0 > 0.0 {
+                let curv = self.curvature().max(0.0);
+                let needed = (slope + 0.5 * curv) / (0.9 * theta0);
+                if needed > nu_pen {
+                    nu_pen = needed.max(2.0 * nu_pen);
+                }
+            }
+            if nu_pen > o.max_penalty && theta0 > o.constr_viol_tol {
+                return (IpmStatus::Infeasible, iter, mu);
+            }
+            let m0 = phi0 + nu_pen * theta0;
+            let dm = slope - nu_pen * theta0;
+            let mut alpha = alpha_max;
+            let mut accepted = false;
+            while alpha > 1e-16 {
+                self.trial(alpha);
+                if self.evaluate(problem, true) {
+                    let (phi, theta) = self.merit(mu, true);
+                    let m = phi + nu_pen * theta;
+                    // Armijo, with Ipopt's allowance for round-off in φ near
+                    // convergence (else the multipliers would creep).
+                    let roundoff = 10.0 * f64::EPSILON * m0.abs();
+                    if m.is_finite() && m <= m0 + 1e-4 * alpha * dm.min(0.0) + roundoff {
+                        accepted = true;
+                        break;
+                    }
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                let status = if theta0 > o.constr_viol_tol {
+                    IpmStatus::Infeasible
+                } else {
+                    IpmStatus::LineSearchFailed
+                };
+                return (status, iter, mu);
+            }
+            self.accept(alpha, alpha_dual, mu);
+            if self
+                .st
+                .iter()
+                .any(|s| s.z.amax() > o.diverging_iterates_tol)
+            {
+                return (IpmStatus::Diverging, iter + 1, mu);
+            }
+            let _ = n;
+        }
+        (IpmStatus::MaxIterations, o.max_iter, mu)
+    }
+
+    /// Recover ds and the bound-multiplier steps from the QP solution;
+    /// returns (largest primal step, largest dual step, ∇φ_μᵀd).
+    fn steps(&mut self, mu: f64, tau: f64) -> (f64, f64, f64) {
+        let (mut ap, mut ad, mut slope) = (1.0f64, 1.0f64, 0.0);
+        for (k, s) in self.st.iter_mut().enumerate() {
+            s.dz.copy_from(&self.sol.z[k]);
+            if k == 0 {
+                s.dz.rows_mut(0, s.d.nx).fill(0.0);
+            }
+            // ds = G dz + (g − s); y⁺ = Σ_s ds + ζ.
+            s.ds.copy_from(&s.g);
+            s.ds -= &s.s;
+            s.ds.gemv(1.0, &s.jg, &s.dz, 1.0);
+            for i in 0..s.d.ng {
+                s.ynew[i] = s.sig_s[i] * s.ds[i] + s.zeta[i];
+            }
+            slope += s.bgrad.dot(&s.dz) + s.zeta.dot(&s.ds);
+            let bounds = |v: &DVector<f64>,
+                          dv: &DVector<f64>,
+                          lo: &DVector<f64>,
+                          hi: &DVector<f64>,
+                          ml: &DVector<f64>,
+                          mh: &DVector<f64>,
+                          dml: &mut DVector<f64>,
+                          dmh: &mut DVector<f64>,
+                          ap: &mut f64,
+                          ad: &mut f64| {
+                for i in 0..v.len() {
+                    dml[i] = 0.0;
+                    dmh[i] = 0.0;
+                    if finite(lo[i]) {
+                        let d = v[i] - lo[i];
+                        dml[i] = mu / d - ml[i] - ml[i] / d * dv[i];
+                        if dv[i] < 0.0 {
+                            *ap = ap.min(-tau * d / dv[i]);
+                        }
+                        if dml[i] < 0.0 {
+                            *ad = ad.min(-tau * ml[i] / dml[i]);
+                        }
+                    }
+                    if finite(hi[i]) {
+                        let d = hi[i] - v[i];
+                        dmh[i] = mu / d - mh[i] + mh[i] / d * dv[i];
+                        if dv[i] > 0.0 {
+                            *ap = ap.min(tau * d / dv[i]);
+                        }
+                        if dmh[i] < 0.0 {
+                            *ad = ad.min(-tau * mh[i] / dmh[i]);
+                        }
+                    }
+                }
+            };
+            bounds(
+                &s.z, &s.dz, &s.lo, &s.hi, &s.zl, &s.zu, &mut s.dzl, &mut s.dzu, &mut ap, &mut ad,
+            );
+            bounds(
+                &s.s, &s.ds, &s.glo, &s.ghi, &s.sl, &s.su, &mut s.dsl, &mut s.dsu, &mut ap, &mut ad,
+            );
+        }
+        (ap, ad, slope)
+    }
+
+    /// dᵀH d over the QP's Hessian (without δ_w).
+    fn curvature(&mut self) -> f64 {
+        let mut c = 0.0;
+        for (k, s) in self.st.iter_mut().enumerate() {
+            s.tmp.gemv(1.0, &self.qm[k].hess, &s.dz, 0.0);
+            c += s.tmp.dot(&s.dz);
+        }
+        c
+    }
+
+    fn trial(&mut self, alpha: f64) {
+        for s in &mut self.st {
+            s.zt.copy_from(&s.z);
+            s.zt.axpy(alpha, &s.dz, 1.0);
+            s.st.copy_from(&s.s);
+            s.st.axpy(alpha, &s.ds, 1.0);
+        }
+    }
+
+    /// Take the trial point, move the multipliers, and keep each bound
+    /// multiplier within [μ/κ_Σ, κ_Σ μ]/distance (κ_Σ = 1e10), as Ipopt does.
+    fn accept(&mut self, alpha: f64, alpha_dual: f64, mu: f64) {
+        for (k, s) in self.st.iter_mut().enumerate() {
+            std::mem::swap(&mut s.z, &mut s.zt);
+            std::mem::swap(&mut s.s, &mut s.st);
+            std::mem::swap(&mut s.next, &mut s.next_t);
+            std::mem::swap(&mut s.g, &mut s.g_t);
+            std::mem::swap(&mut s.c, &mut s.c_t);
+            s.cost = s.cost_t;
+            let blend = |a: &mut DVector<f64>, b: &DVector<f64>| {
+                for i in 0..a.len() {
+                    a[i] += alpha * (b[i] - a[i]);
+                }
+            };
+            blend(&mut s.lam, &self.sol.lambda[k]);
+            blend(&mut s.mu, &self.sol.mu[k]);
+            blend(&mut s.y, &s.ynew);
+            s.zl.axpy(alpha_dual, &s.dzl, 1.0);
+            s.zu.axpy(alpha_dual, &s.dzu, 1.0);
+            s.sl.axpy(alpha_dual, &s.dsl, 1.0);
+            s.su.axpy(alpha_dual, &s.dsu, 1.0);
+            let clamp = |m: &mut f64, d: f64| {
+                *m = m.clamp(mu / (1e10 * d), 1e10 * mu / d);
+            };
+            for i in 0..s.d.nz() {
+                if finite(s.lo[i]) {
+                    clamp(&mut s.zl[i], s.z[i] - s.lo[i]);
+                }
+                if finite(s.hi[i]) {
+                    clamp(&mut s.zu[i], s.hi[i] - s.z[i]);
+                }
+            }
+            for i in 0..s.d.ng {
+                if finite(s.glo[i]) {
+                    clamp(&mut s.sl[i], s.s[i] - s.glo[i]);
+                }
+                if finite(s.ghi[i]) {
+                    clamp(&mut s.su[i], s.ghi[i] - s.s[i]);
+                }
+            }
+        }
+    }
+
+    fn solution(&mut self, status: IpmStatus, iterations: usize, mu: f64) -> IpmSolution {
+        let [dual, primal, compl, ..] = self.errors(0.0);
+        IpmSolution {
+            status,
+            iterations,
+            objective: self.st.iter().map(|s| s.cost).sum(),
+            constraint_violation: primal,
+            dual_infeasibility: dual,
+            complementarity: compl,
+            mu,
+            regularised_iterations: self.regularised,
+            z: self.st.iter().map(|s| s.z.clone()).collect(),
+            lambda: self.st.iter().map(|s| s.lam.clone()).collect(),
+            mu_eq: self.st.iter().map(|s| s.mu.clone()).collect(),
+            y: self.st.iter().map(|s| s.y.clone()).collect(),
+        }
+    }
+}
+
+/// −μ ln(distance) summed over the finite bounds of one component.
+fn barrier(mu: f64, v: f64, lo: f64, hi: f64) -> f64 {
+    let mut b = 0.0;
+    if finite(lo) {
+        b += mu * (v - lo).ln();
+    }
+    if finite(hi) {
+        b += mu * (hi - v).ln();
+    }
+    b
+}
+
+/// Ipopt's push of a starting value strictly inside [lo, hi].
+fn push(v: f64, lo: f64, hi: f64, k1: f64, k2: f64) -> f64 {
+    match (finite(lo), finite(hi)) {
+        (true, true) => {
+            let pl = (k1 * lo.abs().max(1.0)).min(k2 * (hi - lo));
+            let pu = (k1 * hi.abs().max(1.0)).min(k2 * (hi - lo));
+            v.clamp(lo + pl, hi - pu)
+        }
+        (true, false) => v.max(lo + k1 * lo.abs().max(1.0)),
+        (false, true) => v.min(hi - k1 * hi.abs().max(1.0)),
+        (false, false) => v,
+    }
+}
