@@ -755,3 +755,105 @@ fn interior_point_reports_diverging_iterates_on_an_unbounded_problem() {
     let sol = ipm.solve(&mut cart).unwrap();
     assert_eq!(sol.status, IpmStatus::Diverging, "{sol:?}");
 }
+
+// ---------------------------------------------------------------------------
+// Memory and threads.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts the allocations of the current thread (tests run on their own
+/// threads, so the counts do not mix).
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; only bumps a thread-local count.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn allocations_of_a_solve(cart: &mut Cart, max_iter: usize) -> (usize, usize) {
+    let options = IpmOptions {
+        max_iter,
+        ..IpmOptions::default()
+    };
+    let mut ipm = IpmSolver::new(cart, options).unwrap();
+    let before = ALLOCATIONS.with(Cell::get);
+    let sol = ipm.solve(cart).unwrap();
+    let after = ALLOCATIONS.with(Cell::get);
+    (after - before, sol.iterations)
+}
+
+#[test]
+fn interior_point_iterations_do_not_allocate() {
+    let mut cart = Cart::new(20);
+    cart.a_max = 0.7;
+    cart.target = 0.5;
+    cart.da = 0.3;
+    cart.cubic = -1.0;
+    let (few, it_few) = allocations_of_a_solve(&mut cart, 2);
+    let (many, it_many) = allocations_of_a_solve(&mut cart, 3000);
+    assert!(it_many > it_few + 5, "{it_few} vs {it_many} iterations");
+    // Only the returned solution allocates, whatever the iteration count.
+    assert_eq!(
+        few, many,
+        "allocations: {few} after {it_few} iterations, {many} after {it_many}"
+    );
+}
+
+#[test]
+fn interior_point_solves_run_in_parallel_with_identical_results() {
+    let mut carts: Vec<Cart> = (0..4)
+        .map(|i| {
+            let mut c = Cart::new(20 + 5 * i);
+            c.a_max = 0.7 + 0.1 * i as f64;
+            c.target = 0.5;
+            c.da = 0.3;
+            c
+        })
+        .collect();
+    let sequential: Vec<_> = carts
+        .iter_mut()
+        .map(|c| {
+            IpmSolver::new(c, IpmOptions::default())
+                .unwrap()
+                .solve(c)
+                .unwrap()
+        })
+        .collect();
+    let parallel: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = carts
+            .iter_mut()
+            .map(|c| {
+                s.spawn(move || {
+                    IpmSolver::new(c, IpmOptions::default())
+                        .unwrap()
+                        .solve(c)
+                        .unwrap()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (a, b) in sequential.iter().zip(&parallel) {
+        assert_eq!(a.status, IpmStatus::Solved);
+        assert_eq!(
+            a, b,
+            "a solve on another thread must give the same iterates"
+        );
+    }
+}
