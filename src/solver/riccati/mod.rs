@@ -63,10 +63,12 @@
 //! λ_k = H_xx x_k + H_xu u_k + h_x + A_kᵀλ_{k+1} + C_kᵀμ_k (λ_0 belongs to
 //! x_0 = x̄_0). Iterative refinement re-solves with the KKT residual.
 
+mod flat;
 pub mod ipm;
 pub mod kkt;
 mod problem;
 
+pub use flat::StagewiseNlp;
 pub use ipm::{IpmOptions, IpmSolution, IpmSolver, IpmStatus};
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
 
