@@ -633,3 +633,133 @@ fn interior_point_solves_run_in_parallel_with_identical_results() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------
+// The beam OCP in stagewise form.
+
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::solver::Nlp;
+use beam_handling::solver::ipopt::HessianApproximation;
+use beam_handling::solver::riccati::OcpStages;
+
+#[test]
+fn stagewise_t1_ocp_has_the_transcriptions_objective_and_optimum() {
+    let planner =
+        Planner::panda(OcpSettings::default().with_hessian(HessianApproximation::Exact)).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let mut nlp = planner.build_beam(&task).unwrap();
+    let mut stages = OcpStages::new(&planner, &task, &nlp).unwrap();
+    let dims = validate(&stages).unwrap();
+    // The objective and constraints of the two forms agree at the start.
+    let n = dims.len() - 1;
+    let mut z: Vec<DVector<f64>> = dims.iter().map(|d| DVector::zeros(d.nz())).collect();
+    for (k, zk) in z.iter_mut().enumerate() {
+        stages.initial_guess(k, zk.as_mut_slice());
+    }
+    stages.initial_state(&mut z[0].as_mut_slice()[..dims[0].nx]);
+    let mut cost_sum = 0.0;
+    for k in 0..=n {
+        let d = dims[k];
+        let nxn = if k < n { dims[k + 1].nx } else { 0 };
+        let (mut cost, mut next, mut g, mut c) =
+            (0.0, vec![0.0; nxn], vec![0.0; d.ng], vec![0.0; d.ne]);
+        let out = StageValues {
+            cost: &mut cost,
+            next: &mut next,
+            ineq: &mut g,
+            eq: &mut c,
+        };
+        assert!(stages.evaluate(k, z[k].as_slice(), out));
+        cost_sum += cost;
+    }
+    let mut x = vec![0.0; nlp.num_variables()];
+    nlp.initial_point(&mut x);
+    let f_nlp = nlp.objective(&x, true).unwrap();
+    assert!(
+        (cost_sum - f_nlp).abs() <= 1e-12 * f_nlp.abs(),
+        "{cost_sum} vs {f_nlp}"
+    );
+
+    let reference = planner
+        .solve_nlp(
+            &task,
+            PlanModel::Beam,
+            &mut nlp,
+            std::time::Instant::now(),
+            None,
+        )
+        .unwrap();
+    // Ipopt on the stagewise form (augmented states, equality rows for the
+    // fixed components) reaches the transcription's optimum.
+    let mut flat = StagewiseNlp::new(stages).unwrap();
+    let stagewise = IpoptSolver::new(planner.settings().ipopt.clone())
+        .unwrap()
+        .solve(&mut flat)
+        .unwrap()
+        .require_success()
+        .unwrap();
+    let f = reference.stats.objective;
+    assert!(
+        (stagewise.objective - f).abs() <= 1e-8 * f.abs(),
+        "{} vs {f}",
+        stagewise.objective
+    );
+    let z: Vec<DVector<f64>> = (0..=n)
+        .map(|k| {
+            let o = flat.offset(k);
+            DVector::from_column_slice(&stagewise.x[o..o + dims[k].nz()])
+        })
+        .collect();
+    let mut xs = vec![0.0; nlp.num_variables()];
+    flat.problem().to_nlp_variables(&z, &mut xs);
+    let dx = xs
+        .iter()
+        .zip(&reference.solution.x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dx <= 1e-6, "max |x − x_Ipopt| = {dx:e}");
+}
+
+#[test]
+fn riccati_matches_a_dense_lu_with_small_input_matrices_and_many_terminal_rows() {
+    let mut rng = Rng(5);
+    let n = 12;
+    let mut sizes: Vec<(usize, usize, usize)> = (0..=n)
+        .map(|k| (8, if k == n { 0 } else { 3 }, 0))
+        .collect();
+    sizes[0].2 = 3;
+    sizes[n - 1].2 = 3;
+    sizes[n].2 = 6;
+    let mut qp = random_qp(&mut rng, &sizes);
+    for k in 0..n {
+        let mut b = qp.m[k].dynamics.columns_mut(8, 3);
+        b *= 1e-4;
+        // A close to the identity, as a short integration step gives.
+        let a = DMatrix::identity(8, 8) + qp.m[k].dynamics.columns(0, 8) * 1e-2;
+        qp.m[k].dynamics.columns_mut(0, 8).copy_from(&a);
+        qp.m[k].eq.columns_mut(0, 8).fill(0.0);
+    }
+    // Meeting the terminal rows through small B takes large controls and
+    // multipliers, so the residual is measured against ‖K‖‖sol‖ (backward
+    // error) and against a dense LU's own.
+    let (f, sol, _) = riccati_solution(&qp);
+    f.unwrap();
+    let (k_mat, rhs) = dense_kkt(&qp);
+    let x = flatten(&sol);
+    let reference = k_mat.clone().lu().solve(&rhs).unwrap();
+    let backward =
+        |v: &DVector<f64>| (&k_mat * v - &rhs).amax() / (k_mat.amax() * v.amax() + rhs.amax());
+    assert!(
+        x.amax() > 1e6,
+        "the case is not badly scaled: |sol| = {:e}",
+        x.amax()
+    );
+    assert!(backward(&x) <= 1e-15, "backward error {:e}", backward(&x));
+    assert!(
+        backward(&x) <= backward(&reference),
+        "{:e} vs dense LU {:e}",
+        backward(&x),
+        backward(&reference)
+    );
+    assert!((&x - &reference).amax() <= 1e-5 * reference.amax());
+}

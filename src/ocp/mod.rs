@@ -34,8 +34,10 @@ mod settings;
 mod task;
 
 pub use error::OcpError;
+// The terminal pose curvature, shared with the stagewise OCP of the Riccati backend.
 pub use grid::TimeGrid;
 pub use guess::{JointGuess, cartesian_quintic_guess};
+pub(crate) use hessian::terminal_hessian;
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
 pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};

@@ -66,11 +66,13 @@
 mod flat;
 pub mod ipm;
 pub mod kkt;
+mod ocp;
 mod problem;
 
 pub use flat::StagewiseNlp;
 pub use ipm::{IpmOptions, IpmSolution, IpmSolver, IpmStatus};
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
+pub use ocp::OcpStages;
 
 pub use problem::{
     StageDerivatives, StageDims, StageMultipliers, StageValues, StagewiseProblem, validate,
