@@ -1,6 +1,12 @@
 //! A structure-exploiting backend: a stagewise primal-dual interior point
 //! whose Newton systems are solved by a Riccati recursion over the stages.
 //!
+//! [`StagewiseProblem`] describes a problem stage by stage; [`IpmSolver`]
+//! solves it ([`ipm`], over the KKT solve of [`kkt`]); [`StagewiseNlp`] hands
+//! the same description to the Ipopt backend; [`OcpStages`] is the beam OCP
+//! in this form. Every solver owns its workspace (no global state), so
+//! solves on different threads run in parallel.
+//!
 //! # Problem ([`StagewiseProblem`])
 //! min Σ_{k=0}^{N} ℓ_k(x_k, u_k) s.t. x_0 = x̄_0, x_{k+1} = F_k(x_k, u_k),
 //! c_k(x_k, u_k) = 0, g_lo ≤ g_k(x_k, u_k) ≤ g_hi, z_lo ≤ z_k ≤ z_hi, with
