@@ -643,7 +643,7 @@ use beam_handling::solver::ipopt::HessianApproximation;
 use beam_handling::solver::riccati::OcpStages;
 
 #[test]
-fn stagewise_t1_ocp_has_the_transcriptions_objective_and_optimum() {
+fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
     let planner =
         Planner::panda(OcpSettings::default().with_hessian(HessianApproximation::Exact)).unwrap();
     let task = PaperTask::T1.task(0.44);
@@ -718,6 +718,36 @@ fn stagewise_t1_ocp_has_the_transcriptions_objective_and_optimum() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(dx <= 1e-6, "max |x − x_Ipopt| = {dx:e}");
+
+    // The Riccati backend reaches the same optimum.
+    let mut stages = flat.into_problem();
+    let t = std::time::Instant::now();
+    let mut ipm = IpmSolver::new(&stages, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut stages).unwrap();
+    let t_riccati = t.elapsed().as_secs_f64();
+    eprintln!(
+        "T1: Ipopt (transcription) {} iterations, {:.4} s; Riccati {} iterations ({} regularised), \
+         {t_riccati:.4} s; f {:.12} vs {:.12}",
+        reference.stats.iterations,
+        reference.stats.timings.solve,
+        sol.iterations,
+        sol.regularised_iterations,
+        sol.objective,
+        f
+    );
+    assert_eq!(sol.status, IpmStatus::Solved);
+    assert!(
+        (sol.objective - f).abs() <= 1e-8 * f.abs(),
+        "{} vs Ipopt {f}",
+        sol.objective
+    );
+    stages.to_nlp_variables(&sol.z, &mut xs);
+    let dx = xs
+        .iter()
+        .zip(&reference.solution.x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dx <= 1e-6, "Riccati: max |x − x_Ipopt| = {dx:e}");
 }
 
 #[test]

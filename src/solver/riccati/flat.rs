@@ -82,6 +82,11 @@ impl<P: StagewiseProblem> StagewiseNlp<P> {
         &self.problem
     }
 
+    /// The wrapped problem, by value.
+    pub fn into_problem(self) -> P {
+        self.problem
+    }
+
     /// Offset of z_k in the flat variables.
     pub fn offset(&self, k: usize) -> usize {
         self.zo[k]

@@ -176,8 +176,10 @@ impl Elimination {
     /// Gaussian elimination with full pivoting of rows `first..rows` of w
     /// over `cols`, continuing the pivot sequence at `first`; returns the
     /// number of pivots. Entries below 1e-11 · (largest entry of the block)
-    /// count as zero.
-    fn eliminate(&mut self, first: usize, cols: std::ops::Range<usize>) -> usize {
+    /// count as zero, and so do entries below `rel` · (first pivot): over the
+    /// u columns such a pivot is deferred, its row passed back to stage k−1
+    /// (see the module docs).
+    fn eliminate(&mut self, first: usize, cols: std::ops::Range<usize>, rel: f64) -> usize {
         let rows = self.rows;
         let mut scale = 0.0f64;
         for i in first..rows {
@@ -185,7 +187,7 @@ impl Elimination {
                 scale = scale.max(self.w[(i, c)].abs());
             }
         }
-        let tol = 1e-11 * scale;
+        let mut tol = 1e-11 * scale;
         let mut j = first;
         while j < rows {
             let (mut best, mut bi, mut bc) = (0.0, j, cols.start);
@@ -202,6 +204,9 @@ impl Elimination {
             }
             if best <= tol || best == 0.0 {
                 break;
+            }
+            if j == first {
+                tol = tol.max(rel * best);
             }
             // L keeps each multiplier at the row it had at its own step, as
             // `apply_e` replays the swaps interleaved with the eliminations.
@@ -576,8 +581,8 @@ fn factor_stage(
     el.used.fill(false);
     el.rank_u = 0;
     el.rows_x = 0;
-    el.rank_u = el.eliminate(0, 0..nu);
-    el.rows_x = el.eliminate(el.rank_u, nu..nu + nx);
+    el.rank_u = el.eliminate(0, 0..nu, 1e-3);
+    el.rows_x = el.eliminate(el.rank_u, nu..nu + nx, 0.0);
     let mut f = 0;
     for c in 0..nu {
         if !el.used[c] {

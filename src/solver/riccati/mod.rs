@@ -56,6 +56,14 @@
 //! gives u = K x + k and V_k(x) = ½ xᵀP_k x + p_kᵀx with
 //! P_k = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K), p_k = ĥ_x + Ĥ_xu k + Kᵀ(Ĥ_uu k + ĥ_u).
 //!
+//! A u pivot below 10⁻³ × the stage's first pivot is deferred: its row goes
+//! back to stage k−1 with the x-only rows and its small u part is dropped.
+//! Eliminating it would give gains K₀ ~ 1/pivot and a P of huge norm
+//! (terminal rows met through the small B of a short step), whose round-off
+//! ruins the reduced Hessians of the earlier stages; the dropped part is
+//! recovered by the iterative refinement, which measures the residual of the
+//! exact system.
+//!
 //! The KKT matrix has the inertia of a minimum (n primal positive, n_c
 //! negative eigenvalues) iff every H_v is positive definite and the
 //! constraints have full rank, which is how the recursion detects inertia
