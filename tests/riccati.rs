@@ -1,0 +1,795 @@
+//! The Riccati backend: the stagewise problem description, the KKT solve
+//! against a dense reference, and the interior point on toy problems.
+
+use beam_handling::solver::riccati::{
+    RiccatiError, StageDerivatives, StageDims, StageMultipliers, StageValues, StagewiseProblem,
+    validate,
+};
+use nalgebra::DMatrix;
+
+/// A cart (p, v) driven by its acceleration a, with a jerk limit carried by
+/// state augmentation (w_k = a_{k−1}, w_0 = 0): min Σ a_k² + ρ(a_k − w_k)²
+/// (k ≥ 1) to rest at p = target, with |a| ≤ a_max, |a_k − w_k| ≤ da (k ≥ 0)
+/// and a terminal equality.
+#[derive(Debug, Clone)]
+struct Cart {
+    n: usize,
+    h: f64,
+    target: f64,
+    a_max: f64,
+    da: f64,
+    rho: f64,
+    /// Coefficient of a cubic cost term ε·p³ (makes the problem non-convex).
+    cubic: f64,
+    /// Coefficient of a quadratic cost term γ·p² (γ < 0: unbounded).
+    quadratic: f64,
+    /// A lower == upper bound on u at stage 1 (invalid on purpose).
+    fixed_bound: bool,
+    /// A control at the terminal stage (invalid on purpose).
+    terminal_control: bool,
+}
+
+impl Cart {
+    fn new(n: usize) -> Self {
+        Self {
+            n,
+            h: 0.1,
+            target: 1.0,
+            a_max: 10.0,
+            da: 10.0,
+            rho: 0.1,
+            cubic: 0.0,
+            quadratic: 0.0,
+            fixed_bound: false,
+            terminal_control: false,
+        }
+    }
+}
+
+impl StagewiseProblem for Cart {
+    fn num_intervals(&self) -> usize {
+        self.n
+    }
+    fn dims(&self, k: usize) -> StageDims {
+        let terminal = k == self.n;
+        StageDims {
+            nx: 3,
+            nu: usize::from(!terminal || self.terminal_control),
+            ng: usize::from(!terminal),
+            ne: if terminal { 2 } else { 0 },
+        }
+    }
+    fn initial_state(&self, x0: &mut [f64]) {
+        x0.fill(0.0);
+    }
+    fn initial_guess(&self, _k: usize, z: &mut [f64]) {
+        z.fill(0.0);
+    }
+    fn bounds(&self, k: usize, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
+        if k < self.n {
+            lower[3] = -self.a_max;
+            upper[3] = self.a_max;
+            if k == 1 && self.fixed_bound {
+                lower[3] = 0.0;
+                upper[3] = 0.0;
+            }
+        }
+    }
+    fn ineq_bounds(&self, _k: usize, lower: &mut [f64], upper: &mut [f64]) {
+        lower.fill(-self.da);
+        upper.fill(self.da);
+    }
+    fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
+        let (p, v, w) = (z[0], z[1], z[2]);
+        *out.cost = self.cubic * p * p * p + self.quadratic * p * p;
+        if k == self.n {
+            out.eq[0] = p - self.target;
+            out.eq[1] = v;
+            return true;
+        }
+        let a = z[3];
+        *out.cost += a * a
+            + if k >= 1 {
+                self.rho * (a - w) * (a - w)
+            } else {
+                0.0
+            };
+        out.next[0] = p + self.h * v + 0.5 * self.h * self.h * a;
+        out.next[1] = v + self.h * a;
+        out.next[2] = a;
+        out.ineq[0] = a - w;
+        true
+    }
+    fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
+        out.grad.fill(0.0);
+        out.grad[0] = 3.0 * self.cubic * z[0] * z[0] + 2.0 * self.quadratic * z[0];
+        if k == self.n {
+            out.eq.fill(0.0);
+            out.eq[(0, 0)] = 1.0;
+            out.eq[(1, 1)] = 1.0;
+            return true;
+        }
+        let (w, a) = (z[2], z[3]);
+        out.grad[3] = 2.0 * a;
+        if k >= 1 {
+            out.grad[3] += 2.0 * self.rho * (a - w);
+            out.grad[2] = -2.0 * self.rho * (a - w);
+        }
+        out.ineq.fill(0.0);
+        out.ineq[(0, 3)] = 1.0;
+        out.ineq[(0, 2)] = -1.0;
+        let d = &mut *out.dynamics;
+        d.fill(0.0);
+        d[(0, 0)] = 1.0;
+        d[(0, 1)] = self.h;
+        d[(0, 3)] = 0.5 * self.h * self.h;
+        d[(1, 1)] = 1.0;
+        d[(1, 3)] = self.h;
+        d[(2, 3)] = 1.0;
+        true
+    }
+    fn hessian(
+        &mut self,
+        k: usize,
+        z: &[f64],
+        m: StageMultipliers<'_>,
+        hess: &mut DMatrix<f64>,
+    ) -> bool {
+        hess.fill(0.0);
+        hess[(0, 0)] = m.objective * (6.0 * self.cubic * z[0] + 2.0 * self.quadratic);
+        if k < self.n {
+            hess[(3, 3)] = m.objective * 2.0;
+            if k >= 1 {
+                let r = 2.0 * m.objective * self.rho;
+                hess[(3, 3)] += r;
+                hess[(2, 2)] += r;
+                hess[(2, 3)] -= r;
+                hess[(3, 2)] -= r;
+            }
+        }
+        true
+    }
+}
+
+#[test]
+fn validate_accepts_a_well_formed_problem_and_returns_its_sizes() {
+    let dims = validate(&Cart::new(4)).unwrap();
+    assert_eq!(dims.len(), 5);
+    assert_eq!(dims[0].nz(), 4);
+    assert_eq!(dims[4].nu, 0);
+    assert_eq!(dims[4].ne, 2);
+    assert_eq!(dims[2].ng, 1);
+}
+
+#[test]
+fn validate_rejects_fixed_bounds_terminal_controls_and_empty_horizons() {
+    let mut cart = Cart::new(4);
+    cart.fixed_bound = true;
+    let e = validate(&cart).unwrap_err();
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("equality row")),
+        "{e}"
+    );
+    let mut cart = Cart::new(4);
+    cart.terminal_control = true;
+    let e = validate(&cart).unwrap_err();
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("terminal")),
+        "{e}"
+    );
+    let e = validate(&Cart::new(0)).unwrap_err();
+    assert!(
+        matches!(&e, RiccatiError::InvalidProblem(m) if m.contains("N = 0")),
+        "{e}"
+    );
+}
+
+// ---------------------------------------------------------------------------
+// KKT solve against a dense reference.
+
+use beam_handling::solver::riccati::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices};
+use nalgebra::DVector;
+
+/// A small deterministic generator (xorshift), uniform in [−1, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(r, c, |_, _| self.next())
+    }
+    fn vector(&mut self, n: usize) -> DVector<f64> {
+        DVector::from_fn(n, |_, _| self.next())
+    }
+    /// M Mᵀ + shift·I.
+    fn spd(&mut self, n: usize, shift: f64) -> DMatrix<f64> {
+        let m = self.matrix(n, n);
+        &m * m.transpose() + DMatrix::identity(n, n) * shift
+    }
+}
+
+struct RandomQp {
+    dims: Vec<StageDims>,
+    m: Vec<StageMatrices>,
+    v: KktVectors,
+}
+
+/// Stage sizes from (nx, nu, ne) triples (nu = 0 at the last).
+fn random_qp(rng: &mut Rng, sizes: &[(usize, usize, usize)]) -> RandomQp {
+    let dims: Vec<StageDims> = sizes
+        .iter()
+        .map(|&(nx, nu, ne)| StageDims { nx, nu, ng: 0, ne })
+        .collect();
+    let n = dims.len() - 1;
+    let m = (0..=n)
+        .map(|k| {
+            let nxn = if k < n { dims[k + 1].nx } else { 0 };
+            StageMatrices {
+                hess: rng.spd(dims[k].nz(), 0.1),
+                dynamics: rng.matrix(nxn, dims[k].nz()),
+                eq: rng.matrix(dims[k].ne, dims[k].nz()),
+            }
+        })
+        .collect();
+    let mut v = KktVectors::zeros(&dims);
+    v.x0 = rng.vector(dims[0].nx);
+    for s in &mut v.stages {
+        s.grad = rng.vector(s.grad.len());
+        s.dynamics = rng.vector(s.dynamics.len());
+        s.eq = rng.vector(s.eq.len());
+    }
+    RandomQp { dims, m, v }
+}
+
+/// The dense KKT matrix [H Jᵀ; J 0] and right-hand side −(h, c) over
+/// (z_0..z_N, λ_0..λ_N, μ_0..μ_N), with the rows of J: x̄_0 − x_0,
+/// [A B]z_k + b_k − x_{k+1}, [C D]z_k + e_k.
+fn dense_kkt(qp: &RandomQp) -> (DMatrix<f64>, DVector<f64>) {
+    let d = &qp.dims;
+    let n = d.len() - 1;
+    let zo: Vec<usize> = d
+        .iter()
+        .scan(0, |o, s| {
+            let r = *o;
+            *o += s.nz();
+            Some(r)
+        })
+        .collect();
+    let nzt: usize = d.iter().map(|s| s.nz()).sum();
+    let lo: Vec<usize> = d
+        .iter()
+        .scan(nzt, |o, s| {
+            let r = *o;
+            *o += s.nx;
+            Some(r)
+        })
+        .collect();
+    let nlt: usize = d.iter().map(|s| s.nx).sum();
+    let mo: Vec<usize> = d
+        .iter()
+        .scan(nzt + nlt, |o, s| {
+            let r = *o;
+            *o += s.ne;
+            Some(r)
+        })
+        .collect();
+    let dim = nzt + nlt + d.iter().map(|s| s.ne).sum::<usize>();
+    let mut k_mat = DMatrix::zeros(dim, dim);
+    let mut rhs = DVector::zeros(dim);
+    let put = |k_mat: &mut DMatrix<f64>, r: usize, c: usize, v: f64| {
+        k_mat[(r, c)] += v;
+        k_mat[(c, r)] += v;
+    };
+    for k in 0..=n {
+        let (m, v) = (&qp.m[k], &qp.v.stages[k]);
+        for i in 0..d[k].nz() {
+            for j in 0..d[k].nz() {
+                k_mat[(zo[k] + i, zo[k] + j)] = m.hess[(i, j)];
+            }
+            rhs[zo[k] + i] = -v.grad[i];
+        }
+        for r in 0..d[k].ne {
+            for c in 0..d[k].nz() {
+                put(&mut k_mat, mo[k] + r, zo[k] + c, m.eq[(r, c)]);
+            }
+            rhs[mo[k] + r] = -v.eq[r];
+        }
+        if k < n {
+            for r in 0..d[k + 1].nx {
+                for c in 0..d[k].nz() {
+                    put(&mut k_mat, lo[k + 1] + r, zo[k] + c, m.dynamics[(r, c)]);
+                }
+                put(&mut k_mat, lo[k + 1] + r, zo[k + 1] + r, -1.0);
+                rhs[lo[k + 1] + r] = -v.dynamics[r];
+            }
+        }
+    }
+    for r in 0..d[0].nx {
+        put(&mut k_mat, lo[0] + r, zo[0] + r, -1.0);
+        rhs[lo[0] + r] = -qp.v.x0[r];
+    }
+    (k_mat, rhs)
+}
+
+fn flatten(p: &KktPoint) -> DVector<f64> {
+    let all: Vec<f64> =
+        p.z.iter()
+            .chain(&p.lambda)
+            .chain(&p.mu)
+            .flat_map(|v| v.iter().copied())
+            .collect();
+    DVector::from_vec(all)
+}
+
+fn riccati_solution(qp: &RandomQp) -> (Result<(), KktFailure>, KktPoint, f64) {
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    let mut sol = KktPoint::zeros(&qp.dims);
+    let f = kkt.factor(&qp.m, 0.0);
+    let res = if f.is_ok() {
+        kkt.solve(&qp.m, &qp.v, &mut sol)
+    } else {
+        f64::NAN
+    };
+    (f, sol, res)
+}
+
+fn assert_matches_dense(qp: &RandomQp) {
+    let (f, sol, res) = riccati_solution(qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "refined residual {res:e}");
+    let (k_mat, rhs) = dense_kkt(qp);
+    let x = flatten(&sol);
+    let rel = (&k_mat * &x - &rhs).amax() / rhs.amax().max(1.0);
+    assert!(
+        rel <= 1e-9,
+        "dense residual of the Riccati solution {rel:e}"
+    );
+    let reference = k_mat.lu().solve(&rhs).expect("nonsingular KKT");
+    let err = (&x - &reference).amax() / reference.amax().max(1.0);
+    assert!(err <= 1e-8, "Riccati vs dense LU: {err:e}");
+}
+
+#[test]
+fn riccati_matches_a_dense_lu_on_random_stagewise_qps() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for case in 0..20 {
+        let n = 3 + case % 5;
+        let mut sizes: Vec<(usize, usize, usize)> = (0..=n)
+            .map(|k| {
+                let nx = 3 + (k + case) % 3;
+                let nu = if k == n { 0 } else { 2 + (k * 7 + case) % 3 };
+                (nx, nu, 0)
+            })
+            .collect();
+        // Initial-stage, mid-horizon and terminal equality rows.
+        sizes[0].2 = 1;
+        sizes[n / 2].2 = 2;
+        sizes[n].2 = (case % 4).min(sizes[n].0);
+        let qp = random_qp(&mut rng, &sizes);
+        assert_matches_dense(&qp);
+    }
+}
+
+#[test]
+fn riccati_accepts_curvature_that_is_negative_only_on_constrained_directions() {
+    let mut rng = Rng(42);
+    // x_N fully fixed by 3 terminal rows; H_N = −I is harmless there.
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 3)]);
+    qp.m[3].hess = -DMatrix::identity(3, 3);
+    qp.m[3].eq = DMatrix::identity(3, 3);
+    assert_matches_dense(&qp);
+}
+
+#[test]
+fn riccati_detects_wrong_inertia_and_regularisation_repairs_it() {
+    let mut rng = Rng(7);
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 1)]);
+    // Negative curvature in u_1, which no equality row fixes.
+    let (nx, nu) = (3, 2);
+    for i in 0..nu {
+        qp.m[1].hess[(nx + i, nx + i)] -= 50.0;
+    }
+    let (f, _, _) = riccati_solution(&qp);
+    assert_eq!(f, Err(KktFailure::WrongInertia { stage: 1 }));
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    kkt.factor(&qp.m, 100.0).unwrap();
+    let mut sol = KktPoint::zeros(&qp.dims);
+    assert!(kkt.solve(&qp.m, &qp.v, &mut sol) <= 1e-12);
+}
+
+#[test]
+fn riccati_drops_a_duplicated_terminal_row_and_reports_uncontrollable_rows() {
+    let mut rng = Rng(11);
+    let mut qp = random_qp(&mut rng, &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 2)]);
+    let row = qp.m[3].eq.row(0).clone_owned();
+    qp.m[3].eq.set_row(1, &row);
+    qp.v.stages[3].eq[1] = qp.v.stages[3].eq[0];
+    let (f, sol, res) = riccati_solution(&qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "residual {res:e}");
+    let x3 = &sol.z[3];
+    assert!((row.dot(&x3.transpose()) + qp.v.stages[3].eq[0]).abs() <= 1e-10);
+    // One interval, 2 controls, 3 terminal rows: one row reaches x_0.
+    let qp = random_qp(&mut rng, &[(3, 2, 0), (3, 0, 3)]);
+    let (f, _, _) = riccati_solution(&qp);
+    assert_eq!(f, Err(KktFailure::DependentConstraints { rows: 1 }));
+}
+
+// ---------------------------------------------------------------------------
+// Interior point against Ipopt on the same stagewise problem.
+
+use beam_handling::solver::ipopt::{IpoptOptions, IpoptSolver};
+use beam_handling::solver::riccati::{IpmOptions, IpmSolver, IpmStatus, StagewiseNlp};
+
+/// Solve with both backends; returns (Riccati solution, Ipopt's x, Ipopt's f).
+fn both(cart: Cart) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f64) {
+    let mut p = cart.clone();
+    // Both converged tighter than the default so that their optima agree to
+    // 1e-8 relative.
+    let tol = 1e-12;
+    let mut ipm = IpmSolver::new(
+        &p,
+        IpmOptions {
+            tol,
+            ..IpmOptions::default()
+        },
+    )
+    .unwrap();
+    let sol = ipm.solve(&mut p).unwrap();
+    let mut flat = StagewiseNlp::new(cart).unwrap();
+    // Ipopt relaxes every bound by 1e-8 relative unless told not to.
+    let mut options = IpoptOptions {
+        tol,
+        ..IpoptOptions::default()
+    };
+    options.set_num("bound_relax_factor", 0.0);
+    let reference = IpoptSolver::new(options)
+        .unwrap()
+        .solve(&mut flat)
+        .unwrap()
+        .require_success()
+        .unwrap();
+    (sol, reference.x, reference.objective)
+}
+
+fn assert_same_optimum(cart: Cart) -> beam_handling::solver::riccati::IpmSolution {
+    let (sol, x, f) = both(cart);
+    assert_eq!(sol.status, IpmStatus::Solved, "{sol:?}");
+    assert!(
+        (sol.objective - f).abs() <= 1e-8 * f.abs().max(1.0),
+        "f {} vs Ipopt {f}",
+        sol.objective
+    );
+    let flat: Vec<f64> = sol.z.iter().flat_map(|z| z.iter().copied()).collect();
+    let dz = flat
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dz <= 1e-6, "max |z − z_Ipopt| = {dz:e}");
+    sol
+}
+
+#[test]
+fn interior_point_reaches_ipopts_optimum_on_an_unconstrained_lq_problem() {
+    assert_same_optimum(Cart::new(20));
+}
+
+#[test]
+fn interior_point_reaches_ipopts_optimum_with_active_bounds_and_jerk_rows() {
+    let mut cart = Cart::new(20);
+    cart.target = 0.5;
+    cart.a_max = 0.70;
+    cart.da = 0.3;
+    let sol = assert_same_optimum(cart.clone());
+    // Both kinds of inequality are active at the optimum.
+    let a_peak = sol.z[..20].iter().map(|z| z[3].abs()).fold(0.0, f64::max);
+    let jerk_peak = sol.z[..20]
+        .iter()
+        .map(|z| (z[3] - z[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        a_peak > cart.a_max - 1e-6,
+        "peak acceleration {a_peak} (increment {jerk_peak})"
+    );
+    assert!(jerk_peak > cart.da - 1e-6, "peak increment {jerk_peak}");
+}
+
+#[test]
+fn interior_point_corrects_the_inertia_on_a_non_convex_problem() {
+    let mut cart = Cart::new(20);
+    cart.cubic = -20.0;
+    cart.a_max = 3.0;
+    let sol = assert_same_optimum(cart);
+    assert!(sol.regularised_iterations > 0, "{sol:?}");
+}
+
+#[test]
+fn interior_point_reports_an_infeasible_problem() {
+    let mut cart = Cart::new(20);
+    cart.a_max = 0.1;
+    let mut ipm = IpmSolver::new(&cart, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut cart).unwrap();
+    assert_eq!(sol.status, IpmStatus::Infeasible, "{sol:?}");
+    assert!(sol.constraint_violation > 0.1);
+}
+
+#[test]
+fn interior_point_reports_diverging_iterates_on_an_unbounded_problem() {
+    let mut cart = Cart::new(20);
+    cart.quadratic = -1000.0;
+    cart.a_max = f64::INFINITY;
+    cart.da = f64::INFINITY;
+    let mut ipm = IpmSolver::new(&cart, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut cart).unwrap();
+    assert_eq!(sol.status, IpmStatus::Diverging, "{sol:?}");
+}
+
+// ---------------------------------------------------------------------------
+// Memory and threads.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts the allocations of the current thread (tests run on their own
+/// threads, so the counts do not mix).
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; only bumps a thread-local count.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn allocations_of_a_solve(cart: &mut Cart, max_iter: usize) -> (usize, usize) {
+    let options = IpmOptions {
+        max_iter,
+        ..IpmOptions::default()
+    };
+    let mut ipm = IpmSolver::new(cart, options).unwrap();
+    let before = ALLOCATIONS.with(Cell::get);
+    let sol = ipm.solve(cart).unwrap();
+    let after = ALLOCATIONS.with(Cell::get);
+    (after - before, sol.iterations)
+}
+
+#[test]
+fn interior_point_iterations_do_not_allocate() {
+    let mut cart = Cart::new(20);
+    cart.a_max = 0.7;
+    cart.target = 0.5;
+    cart.da = 0.3;
+    cart.cubic = -1.0;
+    let (few, it_few) = allocations_of_a_solve(&mut cart, 2);
+    let (many, it_many) = allocations_of_a_solve(&mut cart, 3000);
+    assert!(it_many > it_few + 5, "{it_few} vs {it_many} iterations");
+    // Only the returned solution allocates, whatever the iteration count.
+    assert_eq!(
+        few, many,
+        "allocations: {few} after {it_few} iterations, {many} after {it_many}"
+    );
+}
+
+#[test]
+fn interior_point_solves_run_in_parallel_with_identical_results() {
+    let mut carts: Vec<Cart> = (0..4)
+        .map(|i| {
+            let mut c = Cart::new(20 + 5 * i);
+            c.a_max = 0.7 + 0.1 * i as f64;
+            c.target = 0.5;
+            c.da = 0.3;
+            c
+        })
+        .collect();
+    let sequential: Vec<_> = carts
+        .iter_mut()
+        .map(|c| {
+            IpmSolver::new(c, IpmOptions::default())
+                .unwrap()
+                .solve(c)
+                .unwrap()
+        })
+        .collect();
+    let parallel: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = carts
+            .iter_mut()
+            .map(|c| {
+                s.spawn(move || {
+                    IpmSolver::new(c, IpmOptions::default())
+                        .unwrap()
+                        .solve(c)
+                        .unwrap()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (a, b) in sequential.iter().zip(&parallel) {
+        assert_eq!(a.status, IpmStatus::Solved);
+        assert_eq!(
+            a, b,
+            "a solve on another thread must give the same iterates"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The beam OCP in stagewise form.
+
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::solver::Nlp;
+use beam_handling::solver::ipopt::HessianApproximation;
+use beam_handling::solver::riccati::OcpStages;
+
+#[test]
+fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
+    let planner =
+        Planner::panda(OcpSettings::default().with_hessian(HessianApproximation::Exact)).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let mut nlp = planner.build_beam(&task).unwrap();
+    let mut stages = OcpStages::new(&planner, &task, &nlp).unwrap();
+    let dims = validate(&stages).unwrap();
+    // The objective and constraints of the two forms agree at the start.
+    let n = dims.len() - 1;
+    let mut z: Vec<DVector<f64>> = dims.iter().map(|d| DVector::zeros(d.nz())).collect();
+    for (k, zk) in z.iter_mut().enumerate() {
+        stages.initial_guess(k, zk.as_mut_slice());
+    }
+    stages.initial_state(&mut z[0].as_mut_slice()[..dims[0].nx]);
+    let mut cost_sum = 0.0;
+    for k in 0..=n {
+        let d = dims[k];
+        let nxn = if k < n { dims[k + 1].nx } else { 0 };
+        let (mut cost, mut next, mut g, mut c) =
+            (0.0, vec![0.0; nxn], vec![0.0; d.ng], vec![0.0; d.ne]);
+        let out = StageValues {
+            cost: &mut cost,
+            next: &mut next,
+            ineq: &mut g,
+            eq: &mut c,
+        };
+        assert!(stages.evaluate(k, z[k].as_slice(), out));
+        cost_sum += cost;
+    }
+    let mut x = vec![0.0; nlp.num_variables()];
+    nlp.initial_point(&mut x);
+    let f_nlp = nlp.objective(&x, true).unwrap();
+    assert!(
+        (cost_sum - f_nlp).abs() <= 1e-12 * f_nlp.abs(),
+        "{cost_sum} vs {f_nlp}"
+    );
+
+    let reference = planner
+        .solve_nlp(
+            &task,
+            PlanModel::Beam,
+            &mut nlp,
+            std::time::Instant::now(),
+            None,
+        )
+        .unwrap();
+    // Ipopt on the stagewise form (augmented states, equality rows for the
+    // fixed components) reaches the transcription's optimum.
+    let mut flat = StagewiseNlp::new(stages).unwrap();
+    let stagewise = IpoptSolver::new(planner.settings().ipopt.clone())
+        .unwrap()
+        .solve(&mut flat)
+        .unwrap()
+        .require_success()
+        .unwrap();
+    let f = reference.stats.objective;
+    assert!(
+        (stagewise.objective - f).abs() <= 1e-8 * f.abs(),
+        "{} vs {f}",
+        stagewise.objective
+    );
+    let z: Vec<DVector<f64>> = (0..=n)
+        .map(|k| {
+            let o = flat.offset(k);
+            DVector::from_column_slice(&stagewise.x[o..o + dims[k].nz()])
+        })
+        .collect();
+    let mut xs = vec![0.0; nlp.num_variables()];
+    flat.problem().to_nlp_variables(&z, &mut xs);
+    let dx = xs
+        .iter()
+        .zip(&reference.solution.x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dx <= 1e-6, "max |x − x_Ipopt| = {dx:e}");
+
+    // The Riccati backend reaches the same optimum.
+    let mut stages = flat.into_problem();
+    let t = std::time::Instant::now();
+    let mut ipm = IpmSolver::new(&stages, IpmOptions::default()).unwrap();
+    let sol = ipm.solve(&mut stages).unwrap();
+    let t_riccati = t.elapsed().as_secs_f64();
+    eprintln!(
+        "T1: Ipopt (transcription) {} iterations, {:.4} s; Riccati {} iterations ({} regularised), \
+         {t_riccati:.4} s; f {:.12} vs {:.12}",
+        reference.stats.iterations,
+        reference.stats.timings.solve,
+        sol.iterations,
+        sol.regularised_iterations,
+        sol.objective,
+        f
+    );
+    assert_eq!(sol.status, IpmStatus::Solved);
+    assert!(
+        (sol.objective - f).abs() <= 1e-8 * f.abs(),
+        "{} vs Ipopt {f}",
+        sol.objective
+    );
+    stages.to_nlp_variables(&sol.z, &mut xs);
+    let dx = xs
+        .iter()
+        .zip(&reference.solution.x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(dx <= 1e-6, "Riccati: max |x − x_Ipopt| = {dx:e}");
+}
+
+#[test]
+fn riccati_matches_a_dense_lu_with_small_input_matrices_and_many_terminal_rows() {
+    let mut rng = Rng(5);
+    let n = 12;
+    let mut sizes: Vec<(usize, usize, usize)> = (0..=n)
+        .map(|k| (8, if k == n { 0 } else { 3 }, 0))
+        .collect();
+    sizes[0].2 = 3;
+    sizes[n - 1].2 = 3;
+    sizes[n].2 = 6;
+    let mut qp = random_qp(&mut rng, &sizes);
+    for k in 0..n {
+        let mut b = qp.m[k].dynamics.columns_mut(8, 3);
+        b *= 1e-4;
+        // A close to the identity, as a short integration step gives.
+        let a = DMatrix::identity(8, 8) + qp.m[k].dynamics.columns(0, 8) * 1e-2;
+        qp.m[k].dynamics.columns_mut(0, 8).copy_from(&a);
+        qp.m[k].eq.columns_mut(0, 8).fill(0.0);
+    }
+    // Meeting the terminal rows through small B takes large controls and
+    // multipliers, so the residual is measured against ‖K‖‖sol‖ (backward
+    // error) and against a dense LU's own.
+    let (f, sol, _) = riccati_solution(&qp);
+    f.unwrap();
+    let (k_mat, rhs) = dense_kkt(&qp);
+    let x = flatten(&sol);
+    let reference = k_mat.clone().lu().solve(&rhs).unwrap();
+    let backward =
+        |v: &DVector<f64>| (&k_mat * v - &rhs).amax() / (k_mat.amax() * v.amax() + rhs.amax());
+    assert!(
+        x.amax() > 1e6,
+        "the case is not badly scaled: |sol| = {:e}",
+        x.amax()
+    );
+    assert!(backward(&x) <= 1e-15, "backward error {:e}", backward(&x));
+    assert!(
+        backward(&x) <= backward(&reference),
+        "{:e} vs dense LU {:e}",
+        backward(&x),
+        backward(&reference)
+    );
+    assert!((&x - &reference).amax() <= 1e-5 * reference.amax());
+}
