@@ -28,6 +28,10 @@ pub(super) struct Context<'a, N: Nlp + ?Sized> {
     pub iterations: usize,
     /// First failure of user code; set once, ends the solve.
     pub error: Option<SolverError>,
+    /// When the wall-time budget runs out ([`super::IpoptOptions::max_wall_time`]).
+    pub deadline: Option<Instant>,
+    /// The intermediate callback stopped Ipopt because of `deadline`.
+    pub out_of_time: bool,
 }
 
 // `Bool` is `int` in Ipopt 3.11 and C `bool` in 3.14; `From<bool>` and
@@ -307,7 +311,7 @@ pub(super) unsafe extern "C" fn eval_h<N: Nlp + ?Sized>(
 }
 
 /// Always registered: counts iterations, stops Ipopt once user code has
-/// failed, and forwards to the user's callback.
+/// failed or the wall-time budget is spent, and forwards to the user's callback.
 pub(super) unsafe extern "C" fn intermediate<N: Nlp + ?Sized>(
     alg_mod: Index,
     iter_count: Index,
@@ -326,6 +330,12 @@ pub(super) unsafe extern "C" fn intermediate<N: Nlp + ?Sized>(
     let ctx = unsafe { context::<N>(user_data) };
     ctx.iterations = usize::try_from(iter_count).unwrap_or(0);
     if ctx.error.is_some() {
+        return to_bool(false);
+    }
+    // Checked before the user's callback, so that a slow callback cannot
+    // hide the budget; `Instant::now` does not allocate.
+    if ctx.deadline.is_some_and(|d| Instant::now() >= d) {
+        ctx.out_of_time = true;
         return to_bool(false);
     }
     let Some(callback) = ctx.callback.as_mut() else {

@@ -161,6 +161,15 @@ pub struct IpoptOptions {
     /// time of the whole *process* (all threads), so under parallel load it
     /// runs out faster than wall time; 3.11 has no `max_wall_time`.
     pub max_cpu_time: f64,
+    /// Wall-time budget of one solve, s (default `None`: no budget). The
+    /// adapter checks it itself, in the intermediate callback Ipopt calls once
+    /// per iteration (3.11 has no wall-clock limit), from the start of the
+    /// solve call (the wait for the process-wide lock included): once it is
+    /// spent the solve stops with
+    /// [`SolveStatus::MaximumWallTimeExceeded`](super::SolveStatus::MaximumWallTimeExceeded)
+    /// and the last iterate. A solve may overrun it by one iteration. Must be
+    /// finite and > 0.
+    pub max_wall_time: Option<f64>,
     /// Console verbosity `print_level` 0..=12 (default 0: silent). Output goes
     /// to the process's stdout.
     pub print_level: u8,
@@ -195,6 +204,7 @@ impl Default for IpoptOptions {
             acceptable_tol: 1e-6,
             max_iter: 3000,
             max_cpu_time: 1e6,
+            max_wall_time: None,
             print_level: 0,
             hessian: HessianApproximation::Exact,
             limited_memory_max_history: 6,
@@ -243,6 +253,7 @@ pub(super) const MANAGED: &[(&str, &str)] = &[
     ("acceptable_tol", "IpoptOptions::acceptable_tol"),
     ("max_iter", "IpoptOptions::max_iter"),
     ("max_cpu_time", "IpoptOptions::max_cpu_time"),
+    ("max_wall_time", "IpoptOptions::max_wall_time"),
     ("hessian_approximation", "IpoptOptions::hessian"),
     (
         "limited_memory_max_history",

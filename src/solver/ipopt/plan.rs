@@ -3,6 +3,7 @@
 
 use std::ffi::CString;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use super::ffi;
 use super::linear_solver::hsl_routines_available;
@@ -30,6 +31,8 @@ pub(super) struct OptionPlan {
     hessian_exact: Entry,
     hessian_limited_memory: Entry,
     log_file: Option<(CString, PathBuf, ffi::Int)>,
+    /// [`IpoptOptions::max_wall_time`], checked.
+    max_wall_time: Option<Duration>,
 }
 
 impl std::fmt::Debug for OptionPlan {
@@ -153,6 +156,15 @@ impl OptionPlan {
             }
         };
 
+        let max_wall_time = match o.max_wall_time {
+            None => None,
+            Some(s) => {
+                let s = positive("max_wall_time", s)?;
+                // A budget beyond Duration's range is no budget.
+                Duration::try_from_secs_f64(s).ok()
+            }
+        };
+
         Ok(OptionPlan {
             common,
             cold: vec![str_entry("warm_start_init_point", "no")],
@@ -160,7 +172,13 @@ impl OptionPlan {
             hessian_exact: str_entry("hessian_approximation", "exact"),
             hessian_limited_memory: str_entry("hessian_approximation", "limited-memory"),
             log_file,
+            max_wall_time,
         })
+    }
+
+    /// The wall-time budget of a solve ([`IpoptOptions::max_wall_time`]).
+    pub(super) fn max_wall_time(&self) -> Option<Duration> {
+        self.max_wall_time
     }
 
     fn passthrough(name: &str, value: &OptionValue) -> Result<Entry, SolverError> {

@@ -200,6 +200,10 @@ impl IpoptSolver {
         if HOLDS_LOCK.get() {
             return Err(SolverError::NestedSolve);
         }
+        let deadline = self
+            .plan
+            .max_wall_time()
+            .and_then(|budget| Instant::now().checked_add(budget));
         // Outside the lock: query and validate the NLP's static data.
         let want_exact = self.options.hessian == HessianApproximation::Exact;
         let problem = Problem::new(&*nlp, want_exact, start)?;
@@ -222,6 +226,8 @@ impl IpoptSolver {
             callback_time: Duration::ZERO,
             iterations: 0,
             error: None,
+            deadline,
+            out_of_time: false,
         };
 
         let waiting = Instant::now();
@@ -259,12 +265,17 @@ impl IpoptSolver {
             callback_time,
             iterations,
             error,
+            out_of_time,
             ..
         } = ctx;
         if let Some(e) = error {
             return Err(e);
         }
-        let status = SolveStatus::from_code(code);
+        let status = match SolveStatus::from_code(code) {
+            // Our intermediate callback's stop is the budget's, not the user's.
+            SolveStatus::UserRequestedStop if out_of_time => SolveStatus::MaximumWallTimeExceeded,
+            status => status,
+        };
         if status == SolveStatus::InvalidOption {
             return Err(SolverError::InconsistentOptions);
         }

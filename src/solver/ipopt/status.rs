@@ -31,7 +31,10 @@ pub enum SolveStatus {
     ErrorInStepComputation,
     /// `Maximum_CpuTime_Exceeded` (-4).
     MaximumCpuTimeExceeded,
-    /// `Maximum_WallTime_Exceeded` (-5, Ipopt 3.12 and later only).
+    /// `Maximum_WallTime_Exceeded` (-5): the wall-time budget
+    /// [`IpoptOptions::max_wall_time`](super::IpoptOptions::max_wall_time)
+    /// (checked by this adapter, whatever the Ipopt version) or Ipopt's own
+    /// `max_wall_time` (3.12 and later) ran out.
     MaximumWallTimeExceeded,
     /// `Not_Enough_Degrees_Of_Freedom` (-10).
     NotEnoughDegreesOfFreedom,
