@@ -38,7 +38,7 @@ pub use grid::TimeGrid;
 pub use guess::{JointGuess, cartesian_quintic_guess};
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
-pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};
+pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, StartSolve, Timings};
 pub use settings::{
     Bounds, Derating, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
     TerminalConstraints, Weights, default_ipopt_options, parse_hessian,

@@ -67,6 +67,22 @@ pub struct SolveStats {
     pub constraint_violation: f64,
     /// Timings.
     pub timings: Timings,
+    /// The aOCP solve that made the starting point
+    /// ([`InitialGuess::RigidOptimum`]; `None` for the other guesses). Its
+    /// iterations are included in `iterations` and its times in `timings`.
+    pub start: Option<StartSolve>,
+}
+
+/// The aOCP solve behind an [`InitialGuess::RigidOptimum`] start.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[non_exhaustive]
+pub struct StartSolve {
+    /// Ipopt's status of the aOCP (the start is its last iterate, converged or not).
+    pub status: SolveStatus,
+    /// Ipopt iterations of the aOCP.
+    pub iterations: usize,
+    /// Its timings (its build, its Ipopt call, its callbacks), s.
+    pub timings: Timings,
 }
 
 /// The result of a finished solve: the optimal (or last) states and controls
@@ -409,7 +425,7 @@ impl Planner {
             InitialGuess::JointQuintic => {
                 joint_quintic_guess(&task.q0, &q_final, intervals, grid.step())
             }
-            InitialGuess::CartesianQuintic => {
+            InitialGuess::CartesianQuintic | InitialGuess::RigidOptimum => {
                 cartesian_quintic_guess(&self.chain, &task.q0, &target, intervals, grid.step())?
             }
         };
@@ -503,17 +519,85 @@ impl Planner {
         match model {
             PlanModel::Beam if self.settings.robust.is_some() => {
                 let mut nlp = self.build_robust(task)?;
-                self.solve_nlp(task, model, &mut nlp, start, None)
+                self.solve_beam_nlp(task, &mut nlp, start)
             }
             PlanModel::Beam => {
                 let mut nlp = self.build_beam(task)?;
-                self.solve_nlp(task, model, &mut nlp, start, None)
+                self.solve_beam_nlp(task, &mut nlp, start)
             }
             PlanModel::RigidArm => {
                 let mut nlp = self.build_rigid(task)?;
                 self.solve_nlp(task, model, &mut nlp, start, None)
             }
         }
+    }
+
+    /// Solve a freshly built beam NLP (nominal or robust) from the start
+    /// [`OcpSettings::initial_guess`] asks for: with
+    /// [`InitialGuess::RigidOptimum`], the aOCP is solved first and the beam
+    /// solve gets what is left of [`IpoptOptions::max_wall_time`].
+    ///
+    /// [`IpoptOptions::max_wall_time`]: crate::solver::ipopt::IpoptOptions::max_wall_time
+    fn solve_beam_nlp<D: Dynamics>(
+        &self,
+        task: &Task,
+        nlp: &mut OcpNlp<D>,
+        start: Instant,
+    ) -> crate::Result<Optimum> {
+        if self.settings.initial_guess != InitialGuess::RigidOptimum {
+            return self.solve_nlp(task, PlanModel::Beam, nlp, start, None);
+        }
+        let rigid = self.start_from_rigid(task, nlp)?;
+        let mut options = self.settings.ipopt.clone();
+        if let Some(budget) = options.max_wall_time {
+            // Spent: the smallest positive budget stops at iteration 0.
+            let left = budget - start.elapsed().as_secs_f64();
+            options.max_wall_time = Some(left.max(f64::MIN_POSITIVE));
+        }
+        let mut optimum = self.solve_nlp_with(task, PlanModel::Beam, nlp, start, None, options)?;
+        let (r, s) = (&rigid.stats, &mut optimum.stats);
+        s.iterations += r.iterations;
+        s.timings.build -= r.timings.solve;
+        s.timings.solve += r.timings.solve;
+        s.timings.callbacks += r.timings.callbacks;
+        s.start = Some(StartSolve {
+            status: r.status,
+            iterations: r.iterations,
+            timings: r.timings,
+        });
+        Ok(optimum)
+    }
+
+    /// Solve the aOCP of `task` and make its optimum, with the model of `nlp`
+    /// integrated along its controls from x_0, `nlp`'s starting point
+    /// ([`InitialGuess::RigidOptimum`]; `nlp` built for `task` by this
+    /// planner, any beam model). Returns the aOCP's optimum (also when it did
+    /// not converge: its last iterate is still a start).
+    pub fn start_from_rigid<D: Dynamics>(
+        &self,
+        task: &Task,
+        nlp: &mut OcpNlp<D>,
+    ) -> crate::Result<Optimum> {
+        use crate::solver::Nlp;
+        let rigid = self.solve(task, PlanModel::RigidArm)?;
+        let layout = nlp.layout().clone();
+        let (n, nx) = (layout.state.n, layout.nx());
+        let mut start = vec![0.0; layout.num_variables()];
+        nlp.initial_point(&mut start);
+        let rk4 = Rk4::new(self.settings.step, self.settings.substeps)?;
+        let mut ws = rk4.workspace(nlp.model());
+        let (mut u, mut next) = (vec![0.0; n], vec![0.0; nx]);
+        for k in 0..layout.intervals {
+            for (j, uj) in u.iter_mut().enumerate() {
+                *uj = rigid.controls[(k, j)];
+            }
+            let (xk, xn) = (layout.x(k), layout.x(k + 1));
+            rk4.step(nlp.model(), &mut ws, &start[xk..xk + nx], &u, &mut next);
+            start[layout.u(k)..layout.u(k) + n].copy_from_slice(&u);
+            start[xn..xn + nx].copy_from_slice(&next);
+        }
+        nlp.set_start(&start);
+        Ok(rigid)
     }
 
     /// [`Planner::solve`], with a solve that did not converge turned into
@@ -533,9 +617,22 @@ impl Planner {
         start: Instant,
         warm: Option<&WarmStart>,
     ) -> crate::Result<Optimum> {
+        let options = self.settings.ipopt.clone();
+        self.solve_nlp_with(task, model, nlp, start, warm, options)
+    }
+
+    /// [`Planner::solve_nlp`] with the Ipopt options `options`.
+    fn solve_nlp_with<D: Dynamics>(
+        &self,
+        task: &Task,
+        model: PlanModel,
+        nlp: &mut OcpNlp<D>,
+        start: Instant,
+        warm: Option<&WarmStart>,
+        mut options: crate::solver::ipopt::IpoptOptions,
+    ) -> crate::Result<Optimum> {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
-        let mut options = self.settings.ipopt.clone();
         if warm.is_some() {
             options.warm_start = self.settings.resolve_warm_start;
         }
@@ -575,6 +672,7 @@ impl Planner {
                     solve,
                     callbacks: solution.callback_seconds,
                 },
+                start: None,
             },
             solution,
         })

@@ -3,7 +3,7 @@
 use super::OcpError;
 use crate::kinematics::Limits;
 use crate::model::{BeamAcceleration, BeamParams};
-use crate::solver::ipopt::{HessianApproximation, IpoptOptions, WarmStartOptions};
+use crate::solver::ipopt::{HessianApproximation, IpoptOptions, MuStrategy, WarmStartOptions};
 
 /// Objective weights of (11a), discretised as
 /// Σ_{k=0}^{N−1} [(x_k − x_0)ᵀ Q (x_k − x_0) + u_kᵀ R u_k] + ρ Σ_{k=1}^{N−1} ‖u_k − u_{k−1}‖².
@@ -288,6 +288,16 @@ pub enum InitialGuess {
     /// target near q0 (no Jacobian mapping along the path). Reaches the same
     /// optima as the Cartesian guess on the paper's tasks.
     JointQuintic,
+    /// The rigid arm's optimum: the aOCP of the same task is solved first
+    /// (from [`InitialGuess::CartesianQuintic`], with the same Ipopt options),
+    /// then x_{k+1} = F(x_k, u_k) is integrated from x_0 along its controls
+    /// u_k with the OCP's model, so the start has the aOCP's arm motion, the
+    /// beam (every beam copy of a robust plan) swinging as that motion drives
+    /// it, and no shooting gaps. The aOCP's iterations and time are counted
+    /// in the beam solve's [`super::SolveStats`] and shown on their own in
+    /// [`super::SolveStats::start`]. For the aOCP itself it is the Cartesian
+    /// guess.
+    RigidOptimum,
 }
 
 /// Everything configurable about the OCP. `Default` gives the paper's setup
@@ -480,6 +490,20 @@ impl OcpSettings {
     /// These settings with robust planning `robust` (`None`: the nominal OCP).
     pub fn with_robust(mut self, robust: Option<RobustSettings>) -> Self {
         self.robust = robust;
+        self
+    }
+
+    /// These settings with Ipopt's barrier update `mu_strategy` (`ipopt.mu_strategy`).
+    pub fn with_mu_strategy(mut self, mu_strategy: MuStrategy) -> Self {
+        self.ipopt.mu_strategy = mu_strategy;
+        self
+    }
+
+    /// These settings with the wall-time budget `seconds` (s, finite and > 0;
+    /// `None`: no budget) of one plan (`ipopt.max_wall_time`; with
+    /// [`InitialGuess::RigidOptimum`] the aOCP start and the beam solve share it).
+    pub fn with_max_wall_time(mut self, seconds: Option<f64>) -> Self {
+        self.ipopt.max_wall_time = seconds;
         self
     }
 
