@@ -6,7 +6,7 @@ use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
 use beam_handling::ocp::{InitialGuess, PaperTask, RobustMethod, ScenarioTerminal};
 use beam_handling::shaping::ShaperKind;
-use beam_handling::solver::ipopt::HessianApproximation;
+use beam_handling::solver::ipopt::{HessianApproximation, MuStrategy, OptionValue};
 use clap::ValueEnum;
 
 /// One of the paper's tasks (Sec. V-C).
@@ -74,6 +74,9 @@ pub enum GuessArg {
     Cartesian,
     /// Quintic in joint space to an inverse-kinematics solution of the target.
     Joint,
+    /// The rigid arm's optimum (the aOCP, solved first) with the beam
+    /// integrated along it; its iterations count in the reported ones.
+    Rigid,
 }
 
 impl From<GuessArg> for InitialGuess {
@@ -81,6 +84,25 @@ impl From<GuessArg> for InitialGuess {
         match g {
             GuessArg::Cartesian => InitialGuess::CartesianQuintic,
             GuessArg::Joint => InitialGuess::JointQuintic,
+            GuessArg::Rigid => InitialGuess::RigidOptimum,
+        }
+    }
+}
+
+/// Ipopt's barrier parameter update (`mu_strategy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MuArg {
+    /// Fiacco–McCormick monotone decrease (Ipopt's default).
+    Monotone,
+    /// Ipopt's adaptive update.
+    Adaptive,
+}
+
+impl From<MuArg> for MuStrategy {
+    fn from(m: MuArg) -> Self {
+        match m {
+            MuArg::Monotone => MuStrategy::Monotone,
+            MuArg::Adaptive => MuStrategy::Adaptive,
         }
     }
 }
@@ -296,4 +318,25 @@ impl BeamArgs {
             self.length.unwrap_or(d.length),
         )?)
     }
+}
+
+/// An Ipopt option `NAME=VALUE` of `--ipopt-option`: an integer value (no
+/// `.` or exponent) is passed as an integer option, another number as a real
+/// one, anything else as a string; Ipopt checks name and type when the solver
+/// is built.
+pub fn parse_ipopt_option(s: &str) -> Result<(String, OptionValue), String> {
+    let Some((name, value)) = s.split_once('=') else {
+        return Err(format!(
+            "'{s}' is not NAME=VALUE; e.g. --ipopt-option mu_oracle=probing or bound_push=1e-4"
+        ));
+    };
+    let (name, value) = (name.trim(), value.trim());
+    let value = if let Ok(i) = value.parse::<i32>() {
+        OptionValue::Int(i)
+    } else if let Ok(x) = value.parse::<f64>() {
+        OptionValue::Num(x)
+    } else {
+        OptionValue::Str(value.to_string())
+    };
+    Ok((name.to_string(), value))
 }

@@ -6,7 +6,8 @@
 //! `{"q0": [...], "target_position": [x, y, z], "target_rpy": [r, p, y], "travel_time": s}`.
 
 use crate::args::{
-    AccelerationArg, GuessArg, HessianArg, RobustMethodArg, TaskArg, check_positive, check_vector,
+    AccelerationArg, GuessArg, HessianArg, MuArg, RobustMethodArg, TaskArg, check_positive,
+    check_vector, parse_ipopt_option,
 };
 use crate::chains;
 use crate::error::{CliError, CliResult};
@@ -15,6 +16,7 @@ use beam_handling::kinematics::Limits;
 use beam_handling::ocp::{
     OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustSettings, Target, Task,
 };
+use beam_handling::solver::ipopt::OptionValue;
 use clap::Args;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -79,6 +81,18 @@ pub struct PlanArgs {
     /// NLP starting point.
     #[arg(long, value_enum, default_value_t = GuessArg::Cartesian)]
     guess: GuessArg,
+    /// Ipopt's barrier parameter update.
+    #[arg(long, value_enum, default_value_t = MuArg::Monotone)]
+    mu_strategy: MuArg,
+    /// Wall-time budget of the plan, s (finite, > 0): past it the solve stops
+    /// with Maximum_WallTime_Exceeded (checked once per Ipopt iteration).
+    #[arg(long, value_name = "SECONDS")]
+    max_wall_time: Option<f64>,
+    /// Any other Ipopt option NAME=VALUE (repeatable; an integer is passed as
+    /// an integer option, write reals with a point or exponent, e.g.
+    /// bound_push=1e-4 or mu_oracle=probing). Ipopt must accept it.
+    #[arg(long, value_name = "NAME=VALUE", value_parser = parse_ipopt_option)]
+    ipopt_option: Vec<(String, OptionValue)>,
     /// Your own robot: URDF file (with --frame; position and velocity limits
     /// from the URDF, acceleration and jerk limits the Panda's).
     #[arg(long, value_name = "PATH", requires = "frame")]
@@ -170,16 +184,28 @@ fn model(a: &PlanArgs) -> PlanModel {
 /// The planner of the options: the Panda, or --urdf with the Panda's
 /// acceleration and jerk limits.
 fn planner(a: &PlanArgs) -> CliResult<Planner> {
+    if let Some(t) = a.max_wall_time {
+        check_positive("--max-wall-time", t, "s", "--max-wall-time 0.5")?;
+    }
     let mut settings = OcpSettings::default()
         .with_hessian(a.hessian.into())
         .with_acceleration(a.acceleration.into())
-        .with_initial_guess(a.guess.into());
+        .with_initial_guess(a.guess.into())
+        .with_mu_strategy(a.mu_strategy.into())
+        .with_max_wall_time(a.max_wall_time);
     if let Some(delta) = a.robust {
         settings = settings.with_robust(Some(
             RobustSettings::band(delta).with_method(a.robust_method.method(a.robust_copies)),
         ));
     }
     settings.ipopt.print_level = a.print_level;
+    for (name, value) in &a.ipopt_option {
+        match value {
+            OptionValue::Str(v) => settings.ipopt.set_str(name, v),
+            OptionValue::Int(v) => settings.ipopt.set_int(name, *v),
+            OptionValue::Num(v) => settings.ipopt.set_num(name, *v),
+        };
+    }
     Ok(match (&a.urdf, &a.frame) {
         (Some(path), Some(frame)) => {
             let chain = chains::chain(Some(path), &a.base, frame)?;
@@ -287,6 +313,7 @@ fn json(o: &Outcome) -> serde_json::Value {
     serde_json::json!({
         "status": stats.status.ipopt_name(),
         "iterations": stats.iterations,
+        "start_iterations": stats.start.map(|r| r.iterations),
         "build_seconds": stats.timings.build,
         "solve_seconds": stats.timings.solve,
         "total_seconds": o.total_seconds,
@@ -324,6 +351,14 @@ fn print_summary(a: &PlanArgs, o: &Outcome) {
         stats.status.ipopt_name(),
         stats.iterations
     );
+    if let Some(r) = &stats.start {
+        println!(
+            "  of which aOCP start {} in {} iterations, solve {:.1} ms",
+            r.status.ipopt_name(),
+            r.iterations,
+            1e3 * r.timings.solve
+        );
+    }
     let t = &stats.timings;
     println!(
         "  time               build {:.1} ms, solve {:.1} ms (callbacks {:.1} ms), execute {:.1} ms, total {:.1} ms",
