@@ -1,7 +1,8 @@
 //! Starting point and barrier update of the OCP (11) solve (issue 11): the
 //! paper's Cartesian guess or the aOCP start ([`InitialGuess::RigidOptimum`]),
-//! each with Ipopt's monotone or adaptive barrier, exact Hessian, T1–T3 at
-//! every travel time of Table II.
+//! each with Ipopt's monotone barrier or the adaptive one (globalised by
+//! Ipopt's default filter or by the KKT error, the library's default), exact
+//! Hessian, T1–T3 at every travel time of Table II.
 //!
 //! Before the criterion groups it prints one table row per case (status,
 //! iterations of the whole plan and of its aOCP start, solve time, objective),
@@ -17,18 +18,22 @@ const STARTS: [(InitialGuess, &str); 2] = [
     (InitialGuess::CartesianQuintic, "cartesian"),
     (InitialGuess::RigidOptimum, "aocp"),
 ];
-const BARRIERS: [(MuStrategy, &str); 2] = [
-    (MuStrategy::Monotone, "monotone"),
-    (MuStrategy::Adaptive, "adaptive"),
+/// The barrier update and, for the adaptive one, `adaptive_mu_globalization`
+/// (`kkt-error` is the library's default, `obj-constr-filter` Ipopt's).
+const BARRIERS: [(MuStrategy, &str, &str); 3] = [
+    (MuStrategy::Monotone, "kkt-error", "monotone"),
+    (MuStrategy::Adaptive, "obj-constr-filter", "adaptive-filter"),
+    (MuStrategy::Adaptive, "kkt-error", "adaptive-kkt"),
 ];
 
-fn planner(guess: InitialGuess, mu: MuStrategy) -> Planner {
-    Planner::panda(
-        OcpSettings::default()
-            .with_initial_guess(guess)
-            .with_mu_strategy(mu),
-    )
-    .unwrap()
+fn planner(guess: InitialGuess, mu: MuStrategy, globalization: &str) -> Planner {
+    let mut settings = OcpSettings::default()
+        .with_initial_guess(guess)
+        .with_mu_strategy(mu);
+    settings
+        .ipopt
+        .set_str("adaptive_mu_globalization", globalization);
+    Planner::panda(settings).unwrap()
 }
 
 /// One solve of every case, printed as a Markdown table.
@@ -41,8 +46,10 @@ fn table() {
         for tf in task.travel_times() {
             let t = task.task(tf);
             for (guess, start) in STARTS {
-                for (mu, barrier) in BARRIERS {
-                    let o = planner(guess, mu).solve(&t, PlanModel::Beam).unwrap();
+                for (mu, globalization, barrier) in BARRIERS {
+                    let o = planner(guess, mu, globalization)
+                        .solve(&t, PlanModel::Beam)
+                        .unwrap();
                     let s = &o.stats;
                     let pre = s
                         .start
@@ -70,8 +77,8 @@ fn starts(c: &mut Criterion) {
     for task in PaperTask::ALL {
         let t = task.task(task.travel_times()[0]);
         for (guess, start) in STARTS {
-            for (mu, barrier) in BARRIERS {
-                let p = planner(guess, mu);
+            for (mu, globalization, barrier) in BARRIERS {
+                let p = planner(guess, mu, globalization);
                 g.bench_function(format!("{start}/{barrier}/{}", t.name), |b| {
                     b.iter(|| p.plan(&t, PlanModel::Beam).unwrap())
                 });

@@ -39,6 +39,20 @@ fn bad_command_lines_fail_with_a_message_naming_the_value() {
             vec!["100", "max_intervals"],
         ),
         ("t_f off the grid", args("plan --task T1 --travel-time 0.445"), vec!["0.445", "0.45"]),
+        ("wall time 0", args("plan --task T1 --max-wall-time 0"), vec!["--max-wall-time", "0"]),
+        ("wall time -1", args("plan --task T1 --max-wall-time -1"), vec!["-1"]),
+        ("wall time NaN", args("plan --task T1 --max-wall-time NaN"), vec!["NaN"]),
+        ("wall time inf", args("plan --task T1 --max-wall-time inf"), vec!["inf"]),
+        (
+            "unknown Ipopt option",
+            args("plan --task T1 --ipopt-option no_such_option=1"),
+            vec!["no_such_option"],
+        ),
+        (
+            "Ipopt option without value",
+            args("plan --task T1 --ipopt-option mu_oracle"),
+            vec!["mu_oracle", "NAME=VALUE"],
+        ),
         (
             "omega_n 1e-300",
             args("shaper --type zv --omega-n 1e-300 --zeta 0"),

@@ -107,16 +107,6 @@ fn bad_wall_time_budgets_are_refused_by_name() {
             "{err:?}"
         );
     }
-    // Its passthrough spelling is refused in favour of the typed field.
-    let mut o = IpoptOptions::default();
-    o.set_num("max_wall_time", 1.0);
-    match IpoptSolver::new(o).unwrap_err() {
-        SolverError::InvalidOption { name, reason } => {
-            assert_eq!(name, "max_wall_time");
-            assert!(reason.contains("IpoptOptions::max_wall_time"), "{reason}");
-        }
-        other => panic!("expected InvalidOption, got {other:?}"),
-    }
 }
 
 #[test]

@@ -548,13 +548,13 @@ impl Planner {
             return self.solve_nlp(task, PlanModel::Beam, nlp, start, None);
         }
         let rigid = self.start_from_rigid(task, nlp)?;
-        let mut options = self.settings.ipopt.clone();
-        if let Some(budget) = options.max_wall_time {
+        let mut beam = self.clone();
+        if let Some(budget) = &mut beam.settings.ipopt.max_wall_time {
             // Spent: the smallest positive budget stops at iteration 0.
-            let left = budget - start.elapsed().as_secs_f64();
-            options.max_wall_time = Some(left.max(f64::MIN_POSITIVE));
+            let left = *budget - start.elapsed().as_secs_f64();
+            *budget = left.max(f64::MIN_POSITIVE);
         }
-        let mut optimum = self.solve_nlp_with(task, PlanModel::Beam, nlp, start, None, options)?;
+        let mut optimum = beam.solve_nlp(task, PlanModel::Beam, nlp, start, None)?;
         let (r, s) = (&rigid.stats, &mut optimum.stats);
         s.iterations += r.iterations;
         s.timings.build -= r.timings.solve;
@@ -617,22 +617,9 @@ impl Planner {
         start: Instant,
         warm: Option<&WarmStart>,
     ) -> crate::Result<Optimum> {
-        let options = self.settings.ipopt.clone();
-        self.solve_nlp_with(task, model, nlp, start, warm, options)
-    }
-
-    /// [`Planner::solve_nlp`] with the Ipopt options `options`.
-    fn solve_nlp_with<D: Dynamics>(
-        &self,
-        task: &Task,
-        model: PlanModel,
-        nlp: &mut OcpNlp<D>,
-        start: Instant,
-        warm: Option<&WarmStart>,
-        mut options: crate::solver::ipopt::IpoptOptions,
-    ) -> crate::Result<Optimum> {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
+        let mut options = self.settings.ipopt.clone();
         if warm.is_some() {
             options.warm_start = self.settings.resolve_warm_start;
         }

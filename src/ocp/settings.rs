@@ -336,7 +336,10 @@ pub struct OcpSettings {
     pub initial_guess: InitialGuess,
     /// Ipopt options (default: [`default_ipopt_options`]), the one source of
     /// every solver setting, the Hessian included (`ipopt.hessian`, default
-    /// [`HessianApproximation::Exact`]; the paper used L-BFGS).
+    /// [`HessianApproximation::Exact`]; the paper used L-BFGS, which is
+    /// slower here), the barrier update (`ipopt.mu_strategy`, default
+    /// [`MuStrategy::Adaptive`]) and the wall-time budget
+    /// (`ipopt.max_wall_time`, default none).
     pub ipopt: IpoptOptions,
     /// Warm-start options of [`super::Planner::resolve_beam_warm`] (default
     /// [`WarmStartOptions::for_resolve`]); cold solves use `ipopt.warm_start`.
@@ -347,15 +350,23 @@ pub struct OcpSettings {
 }
 
 /// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
-/// acceptable_tol 1e-6, silent), at most 500 iterations, and MUMPS with the AMD
+/// acceptable_tol 1e-6, silent), at most 500 iterations, MUMPS with the AMD
 /// ordering (`mumps_pivot_order 0`): with Debian's MUMPS the default METIS
-/// ordering is much slower per factorisation of these banded KKT systems.
+/// ordering is much slower per factorisation of these banded KKT systems; and
+/// the adaptive barrier update ([`MuStrategy::Adaptive`]) globalised by the
+/// KKT error (`adaptive_mu_globalization kkt-error`, ignored under
+/// [`MuStrategy::Monotone`]): from the paper's guess the monotone update
+/// spends most iterations on short primal steps before its fast local phase,
+/// and the adaptive one reaches the same optima in fewer iterations (the
+/// README's solver-settings table).
 pub fn default_ipopt_options() -> IpoptOptions {
     let mut o = IpoptOptions {
         max_iter: 500,
+        mu_strategy: MuStrategy::Adaptive,
         ..IpoptOptions::default()
     };
     o.set_int("mumps_pivot_order", 0);
+    o.set_str("adaptive_mu_globalization", "kkt-error");
     o
 }
 

@@ -81,8 +81,9 @@ pub struct PlanArgs {
     /// NLP starting point.
     #[arg(long, value_enum, default_value_t = GuessArg::Cartesian)]
     guess: GuessArg,
-    /// Ipopt's barrier parameter update.
-    #[arg(long, value_enum, default_value_t = MuArg::Monotone)]
+    /// Ipopt's barrier parameter update (adaptive: globalised by the KKT
+    /// error, the library's default).
+    #[arg(long, value_enum, default_value_t = MuArg::Adaptive)]
     mu_strategy: MuArg,
     /// Wall-time budget of the plan, s (finite, > 0): past it the solve stops
     /// with Maximum_WallTime_Exceeded (checked once per Ipopt iteration).
@@ -310,10 +311,9 @@ fn write_files(o: &Outcome, limits: &Limits, dir: &Path) -> CliResult {
 
 fn json(o: &Outcome) -> serde_json::Value {
     let (stats, e) = (&o.optimum.stats, &o.execution);
-    serde_json::json!({
+    let mut json = serde_json::json!({
         "status": stats.status.ipopt_name(),
         "iterations": stats.iterations,
-        "start_iterations": stats.start.map(|r| r.iterations),
         "build_seconds": stats.timings.build,
         "solve_seconds": stats.timings.solve,
         "total_seconds": o.total_seconds,
@@ -321,7 +321,12 @@ fn json(o: &Outcome) -> serde_json::Value {
         "max_constraint_violation": stats.constraint_violation,
         "theta_tf": e.theta_tf,
         "residual_vibration": e.residual.integral_abs,
-    })
+    });
+    // Only with --guess rigid: the aOCP start's share of "iterations".
+    if let (Some(r), Some(map)) = (stats.start, json.as_object_mut()) {
+        map.insert("start_iterations".into(), r.iterations.into());
+    }
+    json
 }
 
 fn print_summary(a: &PlanArgs, o: &Outcome) {

@@ -253,7 +253,6 @@ pub(super) const MANAGED: &[(&str, &str)] = &[
     ("acceptable_tol", "IpoptOptions::acceptable_tol"),
     ("max_iter", "IpoptOptions::max_iter"),
     ("max_cpu_time", "IpoptOptions::max_cpu_time"),
-    ("max_wall_time", "IpoptOptions::max_wall_time"),
     ("hessian_approximation", "IpoptOptions::hessian"),
     (
         "limited_memory_max_history",
