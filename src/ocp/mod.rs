@@ -48,7 +48,7 @@ pub use guess::{JointGuess, cartesian_quintic_guess};
 pub(crate) use hessian::terminal_hessian;
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
-pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, Timings};
+pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, StartSolve, Timings};
 pub use settings::{
     Bounds, Derating, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
     SensitivityTerminal, TerminalConstraints, Weights, default_ipopt_options, parse_hessian,

@@ -3,7 +3,7 @@
 use super::OcpError;
 use crate::kinematics::Limits;
 use crate::model::{BeamAcceleration, BeamParams};
-use crate::solver::ipopt::{HessianApproximation, IpoptOptions, WarmStartOptions};
+use crate::solver::ipopt::{HessianApproximation, IpoptOptions, MuStrategy, WarmStartOptions};
 
 /// Objective weights of (11a), discretised as
 /// Σ_{k=0}^{N−1} [(x_k − x_0)ᵀ Q (x_k − x_0) + u_kᵀ R u_k] + ρ Σ_{k=1}^{N−1} ‖u_k − u_{k−1}‖².
@@ -344,10 +344,20 @@ pub enum InitialGuess {
     /// target near q0 (no Jacobian mapping along the path). Reaches the same
     /// optima as the Cartesian guess on the paper's tasks.
     JointQuintic,
+    /// The rigid arm's optimum: the aOCP of the same task is solved first
+    /// (from [`InitialGuess::CartesianQuintic`], with the same Ipopt options),
+    /// then x_{k+1} = F(x_k, u_k) is integrated from x_0 along its controls
+    /// u_k with the OCP's model, so the start has the aOCP's arm motion, the
+    /// beam (every beam copy of a robust plan) swinging as that motion drives
+    /// it, and no shooting gaps. The aOCP's iterations and time are counted
+    /// in the beam solve's [`super::SolveStats`] and shown on their own in
+    /// [`super::SolveStats::start`]. For the aOCP itself it is the Cartesian
+    /// guess.
+    RigidOptimum,
 }
 
 /// Everything configurable about the OCP. `Default` gives the paper's setup
-/// (with the exact Hessian); change it with the `with_*` methods or by
+/// (with the exact Hessian and Ipopt's adaptive barrier); change it with the `with_*` methods or by
 /// assigning fields of a default value (the struct is `#[non_exhaustive]`).
 /// [`super::Planner::new`] validates it ([`OcpSettings::validate`]).
 #[non_exhaustive]
@@ -382,7 +392,10 @@ pub struct OcpSettings {
     pub initial_guess: InitialGuess,
     /// Ipopt options (default: [`default_ipopt_options`]), the one source of
     /// every solver setting, the Hessian included (`ipopt.hessian`, default
-    /// [`HessianApproximation::Exact`]; the paper used L-BFGS).
+    /// [`HessianApproximation::Exact`]; the paper used L-BFGS, which is
+    /// slower here), the barrier update (`ipopt.mu_strategy`, default
+    /// [`MuStrategy::Adaptive`]) and the wall-time budget
+    /// (`ipopt.max_wall_time`, default none).
     pub ipopt: IpoptOptions,
     /// Warm-start options of [`super::Planner::resolve_beam_warm`] (default
     /// [`WarmStartOptions::for_resolve`]); cold solves use `ipopt.warm_start`.
@@ -393,15 +406,23 @@ pub struct OcpSettings {
 }
 
 /// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
-/// acceptable_tol 1e-6, silent), at most 500 iterations, and MUMPS with the AMD
+/// acceptable_tol 1e-6, silent), at most 500 iterations, MUMPS with the AMD
 /// ordering (`mumps_pivot_order 0`): with Debian's MUMPS the default METIS
-/// ordering is much slower per factorisation of these banded KKT systems.
+/// ordering is much slower per factorisation of these banded KKT systems; and
+/// the adaptive barrier update ([`MuStrategy::Adaptive`]) globalised by the
+/// KKT error (`adaptive_mu_globalization kkt-error`, ignored under
+/// [`MuStrategy::Monotone`]): from the paper's guess the monotone update
+/// spends most iterations on short primal steps before its fast local phase,
+/// and the adaptive one reaches the same optima in fewer iterations (the
+/// README's solver-settings table).
 pub fn default_ipopt_options() -> IpoptOptions {
     let mut o = IpoptOptions {
         max_iter: 500,
+        mu_strategy: MuStrategy::Adaptive,
         ..IpoptOptions::default()
     };
     o.set_int("mumps_pivot_order", 0);
+    o.set_str("adaptive_mu_globalization", "kkt-error");
     o
 }
 
@@ -536,6 +557,20 @@ impl OcpSettings {
     /// These settings with robust planning `robust` (`None`: the nominal OCP).
     pub fn with_robust(mut self, robust: Option<RobustSettings>) -> Self {
         self.robust = robust;
+        self
+    }
+
+    /// These settings with Ipopt's barrier update `mu_strategy` (`ipopt.mu_strategy`).
+    pub fn with_mu_strategy(mut self, mu_strategy: MuStrategy) -> Self {
+        self.ipopt.mu_strategy = mu_strategy;
+        self
+    }
+
+    /// These settings with the wall-time budget `seconds` (s, finite and > 0;
+    /// `None`: no budget) of one plan (`ipopt.max_wall_time`; with
+    /// [`InitialGuess::RigidOptimum`] the aOCP start and the beam solve share it).
+    pub fn with_max_wall_time(mut self, seconds: Option<f64>) -> Self {
+        self.ipopt.max_wall_time = seconds;
         self
     }
 
