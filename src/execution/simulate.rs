@@ -7,6 +7,7 @@
 //! For beam plants ([`BeamPlant`]) use [`residual_of`]; for any state layout
 //! [`residual_about`] takes the index of θ and θ*.
 
+use super::settle::FrozenBeam;
 use crate::integrator::Rk4;
 use crate::model::{BeamPlant, Dynamics, ModelError};
 use nalgebra::DMatrix;
@@ -118,6 +119,21 @@ pub fn simulate<D: Dynamics>(
     h: f64,
     options: &SimulationOptions,
 ) -> Result<Simulation, ModelError> {
+    simulate_settling(model, x0, controls, h, options, |_, _| None)
+}
+
+/// [`simulate`], and during the settle time (u = 0) `freeze(x, remaining)` is
+/// asked before each step, with the time left to simulate (s): once it returns a
+/// [`FrozenBeam`], the arm entries of x are held and only (θ, θ̇) are integrated
+/// with the frame at rest ([`super::settle`]).
+pub(super) fn simulate_settling<D: Dynamics>(
+    model: &D,
+    x0: &[f64],
+    controls: &DMatrix<f64>,
+    h: f64,
+    options: &SimulationOptions,
+    mut freeze: impl FnMut(&[f64], f64) -> Option<FrozenBeam>,
+) -> Result<Simulation, ModelError> {
     let (nx, nu) = (model.nx(), model.nu());
     if x0.len() != nx {
         return Err(ModelError::WrongLength {
@@ -181,14 +197,24 @@ pub fn simulate<D: Dynamics>(
         .iter_mut()
         .zip(&x)
         .for_each(|(s, v)| *s = *v);
+    let mut frozen: Option<FrozenBeam> = None;
     for k in 0..samples - 1 {
         if k < motion_end {
             let row = controls.row(k / ratio);
             u.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
         } else {
             u.fill(0.0);
+            if frozen.is_none() {
+                frozen = freeze(&x, (samples - 1 - k) as f64 * options.dt);
+            }
         }
-        rk4.step(model, &mut ws, &x, &u, &mut x_next);
+        match &frozen {
+            Some(beam) => {
+                x_next.copy_from_slice(&x);
+                beam.step(&rk4, &mut x_next);
+            }
+            None => rk4.step(model, &mut ws, &x, &u, &mut x_next),
+        }
         if x_next.iter().any(|v| !v.is_finite()) {
             return Err(ModelError::Diverged {
                 time: (k + 1) as f64 * options.dt,
