@@ -212,18 +212,36 @@ impl Rk4 {
         pattern: &JacobianPattern,
     ) -> Vec<(usize, usize)> {
         let nz = nx + nu;
+        let s = self.sensitivity_structure(nx, nu, pattern, |_, _| {});
+        (0..nx * nz)
+            .filter(|&e| s[e])
+            .map(|e| (e / nz, e % nz))
+            .collect()
+    }
+
+    /// The recursion of the sensitivities on booleans (row-major nx×(nx+nu)):
+    /// hands the pattern of ∂X_i to `stage(j, ∂X)` at every stage j = 4m + i
+    /// and returns the pattern of S = ∂F/∂(x, u).
+    pub(super) fn sensitivity_structure(
+        &self,
+        nx: usize,
+        nu: usize,
+        pattern: &JacobianPattern,
+        mut stage: impl FnMut(usize, &[bool]),
+    ) -> Vec<bool> {
+        let nz = nx + nu;
         let a = RowPattern::new(nx, nx, &pattern.dfdx);
         let b = RowPattern::new(nx, nu, &pattern.dfdu);
-        // Row-major nx×nz boolean matrices.
         let mut s = vec![false; nx * nz];
         for i in 0..nx {
             s[i * nz + i] = true;
         }
         let (mut dx, mut dk, mut dacc) = (s.clone(), vec![false; nx * nz], vec![false; nx * nz]);
-        for _ in 0..self.substeps {
+        for m in 0..self.substeps {
             dx.copy_from_slice(&s);
             dacc.fill(false);
-            for _ in 0..4 {
+            for i in 0..4 {
+                stage(4 * m + i, &dx);
                 // ∂k = A ∂X + [0 | B]
                 dk.fill(false);
                 for r in 0..nx {
@@ -246,9 +264,6 @@ impl Rk4 {
                 s[e] |= dacc[e];
             }
         }
-        (0..nx * nz)
-            .filter(|&e| s[e])
-            .map(|e| (e / nz, e % nz))
-            .collect()
+        s
     }
 }

@@ -11,27 +11,33 @@ use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
 
-/// Scratch memory for [`Rk4::step_hessian`] (allocated once).
+/// Scratch memory for [`Rk4::step_hessian`] (allocated once), with the
+/// structure of the stages derived from the model's declared patterns.
 pub struct Rk4HessianWorkspace<W> {
     /// The first-order workspace (its model workspace is used for ∇²f too).
     first: Rk4Workspace<W>,
+    /// Some variable of z appears in the model's curvature
+    /// ([`Dynamics::hessian_pattern`]); if not, ∇²(λᵀF) = 0.
+    curved: bool,
     /// Stage inputs y_j (4M × nx).
     y: Vec<Vec<f64>>,
-    /// ∂y_j/∂z (nx × nz) for every stage evaluation.
-    s: Vec<DMatrix<f64>>,
-    /// ∂f/∂x at y_j.
-    a: Vec<DMatrix<f64>>,
+    /// Structural non-zeros (row, column) of A = ∂f/∂x, by rows, and their
+    /// values at every stage.
+    a_entries: Vec<(usize, usize)>,
+    a: Vec<Vec<f64>>,
+    /// Per stage j: the structural non-zeros (row, column) of
+    /// Y_j = ∂(y_j, u)/∂z in rows of curved variables only (the others meet a
+    /// zero row and column of W_j), column by column; and their values.
+    y_entries: Vec<Vec<(usize, usize)>>,
+    y_values: Vec<Vec<f64>>,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
-    yfull: DMatrix<f64>,
     tmp: DMatrix<f64>,
     tmp_t: DMatrix<f64>,
+    /// Lower triangle of Σ_j Y_jᵀ W_j Y_j.
+    acc: DMatrix<f64>,
     xbar: Vec<f64>,
     ybar: Vec<f64>,
-    /// Non-zeros (row, column, value) of the current Y_j: it is mostly
-    /// structural zeros (the arm rows are a double integrator), which the
-    /// products skip.
-    nz_y: Vec<(usize, usize, f64)>,
 }
 
 impl Rk4 {
@@ -40,25 +46,71 @@ impl Rk4 {
         let (nx, nu) = (model.nx(), model.nu());
         let nz = nx + nu;
         let m = 4 * self.substeps;
+        let mut curved_var = vec![false; nz];
+        for (i, j) in model.hessian_pattern() {
+            if i < nz && j < nz {
+                curved_var[i] = true;
+                curved_var[j] = true;
+            }
+        }
+        let jac = model.jacobian_pattern();
+        let mut a_entries: Vec<(usize, usize)> = jac
+            .dfdx
+            .iter()
+            .copied()
+            .filter(|&(r, c)| r < nx && c < nx)
+            .collect();
+        a_entries.sort_unstable();
+        a_entries.dedup();
+        let mut y_entries = vec![Vec::new(); m];
+        self.sensitivity_structure(nx, nu, &jac, |j, dx| {
+            let e: &mut Vec<(usize, usize)> = &mut y_entries[j];
+            for c in 0..nz {
+                e.extend(
+                    (0..nx)
+                        .filter(|&r| curved_var[r] && dx[r * nz + c])
+                        .map(|r| (r, c)),
+                );
+                // The u rows of Y are [0 | I].
+                if c >= nx && curved_var[c] {
+                    e.push((c, c));
+                }
+            }
+        });
+        let y_values = y_entries
+            .iter()
+            .map(|e| {
+                e.iter()
+                    .map(|&(r, _)| if r >= nx { 1.0 } else { 0.0 })
+                    .collect()
+            })
+            .collect();
         Rk4HessianWorkspace {
             first: self.workspace(model),
+            curved: curved_var.iter().any(|&v| v),
             y: vec![vec![0.0; nx]; m],
-            s: (0..m).map(|_| DMatrix::zeros(nx, nz)).collect(),
-            a: (0..m).map(|_| DMatrix::zeros(nx, nx)).collect(),
+            a: vec![vec![0.0; a_entries.len()]; m],
+            a_entries,
+            y_entries,
+            y_values,
             kbar: vec![vec![0.0; nx]; m],
             w: DMatrix::zeros(nz, nz),
-            yfull: DMatrix::zeros(nz, nz),
             tmp: DMatrix::zeros(nz, nz),
             tmp_t: DMatrix::zeros(nz, nz),
+            acc: DMatrix::zeros(nz, nz),
             xbar: vec![0.0; nx],
             ybar: vec![0.0; nx],
-            nz_y: Vec::with_capacity(nz * nz),
         }
     }
 
     /// ∇²_z(λᵀF)(x, u), z = (x, u), added to `out` ((nx+nu)×(nx+nu), full
     /// symmetric); `lambda` has nx entries. Returns false if the model has no
     /// second derivatives ([`Dynamics::hessian_contraction`]).
+    ///
+    /// Only the structure that can carry curvature is visited: the non-zeros of
+    /// A_j and of Y_j in the rows of the variables of the model's
+    /// [`Dynamics::hessian_pattern`] (for an affine model nothing at all), and
+    /// the lower triangle of the symmetric sum.
     ///
     /// # Panics
     /// If the lengths do not match the model and M the workspace was built for.
@@ -83,14 +135,20 @@ impl Rk4 {
             out.shape(),
             4 * self.substeps
         );
+        if !ws.curved {
+            return true;
+        }
         let hs = self.substep_length();
         // Forward pass: stage inputs, model Jacobians and input sensitivities.
-        let (y, s, a) = (&mut ws.y, &mut ws.s, &mut ws.a);
+        let (y, a, a_entries) = (&mut ws.y, &mut ws.a, &ws.a_entries);
+        let (y_entries, y_values) = (&ws.y_entries, &mut ws.y_values);
         self.propagate(model, &mut ws.first, x, u, |rec: StageRecord<'_>| {
             y[rec.j].copy_from_slice(rec.state);
-            a[rec.j].copy_from(rec.dfdx);
-            for (c, col) in s[rec.j].as_mut_slice().chunks_exact_mut(nx).enumerate() {
-                for (r, v) in col.iter_mut().enumerate() {
+            for (v, &(r, c)) in a[rec.j].iter_mut().zip(a_entries) {
+                *v = rec.dfdx[(r, c)];
+            }
+            for (v, &(r, c)) in y_values[rec.j].iter_mut().zip(&y_entries[rec.j]) {
+                if r < nx {
                     *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
                 }
             }
@@ -108,12 +166,10 @@ impl Rk4 {
                 let j = base + st;
                 // ȳ_j = A_jᵀ k̄_j
                 ws.ybar.fill(0.0);
-                for r in 0..nx {
+                for (&(r, c), &av) in ws.a_entries.iter().zip(&ws.a[j]) {
                     let kb = ws.kbar[j][r];
                     if kb != 0.0 {
-                        for c in 0..nx {
-                            ws.ybar[c] += ws.a[j][(r, c)] * kb;
-                        }
+                        ws.ybar[c] += av * kb;
                     }
                 }
                 for i in 0..nx {
@@ -126,24 +182,20 @@ impl Rk4 {
                 }
             }
         }
-        // Σ_j Y_jᵀ W_j Y_j
-        ws.yfull.fill(0.0);
-        for c in 0..nu {
-            ws.yfull[(nx + c, nx + c)] = 1.0;
-        }
+        // Σ_j Y_jᵀ W_j Y_j, lower triangle.
+        ws.acc.fill(0.0);
         for j in 0..4 * self.substeps {
             if !model.hessian_contraction(&mut ws.first.model, &ws.y[j], u, &ws.kbar[j], &mut ws.w)
             {
                 return false;
             }
-            ws.yfull.view_mut((0, 0), (nx, nz)).copy_from(&ws.s[j]);
-            collect_nonzeros(&ws.yfull, &mut ws.nz_y);
-            // T = W Y, then out += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
+            // T = W Y, then acc += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
             // non-zeros of Y and as contiguous column updates (column-major storage).
             ws.tmp.fill(0.0);
             let w = ws.w.as_slice();
             let t = ws.tmp.as_mut_slice();
-            for &(r, c, y) in &ws.nz_y {
+            let nzy = ws.y_entries[j].iter().zip(&ws.y_values[j]);
+            for (&(r, c), &y) in nzy.clone() {
                 for (ti, wi) in t[c * nz..(c + 1) * nz]
                     .iter_mut()
                     .zip(&w[r * nz..(r + 1) * nz])
@@ -153,29 +205,25 @@ impl Rk4 {
             }
             ws.tmp_t.tr_copy_from(&ws.tmp);
             let tt = ws.tmp_t.as_slice();
-            let o = out.as_mut_slice();
-            for &(r, c, y) in &ws.nz_y {
-                for (oi, ti) in o[c * nz..(c + 1) * nz]
+            let o = ws.acc.as_mut_slice();
+            for (&(r, c), &y) in nzy {
+                for (oi, ti) in o[c * nz + c..(c + 1) * nz]
                     .iter_mut()
-                    .zip(&tt[r * nz..(r + 1) * nz])
+                    .zip(&tt[r * nz + c..(r + 1) * nz])
                 {
                     *oi += y * ti;
                 }
             }
         }
-        true
-    }
-}
-
-/// The non-zero entries of `m` as (row, column, value), into a preallocated list.
-fn collect_nonzeros(m: &DMatrix<f64>, out: &mut Vec<(usize, usize, f64)>) {
-    out.clear();
-    for c in 0..m.ncols() {
-        for r in 0..m.nrows() {
-            let v = m[(r, c)];
-            if v != 0.0 {
-                out.push((r, c, v));
+        for c in 0..nz {
+            for r in c..nz {
+                let v = ws.acc[(r, c)];
+                out[(r, c)] += v;
+                if r != c {
+                    out[(c, r)] += v;
+                }
             }
         }
+        true
     }
 }

@@ -59,6 +59,10 @@ impl Dynamics for RigidArm {
         true
     }
 
+    fn hessian_pattern(&self) -> Vec<(usize, usize)> {
+        Vec::new()
+    }
+
     fn jacobian_pattern(&self) -> JacobianPattern {
         let dq = StateLayout::rigid(self.n).dq();
         JacobianPattern {

@@ -80,6 +80,17 @@ pub trait Dynamics: Send + Sync {
     fn jacobian_pattern(&self) -> JacobianPattern {
         JacobianPattern::dense(self.nx(), self.nu())
     }
+    /// Structural non-zeros (i, j) over z = (x, u) of the contraction
+    /// Σ_c w_c ∇²f_c of [`Dynamics::hessian_contraction`] (entries outside it
+    /// are zero at every (x, u) and for all weights), declared once per model:
+    /// the RK4 second-order adjoint only carries the variables that appear in
+    /// it ([`crate::integrator::Rk4::step_hessian`]). The default (dense) is
+    /// always correct; an empty pattern declares f affine (its Hessian is zero
+    /// without a call to the contraction).
+    fn hessian_pattern(&self) -> Vec<(usize, usize)> {
+        let nz = self.nx() + self.nu();
+        (0..nz).flat_map(|i| (0..nz).map(move |j| (i, j))).collect()
+    }
 }
 
 /// Structural non-zeros of a model's Jacobians, as (row, column) pairs.

@@ -16,8 +16,8 @@
 
 use super::setup::{check_chain, equilibrium_on_chain, theta_ddot_gradient_at};
 use super::{
-    BeamPlant, Dynamics, FrameMotion, JacobianPattern, ModelError, Pendulum, PendulumPoint,
-    SetupWorkspace, StateLayout,
+    BeamPlant, Dynamics, FrameMotion, JacobianPattern, ModelError, Pendulum, PendulumHessian,
+    PendulumPoint, SetupWorkspace, StateLayout,
 };
 use crate::kinematics::Chain;
 use nalgebra::DMatrix;
@@ -136,6 +136,23 @@ fn kinematic_rows(s: StateLayout, x: &[f64], u: &[f64], xdot: &mut [f64]) {
     xdot[s.dq_range()].copy_from_slice(u);
 }
 
+/// Index in z = (x, u) of the scenarios of entry `i` of copy `c`'s
+/// z = (q, θ, q̇, θ̇, u).
+fn copy_index(s: StateLayout, c: usize, i: usize) -> usize {
+    let n = s.n;
+    if i < n {
+        i
+    } else if i == n {
+        s.theta_of(c)
+    } else if i <= 2 * n {
+        s.dq() + i - n - 1
+    } else if i == 2 * n + 1 {
+        s.dtheta_of(c)
+    } else {
+        s.nx() + i - 2 * n - 2
+    }
+}
+
 impl Dynamics for ScenarioSetup {
     type Workspace = ScenarioWorkspace;
     fn nx(&self) -> usize {
@@ -230,6 +247,20 @@ impl Dynamics for ScenarioSetup {
         }
         JacobianPattern { dfdx, dfdu }
     }
+    /// The union of the copies' θ̈_j patterns ([`PendulumHessian::pattern`]).
+    fn hessian_pattern(&self) -> Vec<(usize, usize)> {
+        let s = self.layout();
+        let one = PendulumHessian::pattern(s.n);
+        let mut all: Vec<(usize, usize)> = (0..s.beams)
+            .flat_map(|c| {
+                one.iter()
+                    .map(move |&(i, j)| (copy_index(s, c, i), copy_index(s, c, j)))
+            })
+            .collect();
+        all.sort_unstable();
+        all.dedup();
+        all
+    }
     /// Σ_j weights[θ̇_j]·∇²θ̈_j over (x, u), exact ([`PendulumHessian`]); NaN if
     /// the kinematics rejects q (non-finite).
     fn hessian_contraction(
@@ -241,7 +272,6 @@ impl Dynamics for ScenarioSetup {
         out: &mut DMatrix<f64>,
     ) -> bool {
         let s = self.layout();
-        let n = s.n;
         out.fill(0.0);
         let SetupWorkspace {
             kinematics: kin,
@@ -268,20 +298,7 @@ impl Dynamics for ScenarioSetup {
                 ok = false;
                 break;
             }
-            // z = (q, θ, q̇, θ̇, u) of the copy → (x, u) of the scenarios.
-            let map = |i: usize| -> usize {
-                if i < n {
-                    i
-                } else if i == n {
-                    s.theta_of(c)
-                } else if i <= 2 * n {
-                    s.dq() + i - n - 1
-                } else if i == 2 * n + 1 {
-                    s.dtheta_of(c)
-                } else {
-                    s.nx() + i - 2 * n - 2
-                }
-            };
+            let map = |i: usize| copy_index(s, c, i);
             for a in 0..h.nrows() {
                 let ma = map(a);
                 for b in 0..h.ncols() {

@@ -265,6 +265,27 @@ impl PendulumHessian {
         }
     }
 
+    /// Structural non-zeros (i, j) of ∇²θ̈ over z = (q, θ, q̇, θ̇, u) for n
+    /// joints: θ̈ is affine in θ̇ and in u, has no u·q̇ terms, and u_k meets q_l
+    /// only through [ξ_k, ξ_l] for k < l (see `fill`).
+    pub fn pattern(n: usize) -> Vec<(usize, usize)> {
+        let ix = Idx { n };
+        let u0 = ix.u(0);
+        let zero = |i: usize, j: usize| {
+            let (a, b) = (i.max(j), i.min(j));
+            a == ix.dq(n - 1) + 1
+                || b == ix.dq(n - 1) + 1
+                || (b >= u0)
+                || (a >= u0 && (ix.dq(0)..ix.dq(n - 1) + 1).contains(&b))
+                || (a >= u0 && b < n && b <= a - u0)
+        };
+        let nz = 3 * n + 2;
+        (0..nz)
+            .flat_map(|i| (0..nz).map(move |j| (i, j)))
+            .filter(|&(i, j)| !zero(i, j))
+            .collect()
+    }
+
     /// Number of joints n this scratch was made for.
     pub fn dof(&self) -> usize {
         self.n

@@ -309,6 +309,11 @@ impl Dynamics for SetupModel {
         dfdx[(r, it)] = d_theta;
         dfdx[(r, r)] = d_theta_dot;
     }
+    /// Only the θ̈ row is curved ([`PendulumHessian::pattern`]; z of the
+    /// pendulum is (x, u) of the setup).
+    fn hessian_pattern(&self) -> Vec<(usize, usize)> {
+        PendulumHessian::pattern(self.chain.dof())
+    }
     fn jacobian_pattern(&self) -> JacobianPattern {
         let s = self.layout();
         let (n, r, dq0) = (s.n, s.dtheta_index(), s.dq());

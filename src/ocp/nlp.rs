@@ -103,6 +103,17 @@ pub struct OcpNlp<D: Dynamics> {
     copies: Vec<CopyTerminal>,
     /// The penalties' constant Hessian on x_N: (index in x, ∂²/∂x_i² without σ).
     penalty_h: Vec<(usize, f64)>,
+    /// The objective's constant Hessian (without σ), one value per Hessian
+    /// entry in [`OcpNlp::hessian_entries`]' order: computed once, copied.
+    objective_h: Vec<f64>,
+}
+
+/// Which part of ∇²L [`OcpNlp::hessian_entries`] emits: the constraints'
+/// curvature at the current point or the objective's constant Hessian.
+#[derive(Clone, Copy)]
+enum HessianPart {
+    Constraints,
+    Objective,
 }
 
 /// Where a block emitter puts each sparse entry (row, column, value): the value
@@ -175,6 +186,7 @@ impl<D: Dynamics> OcpNlp<D> {
             terminal_h: DMatrix::zeros(n, n),
             copies: Vec::new(),
             penalty_h: Vec::new(),
+            objective_h: Vec::new(),
             kin: FrameKinematics::new(n),
             eo_jac: Matrix3xX::zeros(n),
             var_lower: vec![f64::NEG_INFINITY; layout.num_variables()],
@@ -206,7 +218,22 @@ impl<D: Dynamics> OcpNlp<D> {
             nlp.model
                 .hessian_contraction(&mut mws, &xs, &us, &vec![1.0; nx], &mut w)
         };
+        nlp.refresh_objective_hessian();
         nlp
+    }
+
+    /// Recompute the objective's constant Hessian values (after a change of
+    /// the objective's terms).
+    fn refresh_objective_hessian(&mut self) {
+        let mut values = vec![0.0; self.hessian_nnz()];
+        self.hessian_entries(
+            HessianPart::Objective,
+            &mut Values {
+                values: &mut values,
+                e: 0,
+            },
+        );
+        self.objective_h = values;
     }
 
     /// Impose the terminal conditions of a scenario model's beam copies: rest
@@ -230,6 +257,7 @@ impl<D: Dynamics> OcpNlp<D> {
             }
         }
         self.copies = copies;
+        self.refresh_objective_hessian();
     }
 
     /// The penalised beam copies' terminal energy Σ_j w_j (ω_j² (θ_{j,N} − θ*_j)²
@@ -530,12 +558,12 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
 
     fn hessian_nnz(&self) -> usize {
         let mut count = Count(0);
-        self.hessian_entries(0.0, &mut count);
+        self.hessian_entries(HessianPart::Objective, &mut count);
         count.0
     }
 
     fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
-        self.hessian_entries(0.0, &mut Structure { rows, cols, e: 0 });
+        self.hessian_entries(HessianPart::Objective, &mut Structure { rows, cols, e: 0 });
     }
 
     fn hessian_values(
@@ -552,7 +580,6 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         }
         let l = &self.layout;
         let (nx, nu, n_int) = (l.nx(), l.nu(), l.intervals);
-        let o = &self.objective;
         for k in 0..n_int {
             let h = &mut self.stage_h[k];
             h.fill(0.0);
@@ -564,13 +591,6 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                 .step_hessian(&self.model, &mut self.hess_ws, xk, uk, lk, h)
             {
                 return false;
-            }
-            for i in 0..nx {
-                h[(i, i)] += obj_factor * 2.0 * o.q[i];
-            }
-            let increments = usize::from(k >= 1) + usize::from(k + 1 < n_int);
-            for j in 0..nu {
-                h[(nx + j, nx + j)] += obj_factor * 2.0 * (o.r[j] + o.rho * increments as f64);
             }
         }
         if l.terminal_rows > 0 {
@@ -599,8 +619,11 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
             );
         }
         let mut sink = Values { values, e: 0 };
-        self.hessian_entries(obj_factor, &mut sink);
+        self.hessian_entries(HessianPart::Constraints, &mut sink);
         debug_assert_eq!(sink.e, sink.values.len());
+        for (v, h) in values.iter_mut().zip(&self.objective_h) {
+            *v += obj_factor * h;
+        }
         true
     }
 }
@@ -656,38 +679,55 @@ impl<D: Dynamics> OcpNlp<D> {
     }
 
     /// Every entry of the lower triangle of ∇²L, stage by stage: the dense stage
-    /// block over z_k = (x_k, u_k) (RK4 curvature and the objective's diagonal),
-    /// the coupling −2σρ of u_k and u_{k−1}, the terminal block over q_N and
-    /// the beam copies' penalty diagonal on x_N. `obj_factor` is σ (only read by
-    /// the values).
-    fn hessian_entries(&self, obj_factor: f64, sink: &mut impl Sink) {
+    /// block over z_k = (x_k, u_k) (RK4 curvature; the objective's diagonal),
+    /// the coupling of u_k and u_{k−1} (objective only: −2ρ), the terminal
+    /// block over q_N (constraints only) and the beam copies' penalty diagonal
+    /// on x_N (objective only). `part` selects whose values are emitted (the
+    /// structure is the same); the objective's are without σ.
+    fn hessian_entries(&self, part: HessianPart, sink: &mut impl Sink) {
         let l = &self.layout;
-        let nz = l.nx() + l.nu();
-        let rho = self.objective.rho;
+        let (nx, nz) = (l.nx(), l.nx() + l.nu());
+        let o = &self.objective;
+        let objective = matches!(part, HessianPart::Objective);
+        let only = |cond: bool, v: f64| if cond { v } else { 0.0 };
         for k in 0..l.intervals {
-            let (o, h) = (l.x(k), &self.stage_h[k]);
+            let (off, h) = (l.x(k), &self.stage_h[k]);
+            // The cost's diagonal: 2Q on x_k, 2(R + ρ·#increments) on u_k.
+            let increments = usize::from(k >= 1) + usize::from(k + 1 < l.intervals);
+            let cost = |i: usize| {
+                if i < nx {
+                    2.0 * o.q[i]
+                } else {
+                    2.0 * (o.r[i - nx] + o.rho * increments as f64)
+                }
+            };
             for r in 0..nz {
                 for c in 0..=r {
-                    sink.put(o + r, o + c, || h[(r, c)]);
+                    sink.put(off + r, off + c, || match part {
+                        HessianPart::Constraints => h[(r, c)],
+                        HessianPart::Objective => only(r == c, cost(r)),
+                    });
                 }
             }
             if k >= 1 {
                 for j in 0..l.nu() {
-                    sink.put(l.u(k) + j, l.u(k - 1) + j, || -2.0 * obj_factor * rho);
+                    sink.put(l.u(k) + j, l.u(k - 1) + j, || only(objective, -2.0 * o.rho));
                 }
             }
         }
         if l.terminal_rows > 0 {
-            let o = l.x(l.intervals);
+            let off = l.x(l.intervals);
             for r in 0..l.state.n {
                 for c in 0..=r {
-                    sink.put(o + r, o + c, || self.terminal_h[(r, c)]);
+                    sink.put(off + r, off + c, || {
+                        only(!objective, self.terminal_h[(r, c)])
+                    });
                 }
             }
         }
-        let o = l.x(l.intervals);
+        let off = l.x(l.intervals);
         for &(i, h) in &self.penalty_h {
-            sink.put(o + i, o + i, || obj_factor * h);
+            sink.put(off + i, off + i, || only(objective, h));
         }
     }
 }
