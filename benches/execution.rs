@@ -1,9 +1,13 @@
 //! The 1 kHz execution of the T1 optimum (trajectory, limit check, residual
 //! vibration over the 5 s after t_f) on the ideal setup plant and on a plant
 //! with a lagging velocity loop (τ = 10 ms), and the whole T1 plan with the
-//! share of the Ipopt call spent in our callbacks.
+//! share of the Ipopt call spent in our callbacks (then minima and means
+//! printed after criterion's summary).
 //!
 //! `cargo bench --bench execution -- --warm-up-time 1 --measurement-time 5`
+
+#[path = "common/unpreempted.rs"]
+mod unpreempted;
 
 use beam_handling::execution::{Plant, SimulationOptions, execute};
 use beam_handling::model::LaggedSetup;
@@ -31,10 +35,21 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-/// Mean build, Ipopt call and callback time of the T1 plan over 20 solves.
+/// The execution's minimum over 100 runs, and the mean build, Ipopt call and
+/// callback time of the T1 plan over 20 solves.
 fn timings_report() {
     let planner = Planner::panda(OcpSettings::default()).unwrap();
     let task = PaperTask::T1.task(0.44);
+    let optimum = planner.plan(&task, PlanModel::Beam).unwrap();
+    let setup = Plant::Setup(planner.setup_model().unwrap());
+    let (limits, sim) = (&planner.settings().limits, SimulationOptions::default());
+    let us = unpreempted::min_us(100, 1, || {
+        black_box(execute(&optimum, &setup, limits, &sim).unwrap());
+    });
+    println!(
+        "execution/T1/setup: {:.2} ms (minimum over 100 runs)",
+        us / 1e3
+    );
     let (mut build, mut solve, mut callbacks, runs) = (0.0, 0.0, 0.0, 20);
     let mut iterations = 0;
     for _ in 0..runs {

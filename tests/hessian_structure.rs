@@ -201,3 +201,38 @@ fn declared_curvature_patterns_cover_the_contractions() {
         ScenarioSetup::new(chain(), pendulum(BeamAcceleration::Spatial), &[-0.2, 0.1]).unwrap();
     check_pattern("scenarios K=2", &scenarios);
 }
+
+#[test]
+fn taped_forward_pass_gives_the_same_step_hessian() {
+    let model = SetupModel::new(chain(), pendulum(BeamAcceleration::Classical)).unwrap();
+    let rk = Rk4::new(0.01, 2).unwrap();
+    let (nx, nu) = (model.nx(), model.nu());
+    let nz = nx + nu;
+    let mut ws = rk.workspace(&model);
+    let mut hws = rk.hessian_workspace(&model);
+    let mut tape = hws.new_tape();
+    let mut rng = Rng(7);
+    for _ in 0..5 {
+        let (x, u, lambda) = random_point(&mut rng, &model);
+        let (mut next, mut a, mut b) = (
+            vec![0.0; nx],
+            DMatrix::zeros(nx, nx),
+            DMatrix::zeros(nx, nu),
+        );
+        rk.step_with_sensitivities_taped(
+            &model, &mut ws, &x, &u, &mut next, &mut a, &mut b, &mut tape,
+        );
+        let (mut h_tape, mut h) = (DMatrix::zeros(nz, nz), DMatrix::zeros(nz, nz));
+        assert!(rk.tape_hessian(&model, &mut hws, &tape, &lambda, &mut h_tape));
+        assert!(rk.step_hessian(&model, &mut hws, &x, &u, &lambda, &mut h));
+        assert_eq!(h_tape, h);
+        // The taped step is the plain step with sensitivities.
+        let (mut next2, mut a2, mut b2) = (
+            vec![0.0; nx],
+            DMatrix::zeros(nx, nx),
+            DMatrix::zeros(nx, nu),
+        );
+        rk.step_with_sensitivities(&model, &mut ws, &x, &u, &mut next2, &mut a2, &mut b2);
+        assert_eq!((next, a, b), (next2, a2, b2));
+    }
+}

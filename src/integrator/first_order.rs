@@ -102,6 +102,22 @@ impl Rk4 {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     ) {
+        self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |_| {});
+    }
+
+    /// [`Rk4::step_with_sensitivities`], handing every stage to `record`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn sensitivities_recording<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        x: &[f64],
+        u: &[f64],
+        x_next: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+        record: impl FnMut(StageRecord<'_>),
+    ) {
         ws.check(x.len(), u.len(), x_next.len());
         let (nx, nu) = (ws.nx, ws.nu);
         assert!(
@@ -110,7 +126,7 @@ impl Rk4 {
             dfdx.shape(),
             dfdu.shape()
         );
-        self.propagate(model, ws, x, u, |_| {});
+        self.propagate(model, ws, x, u, record);
         x_next.copy_from_slice(&ws.x);
         // Row-major S → column-major outputs.
         let wl = lanes(nx, nu);

@@ -37,7 +37,7 @@ pub mod rk4;
 mod second_order;
 
 pub use first_order::Rk4Workspace;
-pub use second_order::Rk4HessianWorkspace;
+pub use second_order::{Rk4HessianWorkspace, Rk4Tape};
 
 use crate::model::{Dynamics, ModelError};
 

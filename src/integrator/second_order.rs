@@ -10,26 +10,89 @@ use super::first_order::StageRecord;
 use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
+use std::sync::Arc;
 
-/// Scratch memory for [`Rk4::step_hessian`] (allocated once), with the
-/// structure of the stages derived from the model's declared patterns.
+/// Which entries of a forward pass the adjoint reads, derived once from the
+/// model's declared patterns.
+#[derive(Debug)]
+struct TapeStructure {
+    nx: usize,
+    nu: usize,
+    /// Structural non-zeros (row, column) of A = ∂f/∂x, by rows.
+    a_entries: Vec<(usize, usize)>,
+    /// Per stage j: the structural non-zeros (row, column) of
+    /// Y_j = ∂(y_j, u)/∂z in rows of curved variables only (the others meet a
+    /// zero row and column of W_j), column by column.
+    y_entries: Vec<Vec<(usize, usize)>>,
+}
+
+/// What the second-order adjoint needs of one forward pass at (x, u): the
+/// input u, the stage inputs y_j, the values of A_j and of Y_j on their
+/// structural non-zeros. Recorded by [`Rk4::step_with_sensitivities_taped`],
+/// so that the Hessian at the point of a Jacobian does not repeat the forward
+/// pass ([`Rk4::tape_hessian`]). Made by [`Rk4HessianWorkspace::new_tape`].
+#[derive(Debug, Clone)]
+pub struct Rk4Tape {
+    structure: Arc<TapeStructure>,
+    u: Vec<f64>,
+    y: Vec<Vec<f64>>,
+    a: Vec<Vec<f64>>,
+    y_values: Vec<Vec<f64>>,
+}
+
+impl Rk4Tape {
+    fn new(structure: Arc<TapeStructure>) -> Self {
+        let (nx, nu) = (structure.nx, structure.nu);
+        let y_values = structure
+            .y_entries
+            .iter()
+            .map(|e| {
+                e.iter()
+                    .map(|&(r, _)| if r >= nx { 1.0 } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let m = structure.y_entries.len();
+        Self {
+            u: vec![0.0; nu],
+            y: vec![vec![0.0; nx]; m],
+            a: vec![vec![0.0; structure.a_entries.len()]; m],
+            y_values,
+            structure,
+        }
+    }
+
+    /// Record one stage of the forward pass.
+    fn record(&mut self, rec: StageRecord<'_>) {
+        let st = &*self.structure;
+        self.y[rec.j].copy_from_slice(rec.state);
+        for (v, &(r, c)) in self.a[rec.j].iter_mut().zip(&st.a_entries) {
+            *v = rec.dfdx[(r, c)];
+        }
+        for (v, &(r, c)) in self.y_values[rec.j].iter_mut().zip(&st.y_entries[rec.j]) {
+            if r < st.nx {
+                *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
+            }
+        }
+    }
+}
+
+/// Scratch memory for [`Rk4::step_hessian`] and [`Rk4::tape_hessian`]
+/// (allocated once), with the structure of the stages derived from the model's
+/// declared patterns.
 pub struct Rk4HessianWorkspace<W> {
+    /// The tape of [`Rk4::step_hessian`]'s own forward pass.
+    tape: Rk4Tape,
+    adjoint: Adjoint<W>,
+}
+
+/// The reverse pass and the contraction's scratch.
+struct Adjoint<W> {
     /// The first-order workspace (its model workspace is used for ∇²f too).
     first: Rk4Workspace<W>,
     /// Some variable of z appears in the model's curvature
     /// ([`Dynamics::hessian_pattern`]); if not, ∇²(λᵀF) = 0.
     curved: bool,
-    /// Stage inputs y_j (4M × nx).
-    y: Vec<Vec<f64>>,
-    /// Structural non-zeros (row, column) of A = ∂f/∂x, by rows, and their
-    /// values at every stage.
-    a_entries: Vec<(usize, usize)>,
-    a: Vec<Vec<f64>>,
-    /// Per stage j: the structural non-zeros (row, column) of
-    /// Y_j = ∂(y_j, u)/∂z in rows of curved variables only (the others meet a
-    /// zero row and column of W_j), column by column; and their values.
-    y_entries: Vec<Vec<(usize, usize)>>,
-    y_values: Vec<Vec<f64>>,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
     tmp: DMatrix<f64>,
@@ -38,6 +101,19 @@ pub struct Rk4HessianWorkspace<W> {
     acc: DMatrix<f64>,
     xbar: Vec<f64>,
     ybar: Vec<f64>,
+}
+
+impl<W> Rk4HessianWorkspace<W> {
+    /// A tape for [`Rk4::step_with_sensitivities_taped`] with this model and M.
+    pub fn new_tape(&self) -> Rk4Tape {
+        Rk4Tape::new(self.tape.structure.clone())
+    }
+
+    /// False if the model declares no curvature (f affine): every step
+    /// Hessian is zero and nothing needs taping.
+    pub fn has_curvature(&self) -> bool {
+        self.adjoint.curved
+    }
 }
 
 impl Rk4 {
@@ -77,30 +153,57 @@ impl Rk4 {
                 }
             }
         });
-        let y_values = y_entries
-            .iter()
-            .map(|e| {
-                e.iter()
-                    .map(|&(r, _)| if r >= nx { 1.0 } else { 0.0 })
-                    .collect()
-            })
-            .collect();
-        Rk4HessianWorkspace {
-            first: self.workspace(model),
-            curved: curved_var.iter().any(|&v| v),
-            y: vec![vec![0.0; nx]; m],
-            a: vec![vec![0.0; a_entries.len()]; m],
+        let structure = Arc::new(TapeStructure {
+            nx,
+            nu,
             a_entries,
             y_entries,
-            y_values,
-            kbar: vec![vec![0.0; nx]; m],
-            w: DMatrix::zeros(nz, nz),
-            tmp: DMatrix::zeros(nz, nz),
-            tmp_t: DMatrix::zeros(nz, nz),
-            acc: DMatrix::zeros(nz, nz),
-            xbar: vec![0.0; nx],
-            ybar: vec![0.0; nx],
+        });
+        Rk4HessianWorkspace {
+            tape: Rk4Tape::new(structure),
+            adjoint: Adjoint {
+                first: self.workspace(model),
+                curved: curved_var.iter().any(|&v| v),
+                kbar: vec![vec![0.0; nx]; m],
+                w: DMatrix::zeros(nz, nz),
+                tmp: DMatrix::zeros(nz, nz),
+                tmp_t: DMatrix::zeros(nz, nz),
+                acc: DMatrix::zeros(nz, nz),
+                xbar: vec![0.0; nx],
+                ybar: vec![0.0; nx],
+            },
         }
+    }
+
+    /// [`Rk4::step_with_sensitivities`] that also records what
+    /// [`Rk4::tape_hessian`] needs at (x, u) into `tape` (from
+    /// [`Rk4HessianWorkspace::new_tape`] for the same model and M).
+    ///
+    /// # Panics
+    /// As [`Rk4::step_with_sensitivities`], or if the tape is for another M.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with_sensitivities_taped<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        x: &[f64],
+        u: &[f64],
+        x_next: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+        tape: &mut Rk4Tape,
+    ) {
+        assert!(
+            tape.y.len() == 4 * self.substeps && tape.u.len() == u.len(),
+            "Rk4: tape for {} stages and {} inputs, expected {} and {}; make it with this \
+             integrator's hessian workspace",
+            tape.y.len(),
+            tape.u.len(),
+            4 * self.substeps,
+            u.len()
+        );
+        tape.u.copy_from_slice(u);
+        self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |rec| tape.record(rec));
     }
 
     /// ∇²_z(λᵀF)(x, u), z = (x, u), added to `out` ((nx+nu)×(nx+nu), full
@@ -124,49 +227,77 @@ impl Rk4 {
         lambda: &[f64],
         out: &mut DMatrix<f64>,
     ) -> bool {
-        let (nx, nu) = (model.nx(), model.nu());
-        let nz = nx + nu;
-        ws.first.check(x.len(), u.len(), lambda.len());
+        ws.adjoint.first.check(x.len(), u.len(), lambda.len());
+        if ws.adjoint.curved {
+            // Forward pass: stage inputs, model Jacobians and input sensitivities.
+            let tape = &mut ws.tape;
+            tape.u.copy_from_slice(u);
+            self.propagate(model, &mut ws.adjoint.first, x, u, |rec| tape.record(rec));
+        }
+        self.contract(model, &mut ws.adjoint, &ws.tape, lambda, out)
+    }
+
+    fn check_hessian_output<D: Dynamics>(&self, model: &D, tape: &Rk4Tape, out: &DMatrix<f64>) {
+        let nz = model.nx() + model.nu();
         assert!(
-            ws.y.len() == 4 * self.substeps && out.shape() == (nz, nz),
+            tape.y.len() == 4 * self.substeps && out.shape() == (nz, nz),
             "Rk4::step_hessian: workspace for {} stages and out {:?}, expected {} and ({nz}, {nz}); \
              build the workspace with this integrator",
-            ws.y.len(),
+            tape.y.len(),
             out.shape(),
             4 * self.substeps
         );
+    }
+
+    /// [`Rk4::step_hessian`] at the point of a recorded forward pass
+    /// ([`Rk4::step_with_sensitivities_taped`]): the reverse pass and the
+    /// contraction only, added to `out`.
+    ///
+    /// # Panics
+    /// If the lengths do not match the model and M the workspace was built for.
+    pub fn tape_hessian<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4HessianWorkspace<D::Workspace>,
+        tape: &Rk4Tape,
+        lambda: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        self.contract(model, &mut ws.adjoint, tape, lambda, out)
+    }
+
+    /// The reverse pass and Σ_j Y_jᵀ W_j Y_j from a tape.
+    fn contract<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Adjoint<D::Workspace>,
+        tape: &Rk4Tape,
+        lambda: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        let (nx, nu) = (model.nx(), model.nu());
+        let nz = nx + nu;
+        ws.first.check(nx, tape.u.len(), lambda.len());
+        self.check_hessian_output(model, tape, out);
         if !ws.curved {
             return true;
         }
         let hs = self.substep_length();
-        // Forward pass: stage inputs, model Jacobians and input sensitivities.
-        let (y, a, a_entries) = (&mut ws.y, &mut ws.a, &ws.a_entries);
-        let (y_entries, y_values) = (&ws.y_entries, &mut ws.y_values);
-        self.propagate(model, &mut ws.first, x, u, |rec: StageRecord<'_>| {
-            y[rec.j].copy_from_slice(rec.state);
-            for (v, &(r, c)) in a[rec.j].iter_mut().zip(a_entries) {
-                *v = rec.dfdx[(r, c)];
-            }
-            for (v, &(r, c)) in y_values[rec.j].iter_mut().zip(&y_entries[rec.j]) {
-                if r < nx {
-                    *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
-                }
-            }
-        });
+        let st = &*tape.structure;
         // Reverse pass: adjoints k̄_j of every stage output.
         ws.xbar.copy_from_slice(lambda);
         for m in (0..self.substeps).rev() {
             let base = 4 * m;
-            for st in 0..4 {
+            for s in 0..4 {
                 for i in 0..nx {
-                    ws.kbar[base + st][i] = hs / 6.0 * rk4::WEIGHTS[st] * ws.xbar[i];
+                    ws.kbar[base + s][i] = hs / 6.0 * rk4::WEIGHTS[s] * ws.xbar[i];
                 }
             }
-            for st in (0..4).rev() {
-                let j = base + st;
+            for s in (0..4).rev() {
+                let j = base + s;
                 // ȳ_j = A_jᵀ k̄_j
                 ws.ybar.fill(0.0);
-                for (&(r, c), &av) in ws.a_entries.iter().zip(&ws.a[j]) {
+                for (&(r, c), &av) in st.a_entries.iter().zip(&tape.a[j]) {
                     let kb = ws.kbar[j][r];
                     if kb != 0.0 {
                         ws.ybar[c] += av * kb;
@@ -175,9 +306,9 @@ impl Rk4 {
                 for i in 0..nx {
                     ws.xbar[i] += ws.ybar[i];
                 }
-                if st > 0 {
+                if s > 0 {
                     for i in 0..nx {
-                        ws.kbar[j - 1][i] += hs * rk4::NODES[st] * ws.ybar[i];
+                        ws.kbar[j - 1][i] += hs * rk4::NODES[s] * ws.ybar[i];
                     }
                 }
             }
@@ -185,8 +316,13 @@ impl Rk4 {
         // Σ_j Y_jᵀ W_j Y_j, lower triangle.
         ws.acc.fill(0.0);
         for j in 0..4 * self.substeps {
-            if !model.hessian_contraction(&mut ws.first.model, &ws.y[j], u, &ws.kbar[j], &mut ws.w)
-            {
+            if !model.hessian_contraction(
+                &mut ws.first.model,
+                &tape.y[j],
+                &tape.u,
+                &ws.kbar[j],
+                &mut ws.w,
+            ) {
                 return false;
             }
             // T = W Y, then acc += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
@@ -194,7 +330,7 @@ impl Rk4 {
             ws.tmp.fill(0.0);
             let w = ws.w.as_slice();
             let t = ws.tmp.as_mut_slice();
-            let nzy = ws.y_entries[j].iter().zip(&ws.y_values[j]);
+            let nzy = st.y_entries[j].iter().zip(&tape.y_values[j]);
             for (&(r, c), &y) in nzy.clone() {
                 for (ti, wi) in t[c * nz..(c + 1) * nz]
                     .iter_mut()

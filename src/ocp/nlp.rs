@@ -16,7 +16,7 @@ use super::hessian::terminal_hessian;
 use super::layout::Layout;
 use super::settings::Bounds;
 use super::task::ResolvedTarget;
-use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Workspace};
+use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
 use crate::model::Dynamics;
 use crate::solver::Nlp;
@@ -96,6 +96,9 @@ pub struct OcpNlp<D: Dynamics> {
     // Exact Hessian (if the model has second derivatives).
     exact_hessian: bool,
     hess_ws: Rk4HessianWorkspace<D::Workspace>,
+    /// The forward passes of the cached point, recorded by the sensitivities
+    /// for the Hessian at the same point (exact Hessian of a curved model).
+    tapes: Vec<Rk4Tape>,
     /// ∇²_z of the Lagrangian's terms of each stage (nz × nz, full symmetric).
     stage_h: Vec<DMatrix<f64>>,
     terminal_h: DMatrix<f64>,
@@ -181,6 +184,7 @@ impl<D: Dynamics> OcpNlp<D> {
         let nz = nx + nu;
         let mut nlp = Self {
             exact_hessian: false,
+            tapes: (0..n_int).map(|_| hess_ws.new_tape()).collect(),
             hess_ws,
             stage_h: (0..n_int).map(|_| DMatrix::zeros(nz, nz)).collect(),
             terminal_h: DMatrix::zeros(n, n),
@@ -295,6 +299,9 @@ impl<D: Dynamics> OcpNlp<D> {
     pub fn set_model(&mut self, model: D, x0: Vec<f64>, theta_final: Option<f64>) {
         self.ws = self.rk4.workspace(&model);
         self.hess_ws = self.rk4.hessian_workspace(&model);
+        for t in &mut self.tapes {
+            *t = self.hess_ws.new_tape();
+        }
         self.model = model;
         for (i, v) in x0.iter().enumerate() {
             self.var_lower[i] = *v;
@@ -372,11 +379,23 @@ impl<D: Dynamics> OcpNlp<D> {
         }
         let l = &self.layout;
         let (nx, nu) = (l.nx(), l.nu());
+        let taped = self.exact_hessian && self.hess_ws.has_curvature();
         for k in 0..l.intervals {
             let xk = &x[l.x(k)..l.x(k) + nx];
             let uk = &x[l.u(k)..l.u(k) + nu];
             let next = &mut self.next[k * nx..(k + 1) * nx];
-            if sensitivities {
+            if sensitivities && taped {
+                self.rk4.step_with_sensitivities_taped(
+                    &self.model,
+                    &mut self.ws,
+                    xk,
+                    uk,
+                    next,
+                    &mut self.dfdx[k],
+                    &mut self.dfdu[k],
+                    &mut self.tapes[k],
+                );
+            } else if sensitivities {
                 self.rk4.step_with_sensitivities(
                     &self.model,
                     &mut self.ws,
@@ -569,7 +588,7 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
     fn hessian_values(
         &mut self,
         x: &[f64],
-        _new_x: bool,
+        new_x: bool,
         obj_factor: f64,
         lambda: &[f64],
         _new_lambda: bool,
@@ -578,17 +597,17 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         if !self.exact_hessian {
             return false;
         }
+        // The forward passes with sensitivities at x, shared with the Jacobian.
+        self.update(x, new_x, true);
         let l = &self.layout;
-        let (nx, nu, n_int) = (l.nx(), l.nu(), l.intervals);
+        let (nx, n_int) = (l.nx(), l.intervals);
         for k in 0..n_int {
             let h = &mut self.stage_h[k];
             h.fill(0.0);
-            let xk = &x[l.x(k)..l.x(k) + nx];
-            let uk = &x[l.u(k)..l.u(k) + nu];
             let lk = &lambda[l.defect_row(k)..l.defect_row(k) + nx];
             if !self
                 .rk4
-                .step_hessian(&self.model, &mut self.hess_ws, xk, uk, lk, h)
+                .tape_hessian(&self.model, &mut self.hess_ws, &self.tapes[k], lk, h)
             {
                 return false;
             }
