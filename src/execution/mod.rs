@@ -5,8 +5,9 @@
 //! (an [`Optimum`]'s controls, or a shaped 1 kHz trajectory). [`Plant::execute`]
 //! starts the plant at rest ([`crate::model::rest_state`]), simulates the motion
 //! at `dt` (RK4, one step per sample) and then `settle_time` s more with u = 0
-//! (once the arm is at rest, within [`REST_TRAVEL`] and [`REST_VELOCITY_CHANGE`],
-//! only the beam is integrated, with {b} fixed), and measures:
+//! (once the arm is at rest, within [`crate::model::REST_TRAVEL`] and
+//! [`crate::model::REST_VELOCITY_CHANGE`], only the beam is integrated, with {b}
+//! fixed), and measures:
 //! - the joint trajectory on t ∈ [0, t_f] at dt (q and q̇ of the plant, q̈ the
 //!   commanded input), checked against the hardware limits
 //!   ([`JointTrajectory::limit_report`]) — its CSV writers check again and
@@ -17,12 +18,10 @@
 //! [`free_oscillation`] measures period and log decrement of a ring-down.
 
 mod oscillation;
-mod settle;
 mod simulate;
 mod trajectory;
 
 pub use oscillation::{FreeOscillation, free_oscillation};
-pub use settle::{REST_TRAVEL, REST_VELOCITY_CHANGE};
 pub use simulate::{
     MAX_SIMULATION_SAMPLES, Residual, Simulation, SimulationOptions, residual_about, residual_of,
     simulate,
@@ -33,10 +32,9 @@ pub use trajectory::{
 };
 
 use crate::kinematics::Limits;
-use crate::model::{LaggedSetup, SetupModel};
+use crate::model::{BeamPlant, LaggedSetup, SetupModel};
 use crate::ocp::{Optimum, PlanModel, Planner, Task};
 use nalgebra::DMatrix;
-use settle::Settling;
 
 /// A motion from rest at `q0`: joint accelerations held on intervals of `step`.
 #[derive(Debug, Clone, PartialEq)]
@@ -173,17 +171,14 @@ pub fn plan_and_execute(
     Ok((optimum, execution))
 }
 
-fn run<P: Settling>(
+fn run<P: BeamPlant>(
     plant: &P,
     x0: &[f64],
     motion: &Motion,
     limits: &Limits,
     options: &SimulationOptions,
 ) -> crate::Result<Execution> {
-    let simulation =
-        simulate::simulate_settling(plant, x0, &motion.controls, motion.step, options, |x, t| {
-            plant.freeze(x, t, options.dt)
-        })?;
+    let simulation = simulate(plant, x0, &motion.controls, motion.step, options)?;
     let residual = residual_of(plant, &simulation)?;
     let (n, end) = (plant.dof(), simulation.motion_end);
     // The plant's q̇ sits where the setup layout puts it (the lagged plant

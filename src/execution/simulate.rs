@@ -7,7 +7,6 @@
 //! For beam plants ([`BeamPlant`]) use [`residual_of`]; for any state layout
 //! [`residual_about`] takes the index of θ and θ*.
 
-use super::settle::FrozenBeam;
 use crate::integrator::Rk4;
 use crate::model::{BeamPlant, Dynamics, ModelError};
 use nalgebra::DMatrix;
@@ -108,8 +107,10 @@ fn finite(what: &str, values: impl IntoIterator<Item = f64>) -> Result<(), Model
 /// be a whole multiple of it), then with u = 0 for `options.settle_time`.
 ///
 /// Each fine sample is one RK4 step of `options.dt`. `options.settle_time` is
-/// rounded to whole samples. Errors: wrong lengths, non-finite values, bad
-/// steps, more than [`MAX_SIMULATION_SAMPLES`] samples
+/// rounded to whole samples. During the settle time, once the model reports its
+/// arm at rest ([`Dynamics::at_rest`]), the arm entries of the state are held
+/// and only (θ, θ̇) are integrated, with the frame's kinematics computed once.
+/// Errors: wrong lengths, non-finite values, bad steps, more than [`MAX_SIMULATION_SAMPLES`] samples
 /// ([`ModelError::SimulationTooLong`]), or a non-finite state during the run
 /// ([`ModelError::Diverged`]).
 pub fn simulate<D: Dynamics>(
@@ -118,21 +119,6 @@ pub fn simulate<D: Dynamics>(
     controls: &DMatrix<f64>,
     h: f64,
     options: &SimulationOptions,
-) -> Result<Simulation, ModelError> {
-    simulate_settling(model, x0, controls, h, options, |_, _| None)
-}
-
-/// [`simulate`], and during the settle time (u = 0) `freeze(x, remaining)` is
-/// asked before each step, with the time left to simulate (s): once it returns a
-/// [`FrozenBeam`], the arm entries of x are held and only (θ, θ̇) are integrated
-/// with the frame at rest ([`super::settle`]).
-pub(super) fn simulate_settling<D: Dynamics>(
-    model: &D,
-    x0: &[f64],
-    controls: &DMatrix<f64>,
-    h: f64,
-    options: &SimulationOptions,
-    mut freeze: impl FnMut(&[f64], f64) -> Option<FrozenBeam>,
 ) -> Result<Simulation, ModelError> {
     let (nx, nu) = (model.nx(), model.nu());
     if x0.len() != nx {
@@ -197,7 +183,8 @@ pub(super) fn simulate_settling<D: Dynamics>(
         .iter_mut()
         .zip(&x)
         .for_each(|(s, v)| *s = *v);
-    let mut frozen: Option<FrozenBeam> = None;
+    // Once the arm is at rest after the motion, only the beam is integrated.
+    let mut frozen = None;
     for k in 0..samples - 1 {
         if k < motion_end {
             let row = controls.row(k / ratio);
@@ -205,7 +192,7 @@ pub(super) fn simulate_settling<D: Dynamics>(
         } else {
             u.fill(0.0);
             if frozen.is_none() {
-                frozen = freeze(&x, (samples - 1 - k) as f64 * options.dt);
+                frozen = model.at_rest(&x, (samples - 1 - k) as f64 * options.dt, options.dt);
             }
         }
         match &frozen {

@@ -177,6 +177,18 @@ impl Dynamics for LaggedSetup {
         dfdx[(r, it)] = d_theta;
         dfdx[(r, r)] = d_theta_dot;
     }
+    /// The loop still lags until q̇ has caught up with v_r.
+    fn at_rest(&self, x: &[f64], horizon: f64, dt: f64) -> Option<super::RestingBeam> {
+        let (s, vr) = (self.layout(), self.vr());
+        super::rest::RemainingMotion::lagging(
+            &x[s.dq_range()],
+            &x[vr..vr + s.n],
+            self.time_constant,
+            horizon,
+            dt,
+        )
+        .resting_beam(&self.chain, &self.pendulum, x)
+    }
     fn jacobian_pattern(&self) -> JacobianPattern {
         let s = self.layout();
         let (n, r, dq0, vr) = (s.n, s.dtheta_index(), s.dq(), self.vr());

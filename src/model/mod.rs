@@ -9,6 +9,7 @@ mod arm;
 mod beam;
 mod error;
 mod lagged;
+mod rest;
 mod scenarios;
 mod second_order;
 mod setup;
@@ -18,6 +19,7 @@ pub use arm::RigidArm;
 pub use beam::{BeamAcceleration, BeamParams, FrameMotion, GRAVITY, Pendulum, PendulumPartials};
 pub use error::ModelError;
 pub use lagged::LaggedSetup;
+pub use rest::{REST_TRAVEL, REST_VELOCITY_CHANGE, RestingBeam};
 pub use scenarios::{ScenarioSetup, ScenarioWorkspace};
 pub use second_order::{PendulumHessian, PendulumPoint};
 pub use setup::{SetupModel, SetupWorkspace};
@@ -90,6 +92,16 @@ pub trait Dynamics: Send + Sync {
     fn hessian_pattern(&self) -> Vec<(usize, usize)> {
         let nz = self.nx() + self.nu();
         (0..nz).flat_map(|i| (0..nz).map(move |j| (i, j))).collect()
+    }
+    /// With u = 0 from the state `x` for `horizon` s more, simulated at the
+    /// step `dt` (s): the beam alone, if the arm is at rest (its remaining
+    /// motion within [`REST_TRAVEL`] and [`REST_VELOCITY_CHANGE`]), which the
+    /// simulator then integrates instead of the whole model
+    /// ([`crate::execution::simulate`]). The default (`None`) always
+    /// integrates the whole model.
+    fn at_rest(&self, x: &[f64], horizon: f64, dt: f64) -> Option<RestingBeam> {
+        let _ = (x, horizon, dt);
+        None
     }
 }
 

@@ -309,6 +309,14 @@ impl Dynamics for SetupModel {
         dfdx[(r, it)] = d_theta;
         dfdx[(r, r)] = d_theta_dot;
     }
+    /// Ideal tracking: q̇ stays at q̇(t) with u = 0.
+    fn at_rest(&self, x: &[f64], horizon: f64, _dt: f64) -> Option<super::RestingBeam> {
+        super::rest::RemainingMotion::coasting(&x[self.layout().dq_range()], horizon).resting_beam(
+            &self.chain,
+            &self.pendulum,
+            x,
+        )
+    }
     /// Only the θ̈ row is curved ([`PendulumHessian::pattern`]; z of the
     /// pendulum is (x, u) of the setup).
     fn hessian_pattern(&self) -> Vec<(usize, usize)> {
