@@ -5,22 +5,53 @@
 #[path = "common/unpreempted.rs"]
 mod unpreempted;
 
-use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, Planner, Task};
 use beam_handling::solver::Nlp;
 use criterion::{Criterion, criterion_group};
 use std::hint::black_box;
 
-fn eval(c: &mut Criterion) {
+/// The T1 NLP at its initial point with buffers for every callback.
+struct Setup<N> {
+    planner: Planner,
+    task: Task,
+    nlp: N,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    jac: Vec<f64>,
+    hess: Vec<f64>,
+    lambda: Vec<f64>,
+}
+
+fn setup() -> Setup<impl Nlp> {
     let planner = Planner::panda(OcpSettings::default()).unwrap();
     let task = PaperTask::T1.task(0.44);
-    let mut nlp = planner.build_beam(&task).unwrap();
+    let nlp = planner.build_beam(&task).unwrap();
     let (n, m) = (nlp.num_variables(), nlp.num_constraints());
     let mut x = vec![0.0; n];
     nlp.initial_point(&mut x);
-    let mut g = vec![0.0; m];
-    let mut jac = vec![0.0; nlp.jacobian_nnz()];
-    let mut hess = vec![0.0; nlp.hessian_nnz()];
-    let lambda = vec![0.1; m];
+    Setup {
+        g: vec![0.0; m],
+        jac: vec![0.0; nlp.jacobian_nnz()],
+        hess: vec![0.0; nlp.hessian_nnz()],
+        lambda: vec![0.1; m],
+        planner,
+        task,
+        nlp,
+        x,
+    }
+}
+
+fn eval(c: &mut Criterion) {
+    let Setup {
+        planner,
+        task,
+        mut nlp,
+        x,
+        mut g,
+        mut jac,
+        mut hess,
+        lambda,
+    } = setup();
     c.bench_function("nlp_eval/T1/build", |b| {
         b.iter(|| black_box(planner.build_beam(&task).unwrap()))
     });
@@ -39,16 +70,16 @@ fn eval(c: &mut Criterion) {
 
 /// Minimum over 300 batches of 5 evaluations of each callback.
 fn unpreempted_report() {
-    let planner = Planner::panda(OcpSettings::default()).unwrap();
-    let task = PaperTask::T1.task(0.44);
-    let mut nlp = planner.build_beam(&task).unwrap();
-    let (n, m) = (nlp.num_variables(), nlp.num_constraints());
-    let mut x = vec![0.0; n];
-    nlp.initial_point(&mut x);
-    let mut g = vec![0.0; m];
-    let mut jac = vec![0.0; nlp.jacobian_nnz()];
-    let mut hess = vec![0.0; nlp.hessian_nnz()];
-    let lambda = vec![0.1; m];
+    let Setup {
+        planner,
+        task,
+        mut nlp,
+        x,
+        mut g,
+        mut jac,
+        mut hess,
+        lambda,
+    } = setup();
     let report = |name: &str, us: f64| {
         println!("nlp_eval/T1/{name}: {us:.1} µs (minimum over 300 batches of 5)")
     };
@@ -75,6 +106,14 @@ fn unpreempted_report() {
             "hessian",
             unpreempted::min_us(300, 5, || {
                 nlp.hessian_values(black_box(&x), true, 1.0, &lambda, true, &mut hess);
+            }),
+        );
+        // As in an Ipopt iteration: the Jacobian, then the Hessian at the same x.
+        report(
+            "jacobian_then_hessian",
+            unpreempted::min_us(300, 5, || {
+                nlp.jacobian_values(black_box(&x), true, &mut jac);
+                nlp.hessian_values(&x, false, 1.0, &lambda, true, &mut hess);
             }),
         );
     }
