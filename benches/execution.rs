@@ -21,7 +21,7 @@ fn bench(c: &mut Criterion) {
     let optimum = planner.plan(&task, PlanModel::Beam).unwrap();
     let setup = planner.setup_model().unwrap();
     let lagged =
-        Plant::Lagged(LaggedSetup::new(setup.chain.clone(), setup.pendulum.clone(), 0.01).unwrap());
+        Plant::Lagged(LaggedSetup::new(setup.chain.clone(), setup.pendulum, 0.01).unwrap());
     let setup = Plant::Setup(setup);
     let (limits, sim) = (&planner.settings().limits, SimulationOptions::default());
     c.bench_function("execution/T1/setup", |b| {
