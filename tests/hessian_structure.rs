@@ -236,3 +236,27 @@ fn taped_forward_pass_gives_the_same_step_hessian() {
         assert_eq!((next, a, b), (next2, a2, b2));
     }
 }
+
+#[test]
+fn sensitivities_on_the_declared_structure_equal_the_dense_propagation() {
+    let model = SetupModel::new(chain(), pendulum(BeamAcceleration::Spatial)).unwrap();
+    let dense = Dense(&model);
+    let (nx, nu) = (model.nx(), model.nu());
+    let mut rng = Rng(11);
+    for rk in [Rk4::new(0.01, 2).unwrap(), Rk4::new(0.02, 3).unwrap()] {
+        let (mut ws, mut ws_dense) = (rk.workspace(&model), rk.workspace(&dense));
+        for _ in 0..5 {
+            let (x, u, _) = random_point(&mut rng, &model);
+            let mut out = (
+                vec![0.0; nx],
+                DMatrix::zeros(nx, nx),
+                DMatrix::zeros(nx, nu),
+            );
+            let mut out_dense = out.clone();
+            rk.step_with_sensitivities(&model, &mut ws, &x, &u, &mut out.0, &mut out.1, &mut out.2);
+            let (a, b, c) = &mut out_dense;
+            rk.step_with_sensitivities(&dense, &mut ws_dense, &x, &u, a, b, c);
+            assert_eq!(out, out_dense, "structured and dense sensitivities differ");
+        }
+    }
+}
