@@ -4,8 +4,10 @@
 //! A [`Motion`] is joint accelerations held on intervals of h from rest at q0
 //! (an [`Optimum`]'s controls, or a shaped 1 kHz trajectory). [`Plant::execute`]
 //! starts the plant at rest ([`crate::model::rest_state`]), simulates the motion
-//! at `dt` (RK4, one step per sample) and then `settle_time` s more with u = 0,
-//! and measures:
+//! at `dt` (RK4, one step per sample) and then `settle_time` s more with u = 0
+//! (once the arm is at rest, within [`crate::model::REST_TRAVEL`] and
+//! [`crate::model::REST_VELOCITY_CHANGE`], only the beam is integrated, with {b}
+//! fixed), and measures:
 //! - the joint trajectory on t ∈ [0, t_f] at dt (q and q̇ of the plant, q̈ the
 //!   commanded input), checked against the hardware limits
 //!   ([`JointTrajectory::limit_report`]) — its CSV writers check again and

@@ -107,8 +107,10 @@ fn finite(what: &str, values: impl IntoIterator<Item = f64>) -> Result<(), Model
 /// be a whole multiple of it), then with u = 0 for `options.settle_time`.
 ///
 /// Each fine sample is one RK4 step of `options.dt`. `options.settle_time` is
-/// rounded to whole samples. Errors: wrong lengths, non-finite values, bad
-/// steps, more than [`MAX_SIMULATION_SAMPLES`] samples
+/// rounded to whole samples. During the settle time, once the model reports its
+/// arm at rest ([`Dynamics::at_rest`]), the arm entries of the state are held
+/// and only (θ, θ̇) are integrated, with the frame's kinematics computed once.
+/// Errors: wrong lengths, non-finite values, bad steps, more than [`MAX_SIMULATION_SAMPLES`] samples
 /// ([`ModelError::SimulationTooLong`]), or a non-finite state during the run
 /// ([`ModelError::Diverged`]).
 pub fn simulate<D: Dynamics>(
@@ -181,14 +183,25 @@ pub fn simulate<D: Dynamics>(
         .iter_mut()
         .zip(&x)
         .for_each(|(s, v)| *s = *v);
+    // Once the arm is at rest after the motion, only the beam is integrated.
+    let mut frozen = None;
     for k in 0..samples - 1 {
         if k < motion_end {
             let row = controls.row(k / ratio);
             u.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
         } else {
             u.fill(0.0);
+            if frozen.is_none() {
+                frozen = model.at_rest(&x, (samples - 1 - k) as f64 * options.dt, options.dt);
+            }
         }
-        rk4.step(model, &mut ws, &x, &u, &mut x_next);
+        match &frozen {
+            Some(beam) => {
+                x_next.copy_from_slice(&x);
+                beam.step(&rk4, &mut x_next);
+            }
+            None => rk4.step(model, &mut ws, &x, &u, &mut x_next),
+        }
         if x_next.iter().any(|v| !v.is_finite()) {
             return Err(ModelError::Diverged {
                 time: (k + 1) as f64 * options.dt,

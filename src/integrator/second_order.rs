@@ -10,28 +10,110 @@ use super::first_order::StageRecord;
 use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
+use std::sync::Arc;
 
-/// Scratch memory for [`Rk4::step_hessian`] (allocated once).
+/// Which entries of a forward pass the adjoint reads, derived once from the
+/// model's declared patterns.
+#[derive(Debug)]
+struct TapeStructure {
+    nx: usize,
+    nu: usize,
+    /// Structural non-zeros (row, column) of A = ∂f/∂x, by rows.
+    a_entries: Vec<(usize, usize)>,
+    /// Per stage j: the structural non-zeros (row, column) of
+    /// Y_j = ∂(y_j, u)/∂z in rows of curved variables only (the others meet a
+    /// zero row and column of W_j), column by column.
+    y_entries: Vec<Vec<(usize, usize)>>,
+}
+
+/// What the second-order adjoint needs of one forward pass at (x, u): the
+/// input u, the stage inputs y_j, the values of A_j and of Y_j on their
+/// structural non-zeros. Recorded by [`Rk4::step_with_sensitivities_taped`],
+/// so that the Hessian at the point of a Jacobian does not repeat the forward
+/// pass ([`Rk4::tape_hessian`]). Made by [`Rk4HessianWorkspace::new_tape`].
+#[derive(Debug, Clone)]
+pub struct Rk4Tape {
+    structure: Arc<TapeStructure>,
+    u: Vec<f64>,
+    y: Vec<Vec<f64>>,
+    a: Vec<Vec<f64>>,
+    y_values: Vec<Vec<f64>>,
+}
+
+impl Rk4Tape {
+    fn new(structure: Arc<TapeStructure>) -> Self {
+        let (nx, nu) = (structure.nx, structure.nu);
+        let y_values = structure
+            .y_entries
+            .iter()
+            .map(|e| {
+                e.iter()
+                    .map(|&(r, _)| if r >= nx { 1.0 } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let m = structure.y_entries.len();
+        Self {
+            u: vec![0.0; nu],
+            y: vec![vec![0.0; nx]; m],
+            a: vec![vec![0.0; structure.a_entries.len()]; m],
+            y_values,
+            structure,
+        }
+    }
+
+    /// Record one stage of the forward pass.
+    fn record(&mut self, rec: StageRecord<'_>) {
+        let st = &*self.structure;
+        self.y[rec.j].copy_from_slice(rec.state);
+        for (v, &(r, c)) in self.a[rec.j].iter_mut().zip(&st.a_entries) {
+            *v = rec.dfdx[(r, c)];
+        }
+        for (v, &(r, c)) in self.y_values[rec.j].iter_mut().zip(&st.y_entries[rec.j]) {
+            if r < st.nx {
+                *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
+            }
+        }
+    }
+}
+
+/// Scratch memory for [`Rk4::step_hessian`] and [`Rk4::tape_hessian`]
+/// (allocated once), with the structure of the stages derived from the model's
+/// declared patterns.
 pub struct Rk4HessianWorkspace<W> {
+    /// The tape of [`Rk4::step_hessian`]'s own forward pass.
+    tape: Rk4Tape,
+    adjoint: Adjoint<W>,
+}
+
+/// The reverse pass and the contraction's scratch.
+struct Adjoint<W> {
     /// The first-order workspace (its model workspace is used for ∇²f too).
     first: Rk4Workspace<W>,
-    /// Stage inputs y_j (4M × nx).
-    y: Vec<Vec<f64>>,
-    /// ∂y_j/∂z (nx × nz) for every stage evaluation.
-    s: Vec<DMatrix<f64>>,
-    /// ∂f/∂x at y_j.
-    a: Vec<DMatrix<f64>>,
+    /// Some variable of z appears in the model's curvature
+    /// ([`Dynamics::hessian_pattern`]); if not, ∇²(λᵀF) = 0.
+    curved: bool,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
-    yfull: DMatrix<f64>,
     tmp: DMatrix<f64>,
     tmp_t: DMatrix<f64>,
+    /// Lower triangle of Σ_j Y_jᵀ W_j Y_j.
+    acc: DMatrix<f64>,
     xbar: Vec<f64>,
     ybar: Vec<f64>,
-    /// Non-zeros (row, column, value) of the current Y_j: it is mostly
-    /// structural zeros (the arm rows are a double integrator), which the
-    /// products skip.
-    nz_y: Vec<(usize, usize, f64)>,
+}
+
+impl<W> Rk4HessianWorkspace<W> {
+    /// A tape for [`Rk4::step_with_sensitivities_taped`] with this model and M.
+    pub fn new_tape(&self) -> Rk4Tape {
+        Rk4Tape::new(self.tape.structure.clone())
+    }
+
+    /// False if the model declares no curvature (f affine): every step
+    /// Hessian is zero and nothing needs taping.
+    pub fn has_curvature(&self) -> bool {
+        self.adjoint.curved
+    }
 }
 
 impl Rk4 {
@@ -40,25 +122,98 @@ impl Rk4 {
         let (nx, nu) = (model.nx(), model.nu());
         let nz = nx + nu;
         let m = 4 * self.substeps;
-        Rk4HessianWorkspace {
-            first: self.workspace(model),
-            y: vec![vec![0.0; nx]; m],
-            s: (0..m).map(|_| DMatrix::zeros(nx, nz)).collect(),
-            a: (0..m).map(|_| DMatrix::zeros(nx, nx)).collect(),
-            kbar: vec![vec![0.0; nx]; m],
-            w: DMatrix::zeros(nz, nz),
-            yfull: DMatrix::zeros(nz, nz),
-            tmp: DMatrix::zeros(nz, nz),
-            tmp_t: DMatrix::zeros(nz, nz),
-            xbar: vec![0.0; nx],
-            ybar: vec![0.0; nx],
-            nz_y: Vec::with_capacity(nz * nz),
+        let mut curved_var = vec![false; nz];
+        for (i, j) in model.hessian_pattern() {
+            if i < nz && j < nz {
+                curved_var[i] = true;
+                curved_var[j] = true;
+            }
         }
+        let jac = model.jacobian_pattern();
+        let mut a_entries: Vec<(usize, usize)> = jac
+            .dfdx
+            .iter()
+            .copied()
+            .filter(|&(r, c)| r < nx && c < nx)
+            .collect();
+        a_entries.sort_unstable();
+        a_entries.dedup();
+        let mut y_entries = vec![Vec::new(); m];
+        self.sensitivity_structure(nx, nu, &jac, |j, dx| {
+            let e: &mut Vec<(usize, usize)> = &mut y_entries[j];
+            for c in 0..nz {
+                e.extend(
+                    (0..nx)
+                        .filter(|&r| curved_var[r] && dx[r * nz + c])
+                        .map(|r| (r, c)),
+                );
+                // The u rows of Y are [0 | I].
+                if c >= nx && curved_var[c] {
+                    e.push((c, c));
+                }
+            }
+        });
+        let structure = Arc::new(TapeStructure {
+            nx,
+            nu,
+            a_entries,
+            y_entries,
+        });
+        Rk4HessianWorkspace {
+            tape: Rk4Tape::new(structure),
+            adjoint: Adjoint {
+                first: self.workspace(model),
+                curved: curved_var.iter().any(|&v| v),
+                kbar: vec![vec![0.0; nx]; m],
+                w: DMatrix::zeros(nz, nz),
+                tmp: DMatrix::zeros(nz, nz),
+                tmp_t: DMatrix::zeros(nz, nz),
+                acc: DMatrix::zeros(nz, nz),
+                xbar: vec![0.0; nx],
+                ybar: vec![0.0; nx],
+            },
+        }
+    }
+
+    /// [`Rk4::step_with_sensitivities`] that also records what
+    /// [`Rk4::tape_hessian`] needs at (x, u) into `tape` (from
+    /// [`Rk4HessianWorkspace::new_tape`] for the same model and M).
+    ///
+    /// # Panics
+    /// As [`Rk4::step_with_sensitivities`], or if the tape is for another M.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with_sensitivities_taped<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        x: &[f64],
+        u: &[f64],
+        x_next: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+        tape: &mut Rk4Tape,
+    ) {
+        assert!(
+            tape.y.len() == 4 * self.substeps && tape.u.len() == u.len(),
+            "Rk4: tape for {} stages and {} inputs, expected {} and {}; make it with this \
+             integrator's hessian workspace",
+            tape.y.len(),
+            tape.u.len(),
+            4 * self.substeps,
+            u.len()
+        );
+        tape.u.copy_from_slice(u);
+        self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |rec| tape.record(rec));
     }
 
     /// ∇²_z(λᵀF)(x, u), z = (x, u), added to `out` ((nx+nu)×(nx+nu), full
     /// symmetric); `lambda` has nx entries. Returns false if the model has no
     /// second derivatives ([`Dynamics::hessian_contraction`]).
+    ///
+    /// Only the structure that can carry curvature is visited: the non-zeros of
+    /// A_j and of Y_j in the rows of the variables of the model's
+    /// [`Dynamics::hessian_pattern`] (for an affine model nothing at all), and
+    /// the lower triangle of the symmetric sum.
     ///
     /// # Panics
     /// If the lengths do not match the model and M the workspace was built for.
@@ -72,78 +227,111 @@ impl Rk4 {
         lambda: &[f64],
         out: &mut DMatrix<f64>,
     ) -> bool {
-        let (nx, nu) = (model.nx(), model.nu());
-        let nz = nx + nu;
-        ws.first.check(x.len(), u.len(), lambda.len());
+        ws.adjoint.first.check(x.len(), u.len(), lambda.len());
+        if ws.adjoint.curved {
+            // Forward pass: stage inputs, model Jacobians and input sensitivities.
+            let tape = &mut ws.tape;
+            tape.u.copy_from_slice(u);
+            self.propagate(model, &mut ws.adjoint.first, x, u, |rec| tape.record(rec));
+        }
+        self.contract(model, &mut ws.adjoint, &ws.tape, lambda, out)
+    }
+
+    fn check_hessian_output<D: Dynamics>(&self, model: &D, tape: &Rk4Tape, out: &DMatrix<f64>) {
+        let nz = model.nx() + model.nu();
         assert!(
-            ws.y.len() == 4 * self.substeps && out.shape() == (nz, nz),
+            tape.y.len() == 4 * self.substeps && out.shape() == (nz, nz),
             "Rk4::step_hessian: workspace for {} stages and out {:?}, expected {} and ({nz}, {nz}); \
              build the workspace with this integrator",
-            ws.y.len(),
+            tape.y.len(),
             out.shape(),
             4 * self.substeps
         );
+    }
+
+    /// [`Rk4::step_hessian`] at the point of a recorded forward pass
+    /// ([`Rk4::step_with_sensitivities_taped`]): the reverse pass and the
+    /// contraction only, added to `out`.
+    ///
+    /// # Panics
+    /// If the lengths do not match the model and M the workspace was built for.
+    pub fn tape_hessian<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Rk4HessianWorkspace<D::Workspace>,
+        tape: &Rk4Tape,
+        lambda: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        self.contract(model, &mut ws.adjoint, tape, lambda, out)
+    }
+
+    /// The reverse pass and Σ_j Y_jᵀ W_j Y_j from a tape.
+    fn contract<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Adjoint<D::Workspace>,
+        tape: &Rk4Tape,
+        lambda: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        let (nx, nu) = (model.nx(), model.nu());
+        let nz = nx + nu;
+        ws.first.check(nx, tape.u.len(), lambda.len());
+        self.check_hessian_output(model, tape, out);
+        if !ws.curved {
+            return true;
+        }
         let hs = self.substep_length();
-        // Forward pass: stage inputs, model Jacobians and input sensitivities.
-        let (y, s, a) = (&mut ws.y, &mut ws.s, &mut ws.a);
-        self.propagate(model, &mut ws.first, x, u, |rec: StageRecord<'_>| {
-            y[rec.j].copy_from_slice(rec.state);
-            a[rec.j].copy_from(rec.dfdx);
-            for (c, col) in s[rec.j].as_mut_slice().chunks_exact_mut(nx).enumerate() {
-                for (r, v) in col.iter_mut().enumerate() {
-                    *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
-                }
-            }
-        });
+        let st = &*tape.structure;
         // Reverse pass: adjoints k̄_j of every stage output.
         ws.xbar.copy_from_slice(lambda);
         for m in (0..self.substeps).rev() {
             let base = 4 * m;
-            for st in 0..4 {
+            for s in 0..4 {
                 for i in 0..nx {
-                    ws.kbar[base + st][i] = hs / 6.0 * rk4::WEIGHTS[st] * ws.xbar[i];
+                    ws.kbar[base + s][i] = hs / 6.0 * rk4::WEIGHTS[s] * ws.xbar[i];
                 }
             }
-            for st in (0..4).rev() {
-                let j = base + st;
+            for s in (0..4).rev() {
+                let j = base + s;
                 // ȳ_j = A_jᵀ k̄_j
                 ws.ybar.fill(0.0);
-                for r in 0..nx {
+                for (&(r, c), &av) in st.a_entries.iter().zip(&tape.a[j]) {
                     let kb = ws.kbar[j][r];
                     if kb != 0.0 {
-                        for c in 0..nx {
-                            ws.ybar[c] += ws.a[j][(r, c)] * kb;
-                        }
+                        ws.ybar[c] += av * kb;
                     }
                 }
                 for i in 0..nx {
                     ws.xbar[i] += ws.ybar[i];
                 }
-                if st > 0 {
+                if s > 0 {
                     for i in 0..nx {
-                        ws.kbar[j - 1][i] += hs * rk4::NODES[st] * ws.ybar[i];
+                        ws.kbar[j - 1][i] += hs * rk4::NODES[s] * ws.ybar[i];
                     }
                 }
             }
         }
-        // Σ_j Y_jᵀ W_j Y_j
-        ws.yfull.fill(0.0);
-        for c in 0..nu {
-            ws.yfull[(nx + c, nx + c)] = 1.0;
-        }
+        // Σ_j Y_jᵀ W_j Y_j, lower triangle.
+        ws.acc.fill(0.0);
         for j in 0..4 * self.substeps {
-            if !model.hessian_contraction(&mut ws.first.model, &ws.y[j], u, &ws.kbar[j], &mut ws.w)
-            {
+            if !model.hessian_contraction(
+                &mut ws.first.model,
+                &tape.y[j],
+                &tape.u,
+                &ws.kbar[j],
+                &mut ws.w,
+            ) {
                 return false;
             }
-            ws.yfull.view_mut((0, 0), (nx, nz)).copy_from(&ws.s[j]);
-            collect_nonzeros(&ws.yfull, &mut ws.nz_y);
-            // T = W Y, then out += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
+            // T = W Y, then acc += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
             // non-zeros of Y and as contiguous column updates (column-major storage).
             ws.tmp.fill(0.0);
             let w = ws.w.as_slice();
             let t = ws.tmp.as_mut_slice();
-            for &(r, c, y) in &ws.nz_y {
+            let nzy = st.y_entries[j].iter().zip(&tape.y_values[j]);
+            for (&(r, c), &y) in nzy.clone() {
                 for (ti, wi) in t[c * nz..(c + 1) * nz]
                     .iter_mut()
                     .zip(&w[r * nz..(r + 1) * nz])
@@ -153,29 +341,25 @@ impl Rk4 {
             }
             ws.tmp_t.tr_copy_from(&ws.tmp);
             let tt = ws.tmp_t.as_slice();
-            let o = out.as_mut_slice();
-            for &(r, c, y) in &ws.nz_y {
-                for (oi, ti) in o[c * nz..(c + 1) * nz]
+            let o = ws.acc.as_mut_slice();
+            for (&(r, c), &y) in nzy {
+                for (oi, ti) in o[c * nz + c..(c + 1) * nz]
                     .iter_mut()
-                    .zip(&tt[r * nz..(r + 1) * nz])
+                    .zip(&tt[r * nz + c..(r + 1) * nz])
                 {
                     *oi += y * ti;
                 }
             }
         }
-        true
-    }
-}
-
-/// The non-zero entries of `m` as (row, column, value), into a preallocated list.
-fn collect_nonzeros(m: &DMatrix<f64>, out: &mut Vec<(usize, usize, f64)>) {
-    out.clear();
-    for c in 0..m.ncols() {
-        for r in 0..m.nrows() {
-            let v = m[(r, c)];
-            if v != 0.0 {
-                out.push((r, c, v));
+        for c in 0..nz {
+            for r in c..nz {
+                let v = ws.acc[(r, c)];
+                out[(r, c)] += v;
+                if r != c {
+                    out[(c, r)] += v;
+                }
             }
         }
+        true
     }
 }

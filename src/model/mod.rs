@@ -10,6 +10,7 @@ mod arm;
 mod beam;
 mod error;
 mod lagged;
+mod rest;
 mod scenarios;
 mod second_order;
 mod sensitivity;
@@ -20,6 +21,7 @@ pub use arm::RigidArm;
 pub use beam::{BeamAcceleration, BeamParams, FrameMotion, GRAVITY, Pendulum, PendulumPartials};
 pub use error::ModelError;
 pub use lagged::LaggedSetup;
+pub use rest::{REST_TRAVEL, REST_VELOCITY_CHANGE, RestingBeam};
 pub use scenarios::{ScenarioSetup, ScenarioWorkspace};
 pub use second_order::{PendulumHessian, PendulumPoint};
 pub use sensitivity::{
@@ -84,6 +86,27 @@ pub trait Dynamics: Send + Sync {
     /// default (dense) is always correct.
     fn jacobian_pattern(&self) -> JacobianPattern {
         JacobianPattern::dense(self.nx(), self.nu())
+    }
+    /// Structural non-zeros (i, j) over z = (x, u) of the contraction
+    /// Σ_c w_c ∇²f_c of [`Dynamics::hessian_contraction`] (entries outside it
+    /// are zero at every (x, u) and for all weights), declared once per model:
+    /// the RK4 second-order adjoint only carries the variables that appear in
+    /// it ([`crate::integrator::Rk4::step_hessian`]). The default (dense) is
+    /// always correct; an empty pattern declares f affine (its Hessian is zero
+    /// without a call to the contraction).
+    fn hessian_pattern(&self) -> Vec<(usize, usize)> {
+        let nz = self.nx() + self.nu();
+        (0..nz).flat_map(|i| (0..nz).map(move |j| (i, j))).collect()
+    }
+    /// With u = 0 from the state `x` for `horizon` s more, simulated at the
+    /// step `dt` (s): the beam alone, if the arm is at rest (its remaining
+    /// motion within [`REST_TRAVEL`] and [`REST_VELOCITY_CHANGE`]), which the
+    /// simulator then integrates instead of the whole model
+    /// ([`crate::execution::simulate`]). The default (`None`) always
+    /// integrates the whole model.
+    fn at_rest(&self, x: &[f64], horizon: f64, dt: f64) -> Option<RestingBeam> {
+        let _ = (x, horizon, dt);
+        None
     }
 }
 

@@ -16,7 +16,7 @@ use super::hessian::terminal_hessian;
 use super::layout::Layout;
 use super::settings::Bounds;
 use super::task::ResolvedTarget;
-use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Workspace};
+use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
 use crate::model::Dynamics;
 use crate::solver::Nlp;
@@ -96,6 +96,9 @@ pub struct OcpNlp<D: Dynamics> {
     // Exact Hessian (if the model has second derivatives).
     exact_hessian: bool,
     hess_ws: Rk4HessianWorkspace<D::Workspace>,
+    /// The forward passes of the cached point, recorded by the sensitivities
+    /// for the Hessian at the same point (exact Hessian of a curved model).
+    tapes: Vec<Rk4Tape>,
     /// ∇²_z of the Lagrangian's terms of each stage (nz × nz, full symmetric).
     stage_h: Vec<DMatrix<f64>>,
     terminal_h: DMatrix<f64>,
@@ -103,6 +106,17 @@ pub struct OcpNlp<D: Dynamics> {
     copies: Vec<CopyTerminal>,
     /// The penalties' constant Hessian on x_N: (index in x, ∂²/∂x_i² without σ).
     penalty_h: Vec<(usize, f64)>,
+    /// The objective's constant Hessian (without σ), one value per Hessian
+    /// entry in [`OcpNlp::hessian_entries`]' order: computed once, copied.
+    objective_h: Vec<f64>,
+}
+
+/// Which part of ∇²L [`OcpNlp::hessian_entries`] emits: the constraints'
+/// curvature at the current point or the objective's constant Hessian.
+#[derive(Clone, Copy)]
+enum HessianPart {
+    Constraints,
+    Objective,
 }
 
 /// Where a block emitter puts each sparse entry (row, column, value): the value
@@ -170,11 +184,13 @@ impl<D: Dynamics> OcpNlp<D> {
         let nz = nx + nu;
         let mut nlp = Self {
             exact_hessian: false,
+            tapes: (0..n_int).map(|_| hess_ws.new_tape()).collect(),
             hess_ws,
             stage_h: (0..n_int).map(|_| DMatrix::zeros(nz, nz)).collect(),
             terminal_h: DMatrix::zeros(n, n),
             copies: Vec::new(),
             penalty_h: Vec::new(),
+            objective_h: Vec::new(),
             kin: FrameKinematics::new(n),
             eo_jac: Matrix3xX::zeros(n),
             var_lower: vec![f64::NEG_INFINITY; layout.num_variables()],
@@ -206,7 +222,22 @@ impl<D: Dynamics> OcpNlp<D> {
             nlp.model
                 .hessian_contraction(&mut mws, &xs, &us, &vec![1.0; nx], &mut w)
         };
+        nlp.refresh_objective_hessian();
         nlp
+    }
+
+    /// Recompute the objective's constant Hessian values (after a change of
+    /// the objective's terms).
+    fn refresh_objective_hessian(&mut self) {
+        let mut values = vec![0.0; self.hessian_nnz()];
+        self.hessian_entries(
+            HessianPart::Objective,
+            &mut Values {
+                values: &mut values,
+                e: 0,
+            },
+        );
+        self.objective_h = values;
     }
 
     /// Impose the terminal conditions of a scenario model's beam copies: rest
@@ -230,6 +261,7 @@ impl<D: Dynamics> OcpNlp<D> {
             }
         }
         self.copies = copies;
+        self.refresh_objective_hessian();
     }
 
     /// The penalised beam copies' terminal energy Σ_j w_j (ω_j² (θ_{j,N} − θ*_j)²
@@ -267,6 +299,9 @@ impl<D: Dynamics> OcpNlp<D> {
     pub fn set_model(&mut self, model: D, x0: Vec<f64>, theta_final: Option<f64>) {
         self.ws = self.rk4.workspace(&model);
         self.hess_ws = self.rk4.hessian_workspace(&model);
+        for t in &mut self.tapes {
+            *t = self.hess_ws.new_tape();
+        }
         self.model = model;
         for (i, v) in x0.iter().enumerate() {
             self.var_lower[i] = *v;
@@ -344,11 +379,23 @@ impl<D: Dynamics> OcpNlp<D> {
         }
         let l = &self.layout;
         let (nx, nu) = (l.nx(), l.nu());
+        let taped = self.exact_hessian && self.hess_ws.has_curvature();
         for k in 0..l.intervals {
             let xk = &x[l.x(k)..l.x(k) + nx];
             let uk = &x[l.u(k)..l.u(k) + nu];
             let next = &mut self.next[k * nx..(k + 1) * nx];
-            if sensitivities {
+            if sensitivities && taped {
+                self.rk4.step_with_sensitivities_taped(
+                    &self.model,
+                    &mut self.ws,
+                    xk,
+                    uk,
+                    next,
+                    &mut self.dfdx[k],
+                    &mut self.dfdu[k],
+                    &mut self.tapes[k],
+                );
+            } else if sensitivities {
                 self.rk4.step_with_sensitivities(
                     &self.model,
                     &mut self.ws,
@@ -530,18 +577,18 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
 
     fn hessian_nnz(&self) -> usize {
         let mut count = Count(0);
-        self.hessian_entries(0.0, &mut count);
+        self.hessian_entries(HessianPart::Objective, &mut count);
         count.0
     }
 
     fn hessian_structure(&self, rows: &mut [usize], cols: &mut [usize]) {
-        self.hessian_entries(0.0, &mut Structure { rows, cols, e: 0 });
+        self.hessian_entries(HessianPart::Objective, &mut Structure { rows, cols, e: 0 });
     }
 
     fn hessian_values(
         &mut self,
         x: &[f64],
-        _new_x: bool,
+        new_x: bool,
         obj_factor: f64,
         lambda: &[f64],
         _new_lambda: bool,
@@ -550,27 +597,19 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         if !self.exact_hessian {
             return false;
         }
+        // The forward passes with sensitivities at x, shared with the Jacobian.
+        self.update(x, new_x, true);
         let l = &self.layout;
-        let (nx, nu, n_int) = (l.nx(), l.nu(), l.intervals);
-        let o = &self.objective;
+        let (nx, n_int) = (l.nx(), l.intervals);
         for k in 0..n_int {
             let h = &mut self.stage_h[k];
             h.fill(0.0);
-            let xk = &x[l.x(k)..l.x(k) + nx];
-            let uk = &x[l.u(k)..l.u(k) + nu];
             let lk = &lambda[l.defect_row(k)..l.defect_row(k) + nx];
             if !self
                 .rk4
-                .step_hessian(&self.model, &mut self.hess_ws, xk, uk, lk, h)
+                .tape_hessian(&self.model, &mut self.hess_ws, &self.tapes[k], lk, h)
             {
                 return false;
-            }
-            for i in 0..nx {
-                h[(i, i)] += obj_factor * 2.0 * o.q[i];
-            }
-            let increments = usize::from(k >= 1) + usize::from(k + 1 < n_int);
-            for j in 0..nu {
-                h[(nx + j, nx + j)] += obj_factor * 2.0 * (o.r[j] + o.rho * increments as f64);
             }
         }
         if l.terminal_rows > 0 {
@@ -599,8 +638,11 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
             );
         }
         let mut sink = Values { values, e: 0 };
-        self.hessian_entries(obj_factor, &mut sink);
+        self.hessian_entries(HessianPart::Constraints, &mut sink);
         debug_assert_eq!(sink.e, sink.values.len());
+        for (v, h) in values.iter_mut().zip(&self.objective_h) {
+            *v += obj_factor * h;
+        }
         true
     }
 }
@@ -656,38 +698,55 @@ impl<D: Dynamics> OcpNlp<D> {
     }
 
     /// Every entry of the lower triangle of ∇²L, stage by stage: the dense stage
-    /// block over z_k = (x_k, u_k) (RK4 curvature and the objective's diagonal),
-    /// the coupling −2σρ of u_k and u_{k−1}, the terminal block over q_N and
-    /// the beam copies' penalty diagonal on x_N. `obj_factor` is σ (only read by
-    /// the values).
-    fn hessian_entries(&self, obj_factor: f64, sink: &mut impl Sink) {
+    /// block over z_k = (x_k, u_k) (RK4 curvature; the objective's diagonal),
+    /// the coupling of u_k and u_{k−1} (objective only: −2ρ), the terminal
+    /// block over q_N (constraints only) and the beam copies' penalty diagonal
+    /// on x_N (objective only). `part` selects whose values are emitted (the
+    /// structure is the same); the objective's are without σ.
+    fn hessian_entries(&self, part: HessianPart, sink: &mut impl Sink) {
         let l = &self.layout;
-        let nz = l.nx() + l.nu();
-        let rho = self.objective.rho;
+        let (nx, nz) = (l.nx(), l.nx() + l.nu());
+        let o = &self.objective;
+        let objective = matches!(part, HessianPart::Objective);
+        let only = |cond: bool, v: f64| if cond { v } else { 0.0 };
         for k in 0..l.intervals {
-            let (o, h) = (l.x(k), &self.stage_h[k]);
+            let (off, h) = (l.x(k), &self.stage_h[k]);
+            // The cost's diagonal: 2Q on x_k, 2(R + ρ·#increments) on u_k.
+            let increments = usize::from(k >= 1) + usize::from(k + 1 < l.intervals);
+            let cost = |i: usize| {
+                if i < nx {
+                    2.0 * o.q[i]
+                } else {
+                    2.0 * (o.r[i - nx] + o.rho * increments as f64)
+                }
+            };
             for r in 0..nz {
                 for c in 0..=r {
-                    sink.put(o + r, o + c, || h[(r, c)]);
+                    sink.put(off + r, off + c, || match part {
+                        HessianPart::Constraints => h[(r, c)],
+                        HessianPart::Objective => only(r == c, cost(r)),
+                    });
                 }
             }
             if k >= 1 {
                 for j in 0..l.nu() {
-                    sink.put(l.u(k) + j, l.u(k - 1) + j, || -2.0 * obj_factor * rho);
+                    sink.put(l.u(k) + j, l.u(k - 1) + j, || only(objective, -2.0 * o.rho));
                 }
             }
         }
         if l.terminal_rows > 0 {
-            let o = l.x(l.intervals);
+            let off = l.x(l.intervals);
             for r in 0..l.state.n {
                 for c in 0..=r {
-                    sink.put(o + r, o + c, || self.terminal_h[(r, c)]);
+                    sink.put(off + r, off + c, || {
+                        only(!objective, self.terminal_h[(r, c)])
+                    });
                 }
             }
         }
-        let o = l.x(l.intervals);
+        let off = l.x(l.intervals);
         for &(i, h) in &self.penalty_h {
-            sink.put(o + i, o + i, || obj_factor * h);
+            sink.put(off + i, off + i, || only(objective, h));
         }
     }
 }
