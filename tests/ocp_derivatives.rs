@@ -160,3 +160,32 @@ fn beam_ocp_hessian_matches_finite_differences() {
     let planner = Planner::panda(OcpSettings::default()).unwrap();
     check_hessian(&mut planner.build_beam(&short_task()).unwrap());
 }
+
+/// The robust scenario OCP with the minimax epigraph (extra variable τ and
+/// rows), copies outside the band and a heavier low side: every copy's
+/// terminal row and the epigraph's against finite differences.
+fn minimax_planner() -> Planner {
+    use beam_handling::ocp::{RobustMethod, RobustSettings, ScenarioTerminal};
+    let robust = RobustSettings::band(0.1)
+        .with_method(RobustMethod::Scenarios {
+            copies: 3,
+            terminal: ScenarioTerminal::Minimax { weight: 1e3 },
+        })
+        .with_spread(1.2)
+        .with_low_side_weight(2.0);
+    Planner::panda(OcpSettings::default().with_robust(Some(robust))).unwrap()
+}
+
+#[test]
+fn minimax_robust_ocp_first_derivatives_match_finite_differences() {
+    let mut nlp = minimax_planner().build_robust(&short_task()).unwrap();
+    // τ and one row per off-nominal copy beyond the layout's.
+    assert_eq!(nlp.num_variables(), nlp.layout().num_variables() + 1);
+    assert_eq!(nlp.num_constraints(), nlp.layout().num_constraints() + 2);
+    check_first_order(&mut nlp);
+}
+
+#[test]
+fn minimax_robust_ocp_hessian_matches_finite_differences() {
+    check_hessian(&mut minimax_planner().build_robust(&short_task()).unwrap());
+}

@@ -62,9 +62,33 @@ pub(crate) struct CopyTerminal {
     pub rest_angle: f64,
     /// ω_{n,j}, rad/s.
     pub omega: f64,
-    /// `None`: θ_{j,N} = θ*_j, θ̇_{j,N} = 0 as bounds; `Some(w)`:
-    /// w·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) added to the objective.
+    /// `None`: θ_{j,N} = θ*_j, θ̇_{j,N} = 0 as bounds (unless `epigraph`);
+    /// `Some(w)`: w·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) added to the objective.
     pub penalty: Option<f64>,
+    /// `Some(w)`: the row w·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) − τ ≤ 0
+    /// of the minimax epigraph τ ([`super::ScenarioTerminal::Minimax`]);
+    /// exclusive with `penalty`.
+    pub epigraph: Option<f64>,
+}
+
+impl CopyTerminal {
+    /// w·(ω²(θ_N − θ*)² + θ̇_N²) at the terminal state `xn`.
+    fn energy(&self, w: f64, xn: &[f64]) -> f64 {
+        let d = xn[self.theta] - self.rest_angle;
+        let v = xn[self.dtheta];
+        w * (self.omega * self.omega * d * d + v * v)
+    }
+    /// Its gradient (∂/∂θ_N, ∂/∂θ̇_N).
+    fn energy_gradient(&self, w: f64, xn: &[f64]) -> (f64, f64) {
+        (
+            2.0 * w * self.omega * self.omega * (xn[self.theta] - self.rest_angle),
+            2.0 * w * xn[self.dtheta],
+        )
+    }
+    /// Its (constant, diagonal) Hessian (∂²/∂θ_N², ∂²/∂θ̇_N²).
+    fn energy_curvature(&self, w: f64) -> (f64, f64) {
+        (2.0 * w * self.omega * self.omega, 2.0 * w)
+    }
 }
 
 /// The OCP's NLP for a model `D` (the beam setup or the rigid arm).
@@ -103,6 +127,12 @@ pub struct OcpNlp<D: Dynamics> {
     copies: Vec<CopyTerminal>,
     /// The penalties' constant Hessian on x_N: (index in x, ∂²/∂x_i² without σ).
     penalty_h: Vec<(usize, f64)>,
+    /// Minimax epigraph ([`CopyTerminal::epigraph`]): the copies with a row,
+    /// in row order, after the layout's variables and rows (τ is the last
+    /// variable, its rows the last constraints); empty without it.
+    epigraph: Vec<CopyTerminal>,
+    /// The epigraph rows' multipliers at the last Hessian evaluation.
+    epigraph_lambda: Vec<f64>,
 }
 
 /// Where a block emitter puts each sparse entry (row, column, value): the value
@@ -175,6 +205,8 @@ impl<D: Dynamics> OcpNlp<D> {
             terminal_h: DMatrix::zeros(n, n),
             copies: Vec::new(),
             penalty_h: Vec::new(),
+            epigraph: Vec::new(),
+            epigraph_lambda: Vec::new(),
             kin: FrameKinematics::new(n),
             eo_jac: Matrix3xX::zeros(n),
             var_lower: vec![f64::NEG_INFINITY; layout.num_variables()],
@@ -212,39 +244,74 @@ impl<D: Dynamics> OcpNlp<D> {
     /// Impose the terminal conditions of a scenario model's beam copies: rest
     /// as bounds on x_N, penalties as objective terms (their constant Hessian
     /// on x_N is computed here, once).
+    /// A minimax epigraph (copies with [`CopyTerminal::epigraph`]) adds the
+    /// variable τ ≥ 0, starting at the largest row value of the start, and
+    /// one row ≤ 0 per such copy.
     pub(crate) fn set_copy_terminals(&mut self, copies: Vec<CopyTerminal>) {
         let xn = self.layout.x(self.layout.intervals);
         self.penalty_h.clear();
         for c in &copies {
-            match c.penalty {
-                None => {
+            match (c.penalty, c.epigraph) {
+                (None, None) => {
                     self.var_lower[xn + c.theta] = c.rest_angle;
                     self.var_upper[xn + c.theta] = c.rest_angle;
                     self.var_lower[xn + c.dtheta] = 0.0;
                     self.var_upper[xn + c.dtheta] = 0.0;
                 }
-                Some(w) => {
-                    self.penalty_h.push((c.theta, 2.0 * w * c.omega * c.omega));
-                    self.penalty_h.push((c.dtheta, 2.0 * w));
+                (Some(w), _) => {
+                    let (ht, hv) = c.energy_curvature(w);
+                    self.penalty_h.push((c.theta, ht));
+                    self.penalty_h.push((c.dtheta, hv));
                 }
+                (None, Some(_)) => {}
             }
         }
+        self.epigraph = copies
+            .iter()
+            .filter(|c| c.penalty.is_none() && c.epigraph.is_some())
+            .copied()
+            .collect();
+        let nv = self.layout.num_variables();
+        let nc = self.layout.num_constraints();
+        let rows = self.epigraph.len();
+        let extra = usize::from(rows > 0);
+        self.var_lower.truncate(nv);
+        self.var_upper.truncate(nv);
+        self.start.truncate(nv);
+        self.con_lower.truncate(nc);
+        self.con_upper.truncate(nc);
+        self.var_lower.resize(nv + extra, 0.0);
+        self.var_upper.resize(nv + extra, f64::INFINITY);
+        let tau0 = self
+            .epigraph
+            .iter()
+            .map(|c| c.energy(c.epigraph.unwrap_or(0.0), &self.start[xn..]))
+            .fold(0.0, f64::max);
+        self.start.resize(nv + extra, tau0);
+        self.cache_x = vec![f64::NAN; nv + extra];
+        self.con_lower.resize(nc + rows, f64::NEG_INFINITY);
+        self.con_upper.resize(nc + rows, 0.0);
+        self.epigraph_lambda = vec![0.0; rows];
+        self.have_values = false;
+        self.have_sensitivities = false;
         self.copies = copies;
+    }
+
+    /// Index of τ (the last variable) if there is a minimax epigraph.
+    fn tau(&self) -> Option<usize> {
+        (!self.epigraph.is_empty()).then(|| self.layout.num_variables())
     }
 
     /// The penalised beam copies' terminal energy Σ_j w_j (ω_j² (θ_{j,N} − θ*_j)²
     /// + θ̇_{j,N}²) at the variables `x`.
     fn terminal_penalty(&self, x: &[f64]) -> f64 {
         let xn = self.layout.x(self.layout.intervals);
-        self.copies
+        let penalties: f64 = self
+            .copies
             .iter()
-            .filter_map(|c| {
-                let w = c.penalty?;
-                let d = x[xn + c.theta] - c.rest_angle;
-                let v = x[xn + c.dtheta];
-                Some(w * (c.omega * c.omega * d * d + v * v))
-            })
-            .sum()
+            .filter_map(|c| Some(c.energy(c.penalty?, &x[xn..])))
+            .sum();
+        penalties + self.tau().map_or(0.0, |t| x[t])
     }
 
     /// The layout.
@@ -376,11 +443,11 @@ impl<D: Dynamics> OcpNlp<D> {
 
 impl<D: Dynamics> Nlp for OcpNlp<D> {
     fn num_variables(&self) -> usize {
-        self.layout.num_variables()
+        self.layout.num_variables() + usize::from(!self.epigraph.is_empty())
     }
 
     fn num_constraints(&self) -> usize {
-        self.layout.num_constraints()
+        self.layout.num_constraints() + self.epigraph.len()
     }
 
     fn variable_bounds(&self, lower: &mut [f64], upper: &mut [f64]) {
@@ -449,10 +516,13 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         let xn = l.x(l.intervals);
         for c in &self.copies {
             if let Some(w) = c.penalty {
-                grad[xn + c.theta] +=
-                    2.0 * w * c.omega * c.omega * (x[xn + c.theta] - c.rest_angle);
-                grad[xn + c.dtheta] += 2.0 * w * x[xn + c.dtheta];
+                let (gt, gv) = c.energy_gradient(w, &x[xn..]);
+                grad[xn + c.theta] += gt;
+                grad[xn + c.dtheta] += gv;
             }
+        }
+        if let Some(t) = self.tau() {
+            grad[t] = 1.0;
         }
         true
     }
@@ -487,6 +557,12 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
             if self.terminal.orientation {
                 let e = orientation_error(&self.kin.rotation, &self.terminal.target.rotation);
                 g[r..r + 3].copy_from_slice(e.as_slice());
+            }
+        }
+        if let Some(t) = self.tau() {
+            let (r0, xn) = (self.layout.num_constraints(), self.layout.x(self.layout.intervals));
+            for (i, c) in self.epigraph.iter().enumerate() {
+                g[r0 + i] = c.energy(c.epigraph.unwrap_or(0.0), &x[xn..]) - x[t];
             }
         }
         true
@@ -598,6 +674,10 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
                 &mut self.terminal_h,
             );
         }
+        let r0 = self.layout.num_constraints();
+        for (i, m) in self.epigraph_lambda.iter_mut().enumerate() {
+            *m = lambda[r0 + i];
+        }
         let mut sink = Values { values, e: 0 };
         self.hessian_entries(obj_factor, &mut sink);
         debug_assert_eq!(sink.e, sink.values.len());
@@ -653,6 +733,17 @@ impl<D: Dynamics> OcpNlp<D> {
                 }
             }
         }
+        // Epigraph rows: w_j E_j(θ_{j,N}, θ̇_{j,N}) − τ (the point is the cached x).
+        if let Some(t) = self.tau() {
+            let (r0, xn) = (l.num_constraints(), l.x(l.intervals));
+            let x = &self.cache_x[xn..];
+            for (i, c) in self.epigraph.iter().enumerate() {
+                let w = c.epigraph.unwrap_or(0.0);
+                sink.put(r0 + i, xn + c.theta, || c.energy_gradient(w, x).0);
+                sink.put(r0 + i, xn + c.dtheta, || c.energy_gradient(w, x).1);
+                sink.put(r0 + i, t, || -1.0);
+            }
+        }
     }
 
     /// Every entry of the lower triangle of ∇²L, stage by stage: the dense stage
@@ -688,6 +779,12 @@ impl<D: Dynamics> OcpNlp<D> {
         let o = l.x(l.intervals);
         for &(i, h) in &self.penalty_h {
             sink.put(o + i, o + i, || obj_factor * h);
+        }
+        // Epigraph rows: λ_j times their constant diagonal curvature.
+        for (c, &m) in self.epigraph.iter().zip(&self.epigraph_lambda) {
+            let (ht, hv) = c.energy_curvature(c.epigraph.unwrap_or(0.0));
+            sink.put(o + c.theta, o + c.theta, || m * ht);
+            sink.put(o + c.dtheta, o + c.dtheta, || m * hv);
         }
     }
 }

@@ -166,14 +166,14 @@ impl Optimum {
 
 /// The beams of the model an NLP is built for: none (the rigid arm), one
 /// (OCP 11) or the scenario copies, with the nominal copy's index and how the
-/// other copies end.
+/// other copies end (and the robust settings that weight them).
 #[derive(Clone, Copy)]
 struct Beams<'a> {
     pendulums: &'a [Pendulum],
     /// δ_j of each copy (ω_n(1 + δ_j)).
     offsets: &'a [f64],
     nominal: usize,
-    others: Option<ScenarioTerminal>,
+    others: Option<(ScenarioTerminal, RobustSettings)>,
 }
 
 impl<'a> Beams<'a> {
@@ -181,7 +181,7 @@ impl<'a> Beams<'a> {
         pendulums: &'a [Pendulum],
         offsets: &'a [f64],
         nominal: usize,
-        others: Option<ScenarioTerminal>,
+        others: Option<(ScenarioTerminal, RobustSettings)>,
     ) -> Self {
         Self {
             pendulums,
@@ -305,7 +305,7 @@ impl Planner {
         let pendulums = model.pendulums().to_vec();
         let nominal = model.nominal_copy();
         let offsets = model.offsets().to_vec();
-        let beams = Beams::copies(&pendulums, &offsets, nominal, Some(terminal));
+        let beams = Beams::copies(&pendulums, &offsets, nominal, Some((terminal, robust)));
         self.build(task, model, beams)
     }
 
@@ -388,9 +388,18 @@ impl Planner {
         let mut copies = Vec::new();
         if !single {
             for (j, p) in beams.pendulums.iter().enumerate() {
-                let penalty = match beams.others {
-                    Some(t) if j != beams.nominal => t.weight_at(beams.offsets[j]),
+                let weight = match beams.others {
+                    Some((t, r)) if j != beams.nominal || !r.nominal_rest => {
+                        r.copy_weight(t, beams.offsets[j])
+                    }
                     _ => None,
+                };
+                // Minimax: the weight goes to the copy's epigraph row, not the objective.
+                let minimax = matches!(beams.others, Some((ScenarioTerminal::Minimax { .. }, _)));
+                let (penalty, epigraph) = if minimax {
+                    (None, weight)
+                } else {
+                    (weight, None)
                 };
                 let Some(rest_angle) = rest_angles[j] else {
                     continue;
@@ -401,6 +410,7 @@ impl Planner {
                     rest_angle,
                     omega: p.params.omega_n,
                     penalty,
+                    epigraph,
                 });
             }
         }

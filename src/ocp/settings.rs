@@ -137,6 +137,22 @@ pub struct RobustSettings {
     pub half_width: f64,
     /// How the band enters the OCP (default [`RobustMethod::default`]).
     pub method: RobustMethod,
+    /// Where the off-nominal scenario copies sit, as a multiple s of δ: the
+    /// copies span [−sδ, sδ] (dimensionless, 1 ≤ s ≤ 2, default 1: the band's
+    /// edges). With s > 1 the outermost copies lie just outside the band, so
+    /// that the residual between a copy and the band's edge, which the OCP
+    /// does not see, stays below the copies' own.
+    pub spread: f64,
+    /// Factor on the terminal weight of the copies below the nominal ω_n
+    /// (δ_j < 0), dimensionless, > 0 (default 1: symmetric). A slower beam
+    /// needs more time to settle, so the band's low edge is where a penalised
+    /// plan leaves the most; a factor > 1 shifts the effort there.
+    pub low_side_weight: f64,
+    /// The nominal copy ends at rest (θ_N = θ*(R_f), θ̇_N = 0) as in OCP
+    /// (11) (default `true`). With `false` it ends as the other copies do
+    /// ([`RobustMethod::Scenarios`]'s `terminal`): the plan trades a small
+    /// residual on the nominal beam for a smaller one at the band's edges.
+    pub nominal_rest: bool,
 }
 
 impl Default for RobustSettings {
@@ -144,6 +160,9 @@ impl Default for RobustSettings {
         Self {
             half_width: 0.1,
             method: RobustMethod::default(),
+            spread: 1.0,
+            low_side_weight: 1.0,
+            nominal_rest: true,
         }
     }
 }
@@ -161,6 +180,39 @@ impl RobustSettings {
     pub fn with_method(mut self, method: RobustMethod) -> Self {
         self.method = method;
         self
+    }
+
+    /// These settings with the copies spanning [−`spread`·δ, `spread`·δ]
+    /// ([`RobustSettings::spread`]).
+    pub fn with_spread(mut self, spread: f64) -> Self {
+        self.spread = spread;
+        self
+    }
+
+    /// These settings with the weight of the copies below the nominal ω_n
+    /// scaled by `factor` ([`RobustSettings::low_side_weight`]).
+    pub fn with_low_side_weight(mut self, factor: f64) -> Self {
+        self.low_side_weight = factor;
+        self
+    }
+
+    /// These settings with the nominal copy at rest at t_f (`true`) or ending
+    /// as the others ([`RobustSettings::nominal_rest`]).
+    pub fn with_nominal_rest(mut self, nominal_rest: bool) -> Self {
+        self.nominal_rest = nominal_rest;
+        self
+    }
+
+    /// Penalty or epigraph weight of the copy at ω_n(1 + `offset`):
+    /// [`ScenarioTerminal::weight_at`] times [`RobustSettings::low_side_weight`]
+    /// below the nominal ω_n; `None` for a hard rest.
+    pub fn copy_weight(&self, terminal: ScenarioTerminal, offset: f64) -> Option<f64> {
+        let side = if offset < 0.0 {
+            self.low_side_weight
+        } else {
+            1.0
+        };
+        terminal.weight_at(offset).map(|w| w * side)
     }
 
     /// Check δ and the method's parameters.
@@ -181,7 +233,8 @@ impl RobustSettings {
                     )));
                 }
                 if let ScenarioTerminal::Penalty { weight }
-                | ScenarioTerminal::ResidualPenalty { weight } = terminal
+                | ScenarioTerminal::ResidualPenalty { weight }
+                | ScenarioTerminal::Minimax { weight } = terminal
                     && !(weight.is_finite() && weight > 0.0)
                 {
                     return Err(OcpError::InvalidSettings(format!(
@@ -190,17 +243,33 @@ impl RobustSettings {
                 }
             }
         }
+        let s = self.spread;
+        if !(s.is_finite() && (1.0..=2.0).contains(&s) && s * d < 1.0) {
+            return Err(OcpError::InvalidSettings(format!(
+                "robust scenarios: spread {s} must be in [1, 2] with spread·δ < 1 \
+                 (1 puts the outer copies at the band's edges, e.g. 1.1 just outside)"
+            )));
+        }
+        let w = self.low_side_weight;
+        if !(w.is_finite() && w > 0.0) {
+            return Err(OcpError::InvalidSettings(format!(
+                "robust scenarios: low-side weight factor {w} must be finite and > 0 \
+                 (1 weights both sides of the band alike)"
+            )));
+        }
         Ok(())
     }
 
     /// Relative offsets δ_j of the copies' ω_n (the nominal copy, 0, in the
-    /// middle): `copies` points evenly spaced over [−δ, δ].
+    /// middle): `copies` points evenly spaced over [−sδ, sδ], s =
+    /// [`RobustSettings::spread`].
     pub fn offsets(&self) -> Vec<f64> {
         match self.method {
             RobustMethod::Scenarios { copies, .. } => {
                 let half = (copies / 2) as f64;
+                let edge = self.spread * self.half_width;
                 (0..copies)
-                    .map(|j| self.half_width * (j as f64 - half) / half)
+                    .map(|j| edge * (j as f64 - half) / half)
                     .collect()
             }
         }
@@ -261,16 +330,28 @@ pub enum ScenarioTerminal {
         /// w, dimensionless (> 0), the weight of a copy at the nominal ω_n.
         weight: f64,
     },
+    /// Minimax of the off-nominal copies' residual: an epigraph variable τ
+    /// (an extra NLP variable, τ ≥ 0) with τ ≥ w_j·(ω_{n,j}²(θ_{j,N} − θ*_j)²
+    /// + θ̇_{j,N}²) for every off-nominal copy j, w_j the weights of
+    /// [`ScenarioTerminal::ResidualPenalty`], and τ added to the objective.
+    /// It bounds the largest copy's residual instead of their sum, so that no
+    /// single copy (in practice the band's low edge) carries the rest.
+    Minimax {
+        /// w, dimensionless (> 0), the weight of a copy at the nominal ω_n.
+        weight: f64,
+    },
 }
 
 impl ScenarioTerminal {
-    /// The penalty weight of a copy at ω_{n,j} = ω_n(1 + `offset`), or `None`
-    /// for [`ScenarioTerminal::Hard`].
+    /// The penalty (or epigraph) weight of a copy at ω_{n,j} = ω_n(1 +
+    /// `offset`), or `None` for [`ScenarioTerminal::Hard`].
     pub fn weight_at(&self, offset: f64) -> Option<f64> {
         match *self {
             ScenarioTerminal::Hard => None,
             ScenarioTerminal::Penalty { weight } => Some(weight),
-            ScenarioTerminal::ResidualPenalty { weight } => Some(weight / (1.0 + offset).powi(4)),
+            ScenarioTerminal::ResidualPenalty { weight } | ScenarioTerminal::Minimax { weight } => {
+                Some(weight / (1.0 + offset).powi(4))
+            }
         }
     }
 }
