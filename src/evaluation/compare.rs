@@ -1,11 +1,12 @@
 //! The paper's Table II in simulation: aOCP at t_f1, the OCP at t_f1..t_f3 and
-//! ZV input shaping of the aOCP, each executed on the planning model and on
-//! mismatched plants; residual vibration as a percentage of the aOCP's.
+//! ZV input shaping of the aOCP (and, with [`CompareOptions::robust`], the
+//! robust OCP at every OCP travel time), each executed on the planning model
+//! and on mismatched plants; residual vibration as a percentage of the aOCP's.
 
 use super::outcome::{Executable, Feasibility, Infeasibility, execute_all, plants, try_plan};
 use super::{EvaluationError, Mismatch, ShapedMotion, ShapingSpace, design_frequency, shape_plan};
 use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
-use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
+use crate::ocp::{PaperTask, PlanModel, Planner, RobustSettings, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -36,6 +37,9 @@ pub struct CompareOptions {
     pub cartesian: CartesianOptions,
     /// Simulation step and settle time (V is ∫|θ − θ*| over the settle time).
     pub simulation: SimulationOptions,
+    /// Also solve the robust OCP with these settings at every OCP travel
+    /// time (rows after the OCP's; default `None`: no robust rows).
+    pub robust: Option<RobustSettings>,
 }
 
 impl CompareOptions {
@@ -52,6 +56,7 @@ impl CompareOptions {
             ocp_at_shaper_duration: true,
             cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
+            robust: None,
         }
     }
 }
@@ -63,6 +68,8 @@ pub enum EntryKind {
     Aocp,
     /// The OCP (11).
     Ocp,
+    /// The robust OCP ([`CompareOptions::robust`]).
+    Robust,
     /// The aOCP shaped with a shaper.
     Shaped {
         /// Shaper family.
@@ -194,11 +201,33 @@ pub fn compare(
     {
         grids.push(shaped_grid);
     }
-    let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
-        .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
+    // The robust rows' planner: these settings with the robust band.
+    let robust_planner = options
+        .robust
+        .map(|r| {
+            Planner::new(
+                planner.chain().clone(),
+                planner.settings().clone().with_robust(Some(r)),
+            )
+        })
+        .transpose()?;
+    let robust_grids: &[TimeGrid] = if robust_planner.is_some() {
+        &grids
+    } else {
+        &[]
+    };
+    let jobs: Vec<(PlanModel, TimeGrid, bool)> = std::iter::once((PlanModel::RigidArm, g1, false))
+        .chain(grids.iter().map(|&g| (PlanModel::Beam, g, false)))
+        .chain(robust_grids.iter().map(|&g| (PlanModel::Beam, g, true)))
         .collect();
     let solved: Vec<crate::Result<Feasibility>> = super::par::jobs(&jobs)
-        .map(|&(model, g)| try_plan(planner, task, model, g, &options.simulation))
+        .map(|&(model, g, robust)| {
+            let p = match (&robust_planner, robust) {
+                (Some(r), true) => r,
+                _ => planner,
+            };
+            try_plan(p, task, model, g, &options.simulation)
+        })
         .collect();
     let mut solved = solved.into_iter();
     let aocp = match solved.next().expect("the aOCP job is first")? {
@@ -277,7 +306,10 @@ pub fn compare(
         trajectory: Some(aocp.execution.trajectory.clone()),
         nominal,
     });
-    for (f, g) in ocps.into_iter().zip(&grids) {
+    let kinds = std::iter::repeat_n(EntryKind::Ocp, grids.len())
+        .chain(std::iter::repeat_n(EntryKind::Robust, robust_grids.len()));
+    let all_grids = grids.iter().chain(robust_grids);
+    for ((f, g), kind) in ocps.into_iter().zip(all_grids).zip(kinds) {
         let (residual, nominal) = take(exec.next().expect("OCP executions"));
         let (iterations, trajectory, reason) = match f {
             Feasibility::Feasible(p) => (
@@ -288,8 +320,11 @@ pub fn compare(
             Feasibility::Infeasible(reason) => (0, None, Some(reason)),
         };
         entries.push(Entry {
-            label: "OCP (11)".into(),
-            kind: EntryKind::Ocp,
+            label: match kind {
+                EntryKind::Robust => "robust OCP".into(),
+                _ => "OCP (11)".into(),
+            },
+            kind,
             travel_time: g.travel_time(),
             infeasible_reason: reason.map(|r| r.to_string()),
             infeasibility: reason,
@@ -358,6 +393,7 @@ impl Comparison {
         let base = match e.kind {
             EntryKind::Aocp => "aOCP".to_string(),
             EntryKind::Ocp => "OCP".to_string(),
+            EntryKind::Robust => "rOCP".to_string(),
             EntryKind::Shaped { kind, space } => format!(
                 "{kind}-{}",
                 match space {

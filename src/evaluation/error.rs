@@ -40,6 +40,29 @@ pub enum EvaluationError {
         /// Why that plan failed.
         reason: Box<super::Infeasibility>,
     },
+    /// The robust-time search found no motion meeting its band criterion at
+    /// the upper bound.
+    #[error(
+        "{task}: the {method} plan at N = {intervals} intervals (motion of {travel_time} s) \
+         leaves {worst_percent:.2} % over the band, above the {max_percent} % asked ({reason}); \
+         raise the upper bound of the search or relax the bound"
+    )]
+    NoRobustTravelTime {
+        /// Task name.
+        task: String,
+        /// The method, e.g. "robust OCP ±10 %".
+        method: String,
+        /// N tried, intervals.
+        intervals: usize,
+        /// Duration of that motion, s.
+        travel_time: f64,
+        /// Its worst residual over the band, % (NaN: no executable motion).
+        worst_percent: f64,
+        /// The bound X, %.
+        max_percent: f64,
+        /// Why the motion is not executable, or "executable".
+        reason: String,
+    },
     /// Drawing a plot failed.
     #[error("cannot draw plot '{path}': {reason}")]
     Plot {

@@ -118,6 +118,34 @@ impl Insensitivity {
             .fold(f64::NAN, f64::max)
     }
 
+    /// Write the curves as CSV: `ratio`, then per motion its V / V_ref (%)
+    /// (column named after the curve's label and duration, s).
+    pub fn write_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), EvaluationError> {
+        let path = path.as_ref();
+        let mut header = vec!["ratio".to_string()];
+        header.extend(
+            self.curves
+                .iter()
+                .map(|c| format!("{} ({:.3} s) [%]", c.label, c.duration)),
+        );
+        crate::io::write_csv(
+            path,
+            header.iter().map(String::as_str),
+            self.ratios.len(),
+            |i, record| {
+                record.field(self.ratios[i])?;
+                for c in &self.curves {
+                    record.field(c.percent[i])?;
+                }
+                Ok(())
+            },
+        )
+        .map_err(|source| EvaluationError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
     /// A plain-text table: one row per ratio, one column (V / V_ref, %) per motion.
     pub fn table(&self) -> String {
         use std::fmt::Write as _;

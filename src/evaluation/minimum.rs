@@ -53,19 +53,17 @@ pub fn minimum_travel_time(
         ))
         .into());
     }
-    let mut evaluations = Vec::new();
     let simulation = SimulationOptions::default();
-    let mut eval = |n: usize| -> crate::Result<Result<Box<Planned>, Infeasibility>> {
+    let eval = |n: usize| -> crate::Result<Result<Box<Planned>, Infeasibility>> {
         let grid = TimeGrid::from_intervals(n, h)?;
-        let r = match try_plan(planner, task, model, grid, &simulation)? {
+        Ok(match try_plan(planner, task, model, grid, &simulation)? {
             Feasibility::Feasible(p) => Ok(p),
             Feasibility::Infeasible(reason) => Err(reason),
-        };
-        evaluations.push((n, r.is_ok()));
-        Ok(r)
+        })
     };
-    let mut best = match eval(upper)? {
-        Ok(p) => (upper, p),
+    let b = bisect(lower, upper, eval)?;
+    let (intervals, plan) = match b.best {
+        Ok(best) => best,
         Err(reason) => {
             return Err(EvaluationError::NoFeasibleTravelTime {
                 task: task.name.clone(),
@@ -75,6 +73,52 @@ pub fn minimum_travel_time(
                 reason: Box::new(reason),
             }
             .into());
+        }
+    };
+    Ok(MinimumTravelTime {
+        model,
+        intervals,
+        travel_time: intervals as f64 * h,
+        infeasible_below: b.below,
+        plan,
+        evaluations: b.evaluations,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The outcome of [`bisect`]: the smallest passing N with its value (or why
+/// `upper` failed), why the N just below failed (`None` if the search reached
+/// N = 3), and every N tried in order with whether it passed.
+pub(crate) struct Bisection<T, R> {
+    pub best: Result<(usize, T), R>,
+    pub below: Option<R>,
+    pub evaluations: Vec<(usize, bool)>,
+}
+
+/// Bisection on N in [`lower`, `upper`] for the smallest N that `eval`
+/// passes (`Ok`), assuming passing is monotone in N: `upper` must pass (else
+/// the result is its failure); if `lower` passes, the bracket moves down
+/// (doubling its width) until an N fails or N = 3. The caller checks
+/// 3 ≤ lower < upper.
+pub(crate) fn bisect<T, R>(
+    lower: usize,
+    upper: usize,
+    mut eval: impl FnMut(usize) -> crate::Result<Result<T, R>>,
+) -> crate::Result<Bisection<T, R>> {
+    let mut evaluations = Vec::new();
+    let mut eval = |n: usize| -> crate::Result<Result<T, R>> {
+        let r = eval(n)?;
+        evaluations.push((n, r.is_ok()));
+        Ok(r)
+    };
+    let mut best = match eval(upper)? {
+        Ok(p) => (upper, p),
+        Err(reason) => {
+            return Ok(Bisection {
+                best: Err(reason),
+                below: None,
+                evaluations,
+            });
         }
     };
     let (mut lo, mut lo_reason) = (lower, None);
@@ -95,7 +139,7 @@ pub fn minimum_travel_time(
         }
     }
     let mut below = lo_reason;
-    if let Some((mut lo, _)) = below {
+    if let Some((mut lo, _)) = below.as_ref().map(|(n, _)| (*n, ())) {
         while best.0 - lo > 1 {
             let mid = (lo + best.0) / 2;
             match eval(mid)? {
@@ -107,15 +151,10 @@ pub fn minimum_travel_time(
             }
         }
     }
-    let (intervals, plan) = best;
-    Ok(MinimumTravelTime {
-        model,
-        intervals,
-        travel_time: intervals as f64 * h,
-        infeasible_below: below.map(|(_, r)| r),
-        plan,
+    Ok(Bisection {
+        best: Ok(best),
+        below: below.map(|(_, r)| r),
         evaluations,
-        seconds: start.elapsed().as_secs_f64(),
     })
 }
 

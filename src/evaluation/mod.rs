@@ -30,7 +30,13 @@
 //! # Insensitivity
 //! [`insensitivity`] gives V against ω_n,plant / ω_n,planning on a grid
 //! ([`ratio_grid`]) for any motions (aOCP, OCP, robust OCP, shaped aOCP) as a
-//! plain table; [`plot_insensitivity`] draws it.
+//! plain table; [`plot_insensitivity`] draws it. [`method_insensitivity`]
+//! plans the motions by [`MotionMethod`] first.
+//!
+//! # Robust travel time
+//! [`minimum_robust_time`]: the shortest t_f whose motion (by any
+//! [`MotionMethod`]) leaves at most X % over a plant ω_n band
+//! ([`BandCriterion`]), by the same bisection as [`minimum_travel_time`].
 //!
 //! # Travel times
 //! Every t_f goes through [`crate::ocp::TimeGrid`] (a whole number ≥ 3 of h):
@@ -57,6 +63,7 @@ mod outcome;
 mod par;
 #[cfg(feature = "plot")]
 mod plot;
+mod robustness;
 mod sweep;
 
 pub use baseline::{ShapedMotion, ShapingSpace, design_frequency, shape_plan};
@@ -70,5 +77,9 @@ pub use outcome::{Executable, Feasibility, Infeasibility, Planned, execute_all, 
 pub use plot::{
     ThetaSeries, plot_insensitivity, plot_joint_trajectory, plot_residual_comparison, plot_theta,
     plot_tradeoff,
+};
+pub use robustness::{
+    BandCriterion, BandResult, MethodCurves, MethodMotion, MinimumRobustTime, MotionMethod,
+    aocp_reference, judge_method, method_insensitivity, minimum_robust_time, plan_method,
 };
 pub use sweep::{Sweep, SweepOptions, SweepOutcome, SweepPoint, sweep, travel_time_grid};

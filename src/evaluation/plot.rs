@@ -742,7 +742,7 @@ impl Comparison {
                     first_ocp = false;
                     "ocp_tf1".to_string()
                 }
-                EntryKind::Ocp => String::new(),
+                EntryKind::Ocp | EntryKind::Robust => String::new(),
                 EntryKind::Shaped { kind, space } => {
                     format!(
                         "{}_{}",
