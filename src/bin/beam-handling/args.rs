@@ -4,7 +4,7 @@
 use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{InitialGuess, PaperTask, RobustMethod, ScenarioTerminal};
+use beam_handling::ocp::{InitialGuess, PaperTask, RobustMethod, RobustSettings, ScenarioTerminal};
 use beam_handling::shaping::ShaperKind;
 use beam_handling::solver::ipopt::HessianApproximation;
 use clap::ValueEnum;
@@ -95,6 +95,9 @@ pub enum RobustMethodArg {
     /// Beam copies over the band, every copy at rest at t_f as a hard
     /// constraint (infeasible at short travel times, tighter where feasible).
     ScenariosHard,
+    /// Beam copies over the band; the largest off-nominal copy's terminal
+    /// oscillation (scaled to its residual) is minimised (an epigraph).
+    ScenariosMinimax,
 }
 
 impl RobustMethodArg {
@@ -106,8 +109,42 @@ impl RobustMethodArg {
                 _ => ScenarioTerminal::ResidualPenalty { weight: 1e8 },
             },
             RobustMethodArg::ScenariosHard => ScenarioTerminal::Hard,
+            RobustMethodArg::ScenariosMinimax => ScenarioTerminal::Minimax { weight: 1e8 },
         };
         RobustMethod::Scenarios { copies, terminal }
+    }
+}
+
+/// The robust OCP's flags shared by `compare`, `minimum-time` and
+/// `insensitivity` (the band itself is each command's own flag).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RobustFlags {
+    /// How the ω_n band enters the robust OCP.
+    #[arg(long, value_enum, default_value_t = RobustMethodArg::Scenarios)]
+    pub robust_method: RobustMethodArg,
+    /// Number of beam copies of the robust OCP, odd and ≥ 3 [default: the library's].
+    #[arg(long, value_name = "K")]
+    pub robust_copies: Option<usize>,
+    /// The outer copies at ±S·δ, 1 ≤ S ≤ 2 [default: the library's].
+    #[arg(long, value_name = "S")]
+    pub robust_spread: Option<f64>,
+    /// Let the nominal copy end as the others (penalised) instead of at rest.
+    #[arg(long)]
+    pub robust_soft_nominal: bool,
+}
+
+impl RobustFlags {
+    /// The robust settings of the band ±`delta` with these flags.
+    pub fn settings(&self, delta: f64) -> RobustSettings {
+        let defaults = RobustSettings::band(delta);
+        let copies = self.robust_copies.unwrap_or(match defaults.method {
+            RobustMethod::Scenarios { copies, .. } => copies,
+            _ => 3,
+        });
+        defaults
+            .with_method(self.robust_method.method(copies))
+            .with_spread(self.robust_spread.unwrap_or(defaults.spread))
+            .with_nominal_rest(defaults.nominal_rest && !self.robust_soft_nominal)
     }
 }
 

@@ -1,9 +1,9 @@
 //! `compare`: the paper's Table II in simulation for one task: aOCP at t_f1,
 //! the OCP at t_f1..t_f3 (and at the ZV duration), ZV input shaping of the
-//! aOCP in Cartesian and joint space; V/V_aOCP on the planning model and
-//! under model mismatch. Prints the table and writes SVG plots.
+//! aOCP in Cartesian and joint space (and the robust OCP with `--robust`);
+//! V/V_aOCP on the planning model and under model mismatch. Prints the table and writes SVG plots.
 
-use crate::args::{HessianArg, MismatchArg, ShaperArg, TaskArg};
+use crate::args::{HessianArg, MismatchArg, RobustFlags, ShaperArg, TaskArg};
 use crate::error::CliResult;
 use beam_handling::evaluation::{CompareOptions, DEFAULT_LAGS, compare};
 use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
@@ -28,6 +28,12 @@ pub struct CompareArgs {
     /// Shaper family of the input-shaping baseline.
     #[arg(long, value_enum, ignore_case = true, default_value_t = ShaperArg::Zv)]
     shaper: ShaperArg,
+    /// Also plan the robust OCP over ω_n·(1 ± DELTA) at every OCP travel
+    /// time (rows `rOCP`), e.g. 0.1.
+    #[arg(long, value_name = "DELTA")]
+    robust: Option<f64>,
+    #[command(flatten)]
+    robust_flags: RobustFlags,
     /// Write the SVG plots here.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -41,6 +47,7 @@ pub fn run(a: &CompareArgs) -> CliResult {
     let mut options = CompareOptions::paper(paper);
     options.mismatches = a.mismatch.plants(&a.lag_ms, &DEFAULT_LAGS)?;
     options.shaper = a.shaper.into();
+    options.robust = a.robust.map(|d| a.robust_flags.settings(d));
     let c = compare(&planner, &task, &options)?;
     print!("{}", c.table());
     println!(

@@ -6,7 +6,7 @@
 //! ```
 //!
 //! One subcommand per job (one file each beside this one): `plan`,
-//! `compare`, `sweep`, `shaper`, `kinematics`, `oscillation`, `estimate`,
+//! `compare`, `sweep`, `minimum-time`, `insensitivity`, `shaper`, `kinematics`, `oscillation`, `estimate`,
 //! `vibration`, `replay`, `paper-tables`. Errors are printed as `error: …`
 //! (with their causes) on stderr and exit with status 1; malformed command
 //! lines are clap's and exit with status 2.
@@ -16,7 +16,9 @@ mod chains;
 mod compare;
 mod error;
 mod estimate;
+mod insensitivity;
 mod kinematics;
+mod minimum_time;
 mod oscillation;
 mod paper_tables;
 mod plan;
@@ -45,6 +47,10 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Residual vibration against travel time, and the shortest feasible travel time.
     Sweep(sweep::SweepArgs),
+    /// Shortest travel time whose motion leaves ≤ X % over a plant ω_n band, per method.
+    MinimumTime(minimum_time::MinimumTimeArgs),
+    /// Residual vibration against plant ω_n / planning ω_n, per method (table, CSV, SVG).
+    Insensitivity(insensitivity::InsensitivityArgs),
     /// Design an input shaper and print it as JSON.
     Shaper(shaper::ShaperArgs),
     /// Kinematics of one frame at (q, q̇, q̈), as JSON.
@@ -68,6 +74,8 @@ fn main() -> ExitCode {
         Command::Plan(a) => plan::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::MinimumTime(a) => minimum_time::run(a),
+        Command::Insensitivity(a) => insensitivity::run(a),
         Command::Shaper(a) => shaper::run(a),
         Command::Kinematics(a) => kinematics::run(a),
         Command::Oscillation(a) => oscillation::run(a),

@@ -13,7 +13,7 @@ use crate::error::{CliError, CliResult};
 use beam_handling::execution::{Execution, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Limits;
 use beam_handling::ocp::{
-    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustSettings, Target, Task,
+    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings, Target, Task,
 };
 use clap::Args;
 use serde::Deserialize;
@@ -67,9 +67,15 @@ pub struct PlanArgs {
     /// How the ω_n band enters the OCP (with --robust).
     #[arg(long, value_enum, default_value_t = RobustMethodArg::Scenarios, requires = "robust")]
     robust_method: RobustMethodArg,
-    /// Number of beam copies over the band, odd and ≥ 3 (with --robust).
-    #[arg(long, value_name = "K", default_value_t = 3, requires = "robust")]
-    robust_copies: usize,
+    /// Number of beam copies over the band, odd and ≥ 3 (with --robust)
+    /// [default: the library's, 5].
+    #[arg(long, value_name = "K", requires = "robust")]
+    robust_copies: Option<usize>,
+    /// Let the nominal beam copy end penalised like the others instead of at
+    /// rest: less residual at the band's edges, a little on the nominal beam
+    /// (with --robust).
+    #[arg(long, requires = "robust")]
+    robust_soft_nominal: bool,
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
@@ -175,8 +181,11 @@ fn planner(a: &PlanArgs) -> CliResult<Planner> {
         .with_acceleration(a.acceleration.into())
         .with_initial_guess(a.guess.into());
     if let Some(delta) = a.robust {
+        let band = RobustSettings::band(delta);
+        let nominal_rest = band.nominal_rest && !a.robust_soft_nominal;
         settings = settings.with_robust(Some(
-            RobustSettings::band(delta).with_method(a.robust_method.method(a.robust_copies)),
+            band.with_method(a.robust_method.method(robust_copies(a)))
+                .with_nominal_rest(nominal_rest),
         ));
     }
     settings.ipopt.print_level = a.print_level;
@@ -297,6 +306,14 @@ fn json(o: &Outcome) -> serde_json::Value {
     })
 }
 
+/// `--robust-copies`, or the library's default number of copies.
+fn robust_copies(a: &PlanArgs) -> usize {
+    a.robust_copies.unwrap_or(match RobustMethod::default() {
+        RobustMethod::Scenarios { copies, .. } => copies,
+        _ => 3,
+    })
+}
+
 fn print_summary(a: &PlanArgs, o: &Outcome) {
     let robust;
     let kind = if a.arm_only {
@@ -305,7 +322,7 @@ fn print_summary(a: &PlanArgs, o: &Outcome) {
         robust = format!(
             "robust OCP (arm + beam, ω_n ± {:.0} %, {} copies)",
             100.0 * delta,
-            a.robust_copies
+            robust_copies(a)
         );
         &robust
     } else {
