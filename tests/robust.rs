@@ -210,7 +210,12 @@ fn robust_settings_are_validated() {
     let five = RobustSettings::band(0.1).with_method(scenarios(5, ScenarioTerminal::Hard));
     assert!(Planner::panda(OcpSettings::default().with_robust(Some(five))).is_ok());
     assert_eq!(five.offsets(), vec![-0.1, -0.05, 0.0, 0.05, 0.1]);
-    assert_eq!(RobustSettings::default().offsets(), vec![-0.1, 0.0, 0.1]);
+    assert_eq!(RobustSettings::default().offsets(), five.offsets());
+    let three = RobustSettings::default().with_method(scenarios(
+        3,
+        ScenarioTerminal::ResidualPenalty { weight: 1e8 },
+    ));
+    assert_eq!(three.offsets(), vec![-0.1, 0.0, 0.1]);
     // build_robust needs the setting.
     let plain = Planner::panda(OcpSettings::default()).unwrap();
     assert!(matches!(
@@ -238,9 +243,12 @@ fn residual(planner: &Planner, optimum: &Optimum, factor: f64) -> f64 {
 #[test]
 fn robust_plan_of_t1_is_insensitive_to_the_beam_frequency() {
     let nominal = Planner::panda(OcpSettings::default()).unwrap();
-    let robust =
-        Planner::panda(OcpSettings::default().with_robust(Some(RobustSettings::default())))
-            .unwrap();
+    // Three copies (−δ, 0, +δ), the scenario method's smallest.
+    let three = RobustSettings::default().with_method(RobustMethod::Scenarios {
+        copies: 3,
+        terminal: ScenarioTerminal::ResidualPenalty { weight: 1e8 },
+    });
+    let robust = Planner::panda(OcpSettings::default().with_robust(Some(three))).unwrap();
     let aocp = nominal
         .plan(&PaperTask::T1.task(0.44), PlanModel::RigidArm)
         .unwrap();
@@ -437,4 +445,158 @@ fn measure_robustness_table() {
         }
         let _ = ratio_grid(0.8, 1.2, 41).unwrap();
     }
+}
+
+/// A robust method from a compact spec `terminal[weight]:copies:spread:low[:soft]`
+/// with terminal `hard`, `pen`, `res` or `mm` (minimax), weight 1e8 unless
+/// given, `soft`: the nominal copy ends as the others; e.g. `mm1e6:3:1.1:1:soft`.
+fn robust_from_spec(spec: &str) -> RobustSettings {
+    let f: Vec<&str> = spec.split(':').collect();
+    let name: String = f[0].chars().take_while(|c| c.is_ascii_alphabetic()).collect();
+    let weight: f64 = f[0][name.len()..].parse().unwrap_or(1e8);
+    let terminal = match name.as_str() {
+        "hard" => ScenarioTerminal::Hard,
+        "pen" => ScenarioTerminal::Penalty { weight },
+        "res" => ScenarioTerminal::ResidualPenalty { weight },
+        "mm" => ScenarioTerminal::Minimax { weight },
+        other => panic!("unknown terminal {other}"),
+    };
+    RobustSettings::band(0.1)
+        .with_method(RobustMethod::Scenarios {
+            copies: f[1].parse().unwrap(),
+            terminal,
+        })
+        .with_spread(f[2].parse().unwrap())
+        .with_low_side_weight(f[3].parse().unwrap())
+        .with_nominal_rest(f.get(4) != Some(&"soft"))
+}
+
+/// Placement and terminal variants of the scenario method: worst residual
+/// over 21 plant ω_n in [0.9, 1.1] (% of the aOCP's nominal at t_f,min).
+/// `ROBUST_SPECS=res:3:1:1,mm:3:1.1:1 ROBUST_TASK=T1 ROBUST_TIMES=0.50,0.54`;
+/// run with `cargo test --release --test robust -- --ignored --nocapture measure_placement`.
+#[test]
+#[ignore]
+fn measure_placement() {
+    let task_id = match std::env::var("ROBUST_TASK").as_deref() {
+        Ok("T2") => PaperTask::T2,
+        Ok("T3") => PaperTask::T3,
+        _ => PaperTask::T1,
+    };
+    let t_min = task_id.travel_times()[0];
+    let times: Vec<f64> = std::env::var("ROBUST_TIMES")
+        .map(|v| v.split(',').map(|t| t.trim().parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![t_min + 0.06]);
+    let specs = std::env::var("ROBUST_SPECS").unwrap_or_else(|_| "res:3:1:1".into());
+    let nominal = Planner::panda(OcpSettings::default()).unwrap();
+    let aocp = nominal
+        .plan(&task_id.task(t_min), PlanModel::RigidArm)
+        .unwrap();
+    let reference = residual(&nominal, &aocp, 1.0);
+    let ratios = ratio_grid(0.9, 1.1, 21).unwrap();
+    let options = SimulationOptions::default();
+    for &t in &times {
+        for spec in specs.split(',') {
+            let p = Planner::panda(OcpSettings::default().with_robust(Some(robust_from_spec(spec))))
+                .unwrap();
+            let t0 = std::time::Instant::now();
+            let o = p.solve(&task_id.task(t), PlanModel::Beam).unwrap();
+            let secs = t0.elapsed().as_secs_f64();
+            if !o.is_converged() {
+                println!("{task_id:?} {t:.2} {spec}: {:?} [{secs:.1} s]", o.stats.status);
+                continue;
+            }
+            let motions = [(spec.to_string(), Motion::from_optimum(&o))];
+            let c = insensitivity(&nominal, &motions, &ratios, reference, &options).unwrap();
+            let (w, at) = ratios
+                .iter()
+                .zip(&c.curves[0].percent)
+                .fold((0.0, 0.0), |a, (r, p)| if *p > a.0 { (*p, *r) } else { a });
+            let ok = execute(
+                &o,
+                &Plant::Setup(nominal.setup_model().unwrap()),
+                &nominal.settings().limits,
+                &options,
+            )
+            .unwrap()
+            .is_within_limits();
+            println!(
+                "{task_id:?} {t:.2} {spec}: worst {w:.2} % at {at:.2}, nominal {:.3} %{} [{secs:.1} s, {} it]",
+                c.curves[0].percent[10],
+                if ok { "" } else { " LIMITS" },
+                o.stats.iterations
+            );
+        }
+    }
+}
+
+#[test]
+fn copy_placement_and_side_weights_are_validated_and_applied() {
+    let r = RobustSettings::band(0.1)
+        .with_method(RobustMethod::Scenarios {
+            copies: 5,
+            terminal: ScenarioTerminal::Minimax { weight: 1e6 },
+        })
+        .with_spread(1.2)
+        .with_low_side_weight(3.0);
+    let o = r.offsets();
+    let want = [-0.12, -0.06, 0.0, 0.06, 0.12];
+    assert!(o.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15), "{o:?}");
+    let t = ScenarioTerminal::Minimax { weight: 1e6 };
+    // (ω_n/ω_{n,j})⁴ scaling, times the side factor below the nominal ω_n.
+    assert_eq!(r.copy_weight(t, 0.1), Some(1e6 / 1.1f64.powi(4)));
+    assert_eq!(r.copy_weight(t, -0.1), Some(3.0 * 1e6 / 0.9f64.powi(4)));
+    assert_eq!(r.copy_weight(ScenarioTerminal::Hard, -0.1), None);
+    assert!(Planner::panda(OcpSettings::default().with_robust(Some(r))).is_ok());
+    for s in [0.9, 2.5, f64::NAN] {
+        assert!(invalid(RobustSettings::band(0.1).with_spread(s)).contains("spread"));
+    }
+    // spread·δ must stay below 1.
+    assert!(invalid(RobustSettings::band(0.6).with_spread(2.0)).contains("spread"));
+    for w in [0.0, -1.0, f64::INFINITY] {
+        assert!(invalid(RobustSettings::band(0.1).with_low_side_weight(w)).contains("low-side"));
+    }
+    let m = RobustSettings::band(0.1).with_method(RobustMethod::Scenarios {
+        copies: 3,
+        terminal: ScenarioTerminal::Minimax { weight: 0.0 },
+    });
+    assert!(invalid(m).contains("weight"));
+}
+
+#[test]
+fn minimax_epigraph_and_soft_nominal_shape_the_nlp() {
+    let task = PaperTask::T1.task(0.3);
+    let mm = |nominal_rest| {
+        let r = RobustSettings::band(0.1)
+            .with_method(RobustMethod::Scenarios {
+                copies: 3,
+                terminal: ScenarioTerminal::Minimax { weight: 1e8 },
+            })
+            .with_nominal_rest(nominal_rest);
+        Planner::panda(OcpSettings::default().with_robust(Some(r)))
+            .unwrap()
+            .build_robust(&task)
+            .unwrap()
+    };
+    use beam_handling::solver::Nlp;
+    let (hard_nominal, soft_nominal) = (mm(true), mm(false));
+    let l = hard_nominal.layout().clone();
+    // τ plus one row per copy in the epigraph: 2 with the nominal copy at rest, 3 without.
+    assert_eq!(hard_nominal.num_variables(), l.num_variables() + 1);
+    assert_eq!(hard_nominal.num_constraints(), l.num_constraints() + 2);
+    assert_eq!(soft_nominal.num_constraints(), l.num_constraints() + 3);
+    let n = hard_nominal.num_variables();
+    let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
+    hard_nominal.variable_bounds(&mut lo, &mut hi);
+    assert_eq!((lo[n - 1], hi[n - 1]), (0.0, f64::INFINITY));
+    // The nominal copy's θ_N is fixed only with nominal_rest.
+    let it = l.x(l.intervals) + l.state.theta_of(1);
+    assert_eq!(lo[it], hi[it]);
+    soft_nominal.variable_bounds(&mut lo, &mut hi);
+    assert!(lo[it] < hi[it]);
+    let m = soft_nominal.num_constraints();
+    let (mut gl, mut gu) = (vec![0.0; m], vec![0.0; m]);
+    soft_nominal.constraint_bounds(&mut gl, &mut gu);
+    assert!(gl[m - 3..].iter().all(|v| *v == f64::NEG_INFINITY));
+    assert!(gu[m - 3..].iter().all(|v| *v == 0.0));
 }

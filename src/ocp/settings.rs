@@ -289,7 +289,10 @@ pub enum RobustMethod {
     /// stage weights (Q_θ, Q_θ̇); the other copies enter the OCP only at t_f,
     /// so the robust objective is the nominal one plus the terminal penalties.
     Scenarios {
-        /// Number of copies K, odd and ≥ 3 (default 3: −δ, 0, +δ).
+        /// Number of copies K, odd and ≥ 3 (default 5: −δ, −δ/2, 0, δ/2, δ;
+        /// the copies at ±δ/2 keep the residual between the nominal beam and
+        /// the band's edges down, which 3 copies leave to chance at longer
+        /// travel times).
         copies: usize,
         /// How the off-nominal copies end (default
         /// [`ScenarioTerminal::ResidualPenalty`] of weight 1e8: where the hard
@@ -302,7 +305,7 @@ pub enum RobustMethod {
 impl Default for RobustMethod {
     fn default() -> Self {
         RobustMethod::Scenarios {
-            copies: 3,
+            copies: 5,
             terminal: ScenarioTerminal::ResidualPenalty { weight: 1e8 },
         }
     }
