@@ -452,7 +452,10 @@ fn measure_robustness_table() {
 /// given, `soft`: the nominal copy ends as the others; e.g. `mm1e6:3:1.1:1:soft`.
 fn robust_from_spec(spec: &str) -> RobustSettings {
     let f: Vec<&str> = spec.split(':').collect();
-    let name: String = f[0].chars().take_while(|c| c.is_ascii_alphabetic()).collect();
+    let name: String = f[0]
+        .chars()
+        .take_while(|c| c.is_ascii_alphabetic())
+        .collect();
     let weight: f64 = f[0][name.len()..].parse().unwrap_or(1e8);
     let terminal = match name.as_str() {
         "hard" => ScenarioTerminal::Hard,
@@ -497,13 +500,17 @@ fn measure_placement() {
     let options = SimulationOptions::default();
     for &t in &times {
         for spec in specs.split(',') {
-            let p = Planner::panda(OcpSettings::default().with_robust(Some(robust_from_spec(spec))))
-                .unwrap();
+            let p =
+                Planner::panda(OcpSettings::default().with_robust(Some(robust_from_spec(spec))))
+                    .unwrap();
             let t0 = std::time::Instant::now();
             let o = p.solve(&task_id.task(t), PlanModel::Beam).unwrap();
             let secs = t0.elapsed().as_secs_f64();
             if !o.is_converged() {
-                println!("{task_id:?} {t:.2} {spec}: {:?} [{secs:.1} s]", o.stats.status);
+                println!(
+                    "{task_id:?} {t:.2} {spec}: {:?} [{secs:.1} s]",
+                    o.stats.status
+                );
                 continue;
             }
             let motions = [(spec.to_string(), Motion::from_optimum(&o))];
@@ -541,11 +548,14 @@ fn copy_placement_and_side_weights_are_validated_and_applied() {
         .with_low_side_weight(3.0);
     let o = r.offsets();
     let want = [-0.12, -0.06, 0.0, 0.06, 0.12];
-    assert!(o.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15), "{o:?}");
+    assert!(
+        o.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-15),
+        "{o:?}"
+    );
     let t = ScenarioTerminal::Minimax { weight: 1e6 };
     // (ω_n/ω_{n,j})⁴ scaling, times the side factor below the nominal ω_n.
     assert_eq!(r.copy_weight(t, 0.1), Some(1e6 / 1.1f64.powi(4)));
-    assert_eq!(r.copy_weight(t, -0.1), Some(3.0 * 1e6 / 0.9f64.powi(4)));
+    assert_eq!(r.copy_weight(t, -0.1), Some(1e6 / 0.9f64.powi(4) * 3.0));
     assert_eq!(r.copy_weight(ScenarioTerminal::Hard, -0.1), None);
     assert!(Planner::panda(OcpSettings::default().with_robust(Some(r))).is_ok());
     for s in [0.9, 2.5, f64::NAN] {

@@ -47,12 +47,6 @@ pub fn minimum_travel_time(
 ) -> crate::Result<MinimumTravelTime> {
     let start = Instant::now();
     let h = planner.settings().step;
-    if !(3 <= lower && lower < upper) {
-        return Err(EvaluationError::InvalidOptions(format!(
-            "bisection bracket [{lower}, {upper}] intervals; need 3 ≤ lower < upper"
-        ))
-        .into());
-    }
     let simulation = SimulationOptions::default();
     let eval = |n: usize| -> crate::Result<Result<Box<Planned>, Infeasibility>> {
         let grid = TimeGrid::from_intervals(n, h)?;
@@ -98,13 +92,20 @@ pub(crate) struct Bisection<T, R> {
 /// Bisection on N in [`lower`, `upper`] for the smallest N that `eval`
 /// passes (`Ok`), assuming passing is monotone in N: `upper` must pass (else
 /// the result is its failure); if `lower` passes, the bracket moves down
-/// (doubling its width) until an N fails or N = 3. The caller checks
-/// 3 ≤ lower < upper.
+/// (doubling its width) until an N fails or N = 3.
+///
+/// Errors: a bracket without 3 ≤ `lower` < `upper` (before any evaluation).
 pub(crate) fn bisect<T, R>(
     lower: usize,
     upper: usize,
     mut eval: impl FnMut(usize) -> crate::Result<Result<T, R>>,
 ) -> crate::Result<Bisection<T, R>> {
+    if !(3 <= lower && lower < upper) {
+        return Err(EvaluationError::InvalidOptions(format!(
+            "bisection bracket [{lower}, {upper}] intervals; need 3 ≤ lower < upper"
+        ))
+        .into());
+    }
     let mut evaluations = Vec::new();
     let mut eval = |n: usize| -> crate::Result<Result<T, R>> {
         let r = eval(n)?;

@@ -305,12 +305,6 @@ pub fn minimum_robust_time(
 ) -> crate::Result<MinimumRobustTime> {
     let start = Instant::now();
     let h = planner.settings().step;
-    if !(3 <= lower && lower < upper) {
-        return Err(EvaluationError::InvalidOptions(format!(
-            "bisection bracket [{lower}, {upper}] intervals; need 3 ≤ lower < upper"
-        ))
-        .into());
-    }
     criterion.ratios()?;
     let simulation = SimulationOptions::default();
     let eval = |n: usize| -> crate::Result<Result<BandResult, BandResult>> {

@@ -560,7 +560,10 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
             }
         }
         if let Some(t) = self.tau() {
-            let (r0, xn) = (self.layout.num_constraints(), self.layout.x(self.layout.intervals));
+            let (r0, xn) = (
+                self.layout.num_constraints(),
+                self.layout.x(self.layout.intervals),
+            );
             for (i, c) in self.epigraph.iter().enumerate() {
                 g[r0 + i] = c.energy(c.epigraph.unwrap_or(0.0), &x[xn..]) - x[t];
             }
