@@ -18,7 +18,13 @@
 //! its own θ*_j(R_f) ([`ScenarioTerminal::Hard`]) or adds
 //! w_j(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) to the objective
 //! ([`ScenarioTerminal::Penalty`], [`ScenarioTerminal::ResidualPenalty`]),
-//! whose Hessian is a constant diagonal on x_N.
+//! whose Hessian is a constant diagonal on x_N, or bounds an epigraph
+//! variable τ, E_j − τ ≤ 0, with τ added to the objective
+//! ([`ScenarioTerminal::Minimax`]: one extra variable after x_N and one row
+//! per copy after the terminal rows; each row's Hessian is λ_j times the
+//! same constant diagonal). [`RobustSettings`] also spreads the copies over
+//! [−sδ, sδ], scales the weights below the nominal ω_n and may let the
+//! nominal copy end penalised too.
 //!
 //! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
 //! at the [`Optimum`]; [`crate::execution`] runs it on a plant.

@@ -334,8 +334,9 @@ pub enum ScenarioTerminal {
         weight: f64,
     },
     /// Minimax of the off-nominal copies' residual: an epigraph variable τ
-    /// (an extra NLP variable, τ ≥ 0) with τ ≥ w_j·(ω_{n,j}²(θ_{j,N} − θ*_j)²
-    /// + θ̇_{j,N}²) for every off-nominal copy j, w_j the weights of
+    /// (an extra NLP variable, τ ≥ 0) with
+    /// τ ≥ w_j·(ω_{n,j}²(θ_{j,N} − θ*_j)² + θ̇_{j,N}²) for every off-nominal
+    /// copy j (every copy without [`RobustSettings::nominal_rest`]), w_j the weights of
     /// [`ScenarioTerminal::ResidualPenalty`], and τ added to the objective.
     /// It bounds the largest copy's residual instead of their sum, so that no
     /// single copy (in practice the band's low edge) carries the rest.
