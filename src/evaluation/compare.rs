@@ -1,13 +1,14 @@
 //! The paper's Table II in simulation: aOCP at t_f1, the OCP at t_f1..t_f3 and
-//! ZV input shaping of the aOCP, each executed on the planning model and on
-//! mismatched plants; residual vibration as a percentage of the aOCP's.
+//! ZV input shaping of the aOCP (and, with [`CompareOptions::robust`], the
+//! robust OCP at every OCP travel time), each executed on the planning model
+//! and on mismatched plants; residual vibration as a percentage of the aOCP's.
 
 use super::outcome::{Executable, Feasibility, Infeasibility, execute_all, plants, try_plan};
 use super::{
     EvaluationError, Mismatch, Progress, ShapedMotion, ShapingSpace, design_frequency, shape_plan,
 };
 use crate::execution::{Execution, JointTrajectory, Motion, SimulationOptions};
-use crate::ocp::{PaperTask, PlanModel, Planner, Task, TimeGrid};
+use crate::ocp::{PaperTask, PlanModel, Planner, RobustSettings, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, Shaper, ShaperKind};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -41,6 +42,9 @@ pub struct CompareOptions {
     /// Told of each finished solve, each shaped motion and the simulations
     /// (default silent).
     pub progress: Progress,
+    /// Also solve the robust OCP with these settings at every OCP travel
+    /// time (rows after the OCP's; default `None`: no robust rows).
+    pub robust: Option<RobustSettings>,
 }
 
 impl CompareOptions {
@@ -58,6 +62,7 @@ impl CompareOptions {
             cartesian: CartesianOptions::default(),
             simulation: SimulationOptions::default(),
             progress: Progress::silent(),
+            robust: None,
         }
     }
 }
@@ -69,6 +74,8 @@ pub enum EntryKind {
     Aocp,
     /// The OCP (11).
     Ocp,
+    /// The robust OCP ([`CompareOptions::robust`]).
+    Robust,
     /// The aOCP shaped with a shaper.
     Shaped {
         /// Shaper family.
@@ -200,15 +207,35 @@ pub fn compare(
     {
         grids.push(shaped_grid);
     }
-    let jobs: Vec<(PlanModel, TimeGrid)> = std::iter::once((PlanModel::RigidArm, g1))
-        .chain(grids.iter().map(|&g| (PlanModel::Beam, g)))
+    // The robust rows' planner: these settings with the robust band.
+    let robust_planner = options
+        .robust
+        .map(|r| {
+            Planner::new(
+                planner.chain().clone(),
+                planner.settings().clone().with_robust(Some(r)),
+            )
+        })
+        .transpose()?;
+    let robust_grids: &[TimeGrid] = if robust_planner.is_some() {
+        &grids
+    } else {
+        &[]
+    };
+    let jobs: Vec<(PlanModel, TimeGrid, bool)> = std::iter::once((PlanModel::RigidArm, g1, false))
+        .chain(grids.iter().map(|&g| (PlanModel::Beam, g, false)))
+        .chain(robust_grids.iter().map(|&g| (PlanModel::Beam, g, true)))
         .collect();
     let progress = &options.progress;
     // Solves, shaped motions, and the simulations as one job.
     progress.expect(jobs.len() + options.spaces.len() + 1);
     let solved: Vec<crate::Result<Feasibility>> = super::par::jobs(&jobs)
-        .map(|&(model, g)| {
-            let r = try_plan(planner, task, model, g, &options.simulation);
+        .map(|&(model, g, robust)| {
+            let p = match (&robust_planner, robust) {
+                (Some(r), true) => r,
+                _ => planner,
+            };
+            let r = try_plan(p, task, model, g, &options.simulation);
             progress.finished_one();
             r
         })
@@ -293,7 +320,10 @@ pub fn compare(
         trajectory: Some(aocp.execution.trajectory.clone()),
         nominal,
     });
-    for (f, g) in ocps.into_iter().zip(&grids) {
+    let kinds = std::iter::repeat_n(EntryKind::Ocp, grids.len())
+        .chain(std::iter::repeat_n(EntryKind::Robust, robust_grids.len()));
+    let all_grids = grids.iter().chain(robust_grids);
+    for ((f, g), kind) in ocps.into_iter().zip(all_grids).zip(kinds) {
         let (residual, nominal) = take(exec.next().expect("OCP executions"));
         let (iterations, trajectory, reason) = match f {
             Feasibility::Feasible(p) => (
@@ -304,8 +334,11 @@ pub fn compare(
             Feasibility::Infeasible(reason) => (0, None, Some(reason)),
         };
         entries.push(Entry {
-            label: "OCP (11)".into(),
-            kind: EntryKind::Ocp,
+            label: match kind {
+                EntryKind::Robust => "robust OCP".into(),
+                _ => "OCP (11)".into(),
+            },
+            kind,
             travel_time: g.travel_time(),
             infeasible_reason: reason.map(|r| r.to_string()),
             infeasibility: reason,
@@ -374,6 +407,7 @@ impl Comparison {
         let base = match e.kind {
             EntryKind::Aocp => "aOCP".to_string(),
             EntryKind::Ocp => "OCP".to_string(),
+            EntryKind::Robust => "rOCP".to_string(),
             EntryKind::Shaped { kind, space } => format!(
                 "{kind}-{}",
                 match space {

@@ -27,6 +27,13 @@
 //! w(δω_n)²(ω_n²(S_N − ∂θ*/∂ω_n)² + Ṡ_N²) to the objective
 //! ([`SensitivityTerminal::Penalty`], again a constant diagonal Hessian). R_f
 //! is the target, so both terminal values are constants.
+//! whose Hessian is a constant diagonal on x_N, or bounds an epigraph
+//! variable τ, E_j − τ ≤ 0, with τ added to the objective
+//! ([`ScenarioTerminal::Minimax`]: one extra variable after x_N and one row
+//! per copy after the terminal rows; each row's Hessian is λ_j times the
+//! same constant diagonal). [`RobustSettings`] also spreads the copies over
+//! [−sδ, sδ], scales the weights below the nominal ω_n and may let the
+//! nominal copy end penalised too.
 //!
 //! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
 //! at the [`Optimum`]; [`crate::execution`] runs it on a plant.

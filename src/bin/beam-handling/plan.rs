@@ -14,7 +14,7 @@ use crate::error::{CliError, CliResult};
 use beam_handling::execution::{Execution, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Limits;
 use beam_handling::ocp::{
-    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustSettings, Target, Task,
+    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings, Target, Task,
 };
 use beam_handling::solver::ipopt::OptionValue;
 use clap::Args;
@@ -70,9 +70,14 @@ pub struct PlanArgs {
     #[arg(long, value_enum, default_value_t = RobustMethodArg::Scenarios, requires = "robust")]
     robust_method: RobustMethodArg,
     /// Number of beam copies over the band, odd and ≥ 3 (with --robust and a
-    /// scenarios method).
-    #[arg(long, value_name = "K", default_value_t = 3, requires = "robust")]
-    robust_copies: usize,
+    /// scenarios method) [default: the library's, 5].
+    #[arg(long, value_name = "K", requires = "robust")]
+    robust_copies: Option<usize>,
+    /// Let the nominal beam copy end penalised like the others instead of at
+    /// rest: less residual at the band's edges, a little on the nominal beam
+    /// (with --robust).
+    #[arg(long, requires = "robust")]
+    robust_soft_nominal: bool,
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
@@ -199,8 +204,11 @@ fn planner(a: &PlanArgs) -> CliResult<Planner> {
         .with_mu_strategy(a.mu_strategy.into())
         .with_max_wall_time(a.max_wall_time);
     if let Some(delta) = a.robust {
+        let band = RobustSettings::band(delta);
+        let nominal_rest = band.nominal_rest && !a.robust_soft_nominal;
         settings = settings.with_robust(Some(
-            RobustSettings::band(delta).with_method(a.robust_method.method(a.robust_copies)),
+            band.with_method(a.robust_method.method(robust_copies(a)))
+                .with_nominal_rest(nominal_rest),
         ));
     }
     settings.ipopt.print_level = a.print_level;
@@ -333,6 +341,14 @@ fn json(o: &Outcome) -> serde_json::Value {
     json
 }
 
+/// `--robust-copies`, or the library's default number of copies.
+fn robust_copies(a: &PlanArgs) -> usize {
+    a.robust_copies.unwrap_or(match RobustMethod::default() {
+        RobustMethod::Scenarios { copies, .. } => copies,
+        _ => 3,
+    })
+}
+
 fn print_summary(a: &PlanArgs, o: &Outcome) {
     let robust;
     let kind = if a.arm_only {
@@ -342,7 +358,7 @@ fn print_summary(a: &PlanArgs, o: &Outcome) {
             RobustMethodArg::Sensitivity | RobustMethodArg::SensitivityHard => {
                 "sensitivity ∂θ/∂ω_n".to_string()
             }
-            _ => format!("{} copies", a.robust_copies),
+            _ => format!("{} copies", robust_copies(a)),
         };
         robust = format!(
             "robust OCP (arm + beam, ω_n ± {:.0} %, {how})",
