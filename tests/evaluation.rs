@@ -617,3 +617,55 @@ fn nominal_execution_is_reused_not_resimulated() {
             <= 1e-12 * aocp.execution.residual.integral_abs
     );
 }
+
+#[test]
+fn compare_adds_robust_rows_under_every_mismatch() {
+    use beam_handling::ocp::RobustSettings;
+    let planner = planner();
+    let mut options = CompareOptions::paper(PaperTask::T1);
+    options.travel_times = vec![0.61];
+    options.mismatches = vec![
+        Mismatch::Nominal,
+        Mismatch::NaturalFrequency(0.9),
+        Mismatch::NaturalFrequency(1.1),
+        Mismatch::VelocityLag(0.01),
+    ];
+    options.spaces.clear();
+    options.ocp_at_shaper_duration = false;
+    options.robust = Some(RobustSettings::band(0.1));
+    let c = compare(&planner, &PaperTask::T1.task(0.61), &options).unwrap();
+    let row = |kind: EntryKind| {
+        let rows: Vec<_> = c.entries.iter().filter(|e| e.kind == kind).collect();
+        assert_eq!(rows.len(), 1, "one {kind:?} row at 0.61 s");
+        rows[0]
+    };
+    let (aocp, ocp, robust) = (
+        row(EntryKind::Aocp),
+        row(EntryKind::Ocp),
+        row(EntryKind::Robust),
+    );
+    assert!(
+        robust.infeasible_reason.is_none(),
+        "{:?}",
+        robust.infeasible_reason
+    );
+    assert_eq!(robust.travel_time, 0.61);
+    assert_eq!(robust.residual.len(), 4);
+    assert!(robust.residual.iter().all(|v| v.is_finite()));
+    // On the nominal beam it still stops the vibration; at both band edges it
+    // leaves far less than the nominal OCP.
+    assert!(
+        robust.residual[0] < 0.01 * aocp.residual[0],
+        "{:?}",
+        robust.residual
+    );
+    for m in [1, 2] {
+        assert!(
+            robust.residual[m] < 0.2 * ocp.residual[m],
+            "plant {m}: robust {} vs OCP {}",
+            robust.residual[m],
+            ocp.residual[m]
+        );
+    }
+    assert!(c.table().contains("robust OCP"), "{}", c.table());
+}
