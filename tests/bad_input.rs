@@ -442,6 +442,23 @@ fn urdf_cases() -> Vec<Case> {
     ]
 }
 
+/// Replay a valid synthetic log with the smoothing derivative's half-width set
+/// to `samples`.
+fn replay_with_half_width(samples: usize) -> Outcome {
+    let text = log_text(200, |k| k as i64);
+    let log = parse_log_bytes(text.as_bytes(), "ok.csv", &LogOptions::default()).unwrap();
+    let options = ReplayOptions {
+        derivative_half_width: samples,
+        ..ReplayOptions::default()
+    };
+    fails(replay_signals(
+        &chain(),
+        &log,
+        BeamParams::estimated(),
+        &options,
+    ))
+}
+
 fn log_cases() -> Vec<Case> {
     let opts = LogOptions::default();
     vec![
@@ -501,38 +518,12 @@ fn log_cases() -> Vec<Case> {
         case(
             "replay: derivative half-width 0",
             &["derivative_half_width", "1 to 1000"],
-            move || {
-                let log = parse_log_bytes(log_text(200, |k| k as i64).as_bytes(), "ok.csv", &opts)
-                    .unwrap();
-                let options = ReplayOptions {
-                    derivative_half_width: 0,
-                    ..ReplayOptions::default()
-                };
-                fails(replay_signals(
-                    &chain(),
-                    &log,
-                    BeamParams::estimated(),
-                    &options,
-                ))
-            },
+            move || replay_with_half_width(0),
         ),
         case(
             "replay: derivative half-width 1e6",
             &["1000000", "1 to 1000"],
-            move || {
-                let log = parse_log_bytes(log_text(200, |k| k as i64).as_bytes(), "ok.csv", &opts)
-                    .unwrap();
-                let options = ReplayOptions {
-                    derivative_half_width: 1_000_000,
-                    ..ReplayOptions::default()
-                };
-                fails(replay_signals(
-                    &chain(),
-                    &log,
-                    BeamParams::estimated(),
-                    &options,
-                ))
-            },
+            move || replay_with_half_width(1_000_000),
         ),
         case("log: i64 extreme stamps", &["ext.csv"], move || {
             let s = log_text(6, |k| match k {

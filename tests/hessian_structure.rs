@@ -6,6 +6,9 @@
 
 #[path = "common/data.rs"]
 mod data;
+#[path = "common/unhinted.rs"]
+mod unhinted;
+use unhinted::Unhinted;
 
 use beam_handling::integrator::Rk4;
 use beam_handling::kinematics::Chain;
@@ -13,50 +16,6 @@ use beam_handling::model::{
     BeamAcceleration, BeamParams, Dynamics, Pendulum, RigidArm, ScenarioSetup, SetupModel,
 };
 use nalgebra::DMatrix;
-
-/// `M` with the default (dense) Jacobian and Hessian patterns: the adjoint
-/// without any structural shortcut.
-struct Dense<'a, M>(&'a M);
-
-impl<M: Dynamics> Dynamics for Dense<'_, M> {
-    type Workspace = M::Workspace;
-    fn nx(&self) -> usize {
-        self.0.nx()
-    }
-    fn nu(&self) -> usize {
-        self.0.nu()
-    }
-    fn dof(&self) -> usize {
-        self.0.dof()
-    }
-    fn new_workspace(&self) -> M::Workspace {
-        self.0.new_workspace()
-    }
-    fn eval(&self, ws: &mut M::Workspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        self.0.eval(ws, x, u, xdot)
-    }
-    fn eval_with_jacobians(
-        &self,
-        ws: &mut M::Workspace,
-        x: &[f64],
-        u: &[f64],
-        xdot: &mut [f64],
-        dfdx: &mut DMatrix<f64>,
-        dfdu: &mut DMatrix<f64>,
-    ) {
-        self.0.eval_with_jacobians(ws, x, u, xdot, dfdx, dfdu)
-    }
-    fn hessian_contraction(
-        &self,
-        ws: &mut M::Workspace,
-        x: &[f64],
-        u: &[f64],
-        weights: &[f64],
-        out: &mut DMatrix<f64>,
-    ) -> bool {
-        self.0.hessian_contraction(ws, x, u, weights, out)
-    }
-}
 
 /// Small deterministic generator (xorshift64*), uniform in [lo, hi).
 struct Rng(u64);
@@ -99,7 +58,7 @@ fn random_point(rng: &mut Rng, model: &impl Dynamics) -> (Vec<f64>, Vec<f64>, Ve
 fn check_against_dense<M: Dynamics>(label: &str, model: &M, rk: Rk4, points: usize) {
     let mut rng = Rng(0x5eed_1234);
     let nz = model.nx() + model.nu();
-    let dense = Dense(model);
+    let dense = Unhinted(model);
     let mut ws = rk.hessian_workspace(model);
     let mut ws_dense = rk.hessian_workspace(&dense);
     for p in 0..points {
@@ -240,7 +199,7 @@ fn taped_forward_pass_gives_the_same_step_hessian() {
 #[test]
 fn sensitivities_on_the_declared_structure_equal_the_dense_propagation() {
     let model = SetupModel::new(chain(), pendulum(BeamAcceleration::Spatial)).unwrap();
-    let dense = Dense(&model);
+    let dense = Unhinted(&model);
     let (nx, nu) = (model.nx(), model.nu());
     let mut rng = Rng(11);
     for rk in [Rk4::new(0.01, 2).unwrap(), Rk4::new(0.02, 3).unwrap()] {

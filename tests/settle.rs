@@ -6,58 +6,17 @@
 use beam_handling::execution::{
     Execution, Plant, SimulationOptions, execute, residual_of, simulate,
 };
-use beam_handling::model::{BeamPlant, Dynamics, LaggedSetup, ModelError, StateLayout};
+use beam_handling::model::{BeamPlant, LaggedSetup, StateLayout};
 use beam_handling::ocp::{OcpSettings, Optimum, PaperTask, PlanModel, Planner};
-use nalgebra::DMatrix;
-
-/// `M` without the settle shortcut (the default `at_rest`): the whole model
-/// is integrated through the settle time.
-struct Full<'a, M>(&'a M);
-
-impl<M: Dynamics> Dynamics for Full<'_, M> {
-    type Workspace = M::Workspace;
-    fn nx(&self) -> usize {
-        self.0.nx()
-    }
-    fn nu(&self) -> usize {
-        self.0.nu()
-    }
-    fn dof(&self) -> usize {
-        self.0.dof()
-    }
-    fn new_workspace(&self) -> M::Workspace {
-        self.0.new_workspace()
-    }
-    fn eval(&self, ws: &mut M::Workspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-        self.0.eval(ws, x, u, xdot)
-    }
-    fn eval_with_jacobians(
-        &self,
-        ws: &mut M::Workspace,
-        x: &[f64],
-        u: &[f64],
-        xdot: &mut [f64],
-        dfdx: &mut DMatrix<f64>,
-        dfdu: &mut DMatrix<f64>,
-    ) {
-        self.0.eval_with_jacobians(ws, x, u, xdot, dfdx, dfdu)
-    }
-}
-
-impl<M: BeamPlant> BeamPlant for Full<'_, M> {
-    fn theta_index(&self) -> usize {
-        self.0.theta_index()
-    }
-    fn equilibrium_at(&self, q: &[f64]) -> Result<f64, ModelError> {
-        self.0.equilibrium_at(q)
-    }
-}
+#[path = "common/unhinted.rs"]
+mod unhinted;
+use unhinted::Unhinted;
 
 /// The figures of an execution agree with the full-model simulation of `plant`
 /// to 1e-9; returns the first sample at which the arm rows stop changing.
 fn compare<P: BeamPlant>(plant: &P, x0: &[f64], optimum: &Optimum, fast: &Execution) -> usize {
     let opts = SimulationOptions::default();
-    let full = Full(plant);
+    let full = Unhinted(plant);
     let full_sim = simulate(&full, x0, &optimum.controls, optimum.grid.step(), &opts).unwrap();
     let residual = residual_of(&full, &full_sim).unwrap();
     let full = full_sim;
