@@ -127,32 +127,6 @@ impl BeamPlant for ScenarioSetup {
     }
 }
 
-/// Fill the kinematic rows ẋ = [q̇, θ̇_1..θ̇_K, u, ·] (the θ̈_j rows are the caller's).
-fn kinematic_rows(s: StateLayout, x: &[f64], u: &[f64], xdot: &mut [f64]) {
-    let k = s.beams;
-    let dq0 = s.dq();
-    // d(q, θ_1..θ_K)/dt = (q̇, θ̇_1..θ̇_K): the second half of x.
-    xdot[..dq0].copy_from_slice(&x[dq0..dq0 + s.n + k]);
-    xdot[s.dq_range()].copy_from_slice(u);
-}
-
-/// Index in z = (x, u) of the scenarios of entry `i` of copy `c`'s
-/// z = (q, θ, q̇, θ̇, u).
-fn copy_index(s: StateLayout, c: usize, i: usize) -> usize {
-    let n = s.n;
-    if i < n {
-        i
-    } else if i == n {
-        s.theta_of(c)
-    } else if i <= 2 * n {
-        s.dq() + i - n - 1
-    } else if i == 2 * n + 1 {
-        s.dtheta_of(c)
-    } else {
-        s.nx() + i - 2 * n - 2
-    }
-}
-
 impl Dynamics for ScenarioSetup {
     type Workspace = ScenarioWorkspace;
     fn nx(&self) -> usize {
@@ -173,7 +147,7 @@ impl Dynamics for ScenarioSetup {
     }
     fn eval(&self, ws: &mut ScenarioWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
         let s = self.layout();
-        kinematic_rows(s, x, u, xdot);
+        s.kinematic_rows(x, u, xdot);
         let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
         let kin = &mut ws.setup.kinematics;
         let ok = self.chain.forward(q, dq, u, kin).is_ok();
@@ -196,7 +170,7 @@ impl Dynamics for ScenarioSetup {
         dfdu: &mut DMatrix<f64>,
     ) {
         let s = self.layout();
-        kinematic_rows(s, x, u, xdot);
+        s.kinematic_rows(x, u, xdot);
         let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
         let w = &mut ws.setup;
         let ok = self
@@ -254,7 +228,7 @@ impl Dynamics for ScenarioSetup {
         let mut all: Vec<(usize, usize)> = (0..s.beams)
             .flat_map(|c| {
                 one.iter()
-                    .map(move |&(i, j)| (copy_index(s, c, i), copy_index(s, c, j)))
+                    .map(move |&(i, j)| (s.beam_point_index(c, i), s.beam_point_index(c, j)))
             })
             .collect();
         all.sort_unstable();
@@ -298,7 +272,7 @@ impl Dynamics for ScenarioSetup {
                 ok = false;
                 break;
             }
-            let map = |i: usize| copy_index(s, c, i);
+            let map = |i: usize| s.beam_point_index(c, i);
             for a in 0..h.nrows() {
                 let ma = map(a);
                 for b in 0..h.ncols() {
