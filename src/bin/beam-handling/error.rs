@@ -107,6 +107,15 @@ from_layer!(
     beam_handling::evaluation::EvaluationError
 );
 
+/// Create the output folder `dir` (and its parents) for a subcommand's files.
+pub fn create_out_dir(dir: &std::path::Path) -> CliResult {
+    std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
+        action: "create",
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
 /// The error's message followed by those of its causes that it does not
 /// already contain (the library's wrappers often repeat their cause).
 pub fn with_causes(e: &CliError) -> String {

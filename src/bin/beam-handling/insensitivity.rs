@@ -116,11 +116,7 @@ pub fn run(a: &InsensitivityArgs) -> CliResult {
         println!("  {label}: no motion ({reason})");
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
-            action: "create",
-            path: dir.clone(),
-            source,
-        })?;
+        crate::error::create_out_dir(dir)?;
         let stem = task.name.to_ascii_lowercase();
         let csv = dir.join(format!("{stem}_insensitivity.csv"));
         c.curves.write_csv(&csv)?;

@@ -309,11 +309,7 @@ fn custom_task(
 }
 
 fn write_files(o: &Outcome, limits: &Limits, dir: &Path) -> CliResult {
-    std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
-        action: "create",
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    crate::error::create_out_dir(dir)?;
     let trajectory = &o.execution.trajectory;
     trajectory.write_velocity_csv(dir.join("velocity_reference_1khz.csv"), limits)?;
     trajectory.write_state_csv(dir.join("trajectory_1khz.csv"), limits)?;

@@ -8,7 +8,7 @@
 //! one-thread run.
 
 use crate::args::{HessianArg, MismatchArg, SpaceArg, TaskArg};
-use crate::error::{CliError, CliResult};
+use crate::error::CliResult;
 use crate::progress;
 use beam_handling::evaluation::{
     ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_time, model_name, plot_tradeoff,
@@ -182,11 +182,7 @@ pub fn run(a: &SweepArgs) -> CliResult {
         );
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|source| CliError::Io {
-            action: "create",
-            path: dir.clone(),
-            source,
-        })?;
+        crate::error::create_out_dir(dir)?;
         let file = dir.join(format!(
             "{}_tradeoff.svg",
             parallel.task.to_ascii_lowercase()
