@@ -351,6 +351,12 @@ impl<D: Dynamics> OcpNlp<D> {
         &self.layout
     }
 
+    /// The cost's weights (diag Q over x_k, diag R over u_k, ρ on the control
+    /// increments), as the planner built them for this model.
+    pub fn objective_weights(&self) -> &Objective {
+        &self.objective
+    }
+
     /// The model.
     pub fn model(&self) -> &D {
         &self.model

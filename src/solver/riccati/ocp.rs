@@ -62,7 +62,7 @@ pub struct OcpStages<D: Dynamics> {
 
 impl<D: Dynamics + Clone> OcpStages<D> {
     /// The stagewise form of `nlp`, which `planner` built for `task` (its
-    /// bounds, start and x_0 are read from `nlp`; the weights, step and
+    /// bounds, start, x_0 and cost weights are read from `nlp`; the step and
     /// terminal flags from the planner's settings).
     ///
     /// # Errors
@@ -82,12 +82,8 @@ impl<D: Dynamics + Clone> OcpStages<D> {
         }
         let s = planner.settings();
         let (n, nx, nu, big_n) = (state.n, layout.nx(), layout.nu(), layout.intervals);
-        let w = &s.weights;
-        let mut q = vec![w.q; n];
-        q.extend(std::iter::repeat_n(w.theta, state.beams));
-        q.extend(std::iter::repeat_n(w.dq, n));
-        q.extend(std::iter::repeat_n(w.dtheta, state.beams));
-        let r = w.control_weights(n)?;
+        let weights = nlp.objective_weights();
+        let (q, r) = (weights.q.clone(), weights.r.clone());
         let nv = nlp.num_variables();
         let (mut lower, mut upper, mut start) = (vec![0.0; nv], vec![0.0; nv], vec![0.0; nv]);
         nlp.variable_bounds(&mut lower, &mut upper);
@@ -138,7 +134,7 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             x0,
             q,
             r,
-            rho: w.rho,
+            rho: weights.rho,
             target: task.resolve(planner.chain())?,
             position: s.terminal.position,
             orientation: s.terminal.orientation,
