@@ -106,6 +106,63 @@ pub fn cartesian_quintic_guess(
     Ok(JointGuess { q, dq, u })
 }
 
+/// Relaxation of the nearest-configuration step (1 is the full step, which
+/// overshoots on large reorientations).
+const NEAREST_RELAXATION: f64 = 0.5;
+/// Steps of [`nearest_ik`] at most.
+const NEAREST_MAX_STEPS: usize = 500;
+/// Step size (∞-norm, rad) at which [`nearest_ik`] has converged.
+const NEAREST_STEP_TOL: f64 = 1e-12;
+/// Pose error (m and rad) up to which the nearest configuration reaches the target.
+const NEAREST_REACHED: f64 = 1e-9;
+/// Damping λ of the nearest-configuration step (units of J: m/rad and 1).
+const NEAREST_DAMPING: f64 = 1e-6;
+
+/// A configuration (rad) at `target` that is a local minimiser of ‖q − q0‖
+/// within [`lower`, `upper`] (see the module docs), or `None` if the
+/// iteration does not reach the target to 1e-9 m / rad (near a singularity or
+/// with the limits in the way); the caller then keeps its other end
+/// configuration.
+pub fn nearest_ik(
+    chain: &Chain,
+    q0: &[f64],
+    target: &ResolvedTarget,
+    lower: &[f64],
+    upper: &[f64],
+) -> Result<Option<Vec<f64>>, crate::kinematics::KinematicsError> {
+    let n = chain.dof();
+    let mut kin = FrameKinematics::new(n);
+    let (mut q, mut z, mut step) = (q0.to_vec(), vec![0.0; n], vec![0.0; n]);
+    let mut e = Vector6::zeros();
+    for _ in 0..NEAREST_MAX_STEPS {
+        chain.pose_jacobian(&q, &mut kin)?;
+        e.fixed_rows_mut::<3>(0)
+            .copy_from(&(target.position - kin.position));
+        e.fixed_rows_mut::<3>(3)
+            .copy_from(&-orientation_error(&kin.rotation, &target.rotation));
+        for j in 0..n {
+            z[j] = q0[j] - q[j];
+        }
+        if damped_least_squares(&kin.jacobian, &e, NEAREST_DAMPING, Some(&z), &mut step).is_err() {
+            return Ok(None);
+        }
+        let mut largest: f64 = 0.0;
+        for j in 0..n {
+            let next = (q[j] + NEAREST_RELAXATION * step[j]).clamp(lower[j], upper[j]);
+            largest = largest.max((next - q[j]).abs());
+            q[j] = next;
+        }
+        if largest < NEAREST_STEP_TOL {
+            break;
+        }
+    }
+    chain.pose_jacobian(&q, &mut kin)?;
+    let position = (target.position - kin.position).norm();
+    let orientation = orientation_error(&kin.rotation, &target.rotation).norm();
+    let reached = position < NEAREST_REACHED && orientation < NEAREST_REACHED;
+    Ok(reached.then_some(q))
+}
+
 /// A quintic in joint space from rest at `q0` to rest at `qf` (rad), sampled
 /// at the N+1 nodes of step h, with u_k the acceleration at t_k.
 pub fn joint_quintic_guess(q0: &[f64], qf: &[f64], intervals: usize, h: f64) -> JointGuess {

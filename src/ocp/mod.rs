@@ -51,7 +51,7 @@ mod task;
 pub use error::OcpError;
 // The terminal pose curvature, shared with the stagewise OCP of the Riccati backend.
 pub use grid::TimeGrid;
-pub use guess::{JointGuess, cartesian_quintic_guess};
+pub use guess::{JointGuess, cartesian_quintic_guess, nearest_ik};
 pub(crate) use hessian::terminal_hessian;
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};

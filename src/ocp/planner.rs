@@ -12,7 +12,7 @@
 
 use super::OcpError;
 use super::grid::TimeGrid;
-use super::guess::{cartesian_quintic_guess, joint_quintic_guess};
+use super::guess::{cartesian_quintic_guess, joint_quintic_guess, nearest_ik};
 use super::layout::Layout;
 use super::nlp::{CopyTerminal, Objective, OcpNlp, Terminal};
 use super::settings::{
@@ -548,6 +548,11 @@ impl Planner {
         let guess = match self.settings.initial_guess {
             InitialGuess::JointQuintic => {
                 joint_quintic_guess(&task.q0, &q_final, intervals, grid.step())
+            }
+            InitialGuess::NearestJointQuintic => {
+                let nearest = nearest_ik(&self.chain, &task.q0, &target, &b.q_lower, &b.q_upper)?;
+                let end = nearest.as_deref().unwrap_or(&q_final);
+                joint_quintic_guess(&task.q0, end, intervals, grid.step())
             }
             InitialGuess::CartesianQuintic | InitialGuess::RigidOptimum => {
                 cartesian_quintic_guess(&self.chain, &task.q0, &target, intervals, grid.step())?

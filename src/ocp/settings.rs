@@ -423,8 +423,15 @@ pub enum InitialGuess {
     /// The paper's: a quintic time scaling of the Cartesian pose (straight line,
     /// axis–angle), mapped to joints with the Jacobian pseudo-inverse and J̇
     /// (with the self-motion damped, see [`super::cartesian_quintic_guess`]).
-    #[default]
     CartesianQuintic,
+    /// A quintic in joint space from q0 to the configuration of the target
+    /// nearest to q0 ([`super::nearest_ik`]; the inverse-kinematics solution
+    /// of [`InitialGuess::JointQuintic`] where that iteration fails). OCP (11)
+    /// fixes only the end pose, and the least joint travel is close to what
+    /// its cost prefers, so this starts nearer the optimum than the paper's
+    /// guess (the README's solver-settings table). The default.
+    #[default]
+    NearestJointQuintic,
     /// A quintic in joint space from q0 to an inverse-kinematics solution of the
     /// target near q0 (no Jacobian mapping along the path). Reaches the same
     /// optima as the Cartesian guess on the paper's tasks.
@@ -473,7 +480,8 @@ pub struct OcpSettings {
     pub beam: BeamParams,
     /// Which acceleration drives the beam (default classical, eq. 6 as written).
     pub acceleration: BeamAcceleration,
-    /// Starting point (default: the paper's Cartesian quintic).
+    /// Starting point (default: [`InitialGuess::NearestJointQuintic`]; the
+    /// paper's is [`InitialGuess::CartesianQuintic`]).
     pub initial_guess: InitialGuess,
     /// Ipopt options (default: [`default_ipopt_options`]), the one source of
     /// every solver setting, the Hessian included (`ipopt.hessian`, default
@@ -499,7 +507,10 @@ pub struct OcpSettings {
 /// [`MuStrategy::Monotone`]): from the paper's guess the monotone update
 /// spends most iterations on short primal steps before its fast local phase,
 /// and the adaptive one reaches the same optima in fewer iterations (the
-/// README's solver-settings table).
+/// README's solver-settings table); with it, Mehrotra's affine-scaling
+/// corrector (`corrector_type affine`, used by Ipopt only under the adaptive
+/// update), which saves further iterations on these problems at the cost of
+/// one more back-solve with the same factorisation per iteration.
 pub fn default_ipopt_options() -> IpoptOptions {
     let mut o = IpoptOptions {
         max_iter: 500,
@@ -508,6 +519,7 @@ pub fn default_ipopt_options() -> IpoptOptions {
     };
     o.set_int("mumps_pivot_order", 0);
     o.set_str("adaptive_mu_globalization", "kkt-error");
+    o.set_str("corrector_type", "affine");
     o
 }
 
@@ -523,7 +535,7 @@ impl Default for OcpSettings {
             terminal: TerminalConstraints::default(),
             beam: BeamParams::estimated(),
             acceleration: BeamAcceleration::Classical,
-            initial_guess: InitialGuess::CartesianQuintic,
+            initial_guess: InitialGuess::default(),
             ipopt: default_ipopt_options(),
             resolve_warm_start: WarmStartOptions::for_resolve(),
             robust: None,

@@ -76,6 +76,9 @@ pub enum GuessArg {
     Cartesian,
     /// Quintic in joint space to an inverse-kinematics solution of the target.
     Joint,
+    /// Quintic in joint space to the configuration of the target nearest to
+    /// the start (the library's default).
+    Nearest,
     /// The rigid arm's optimum (the aOCP, solved first) with the beam
     /// integrated along it; its iterations count in the reported ones.
     Rigid,
@@ -86,6 +89,7 @@ impl From<GuessArg> for InitialGuess {
         match g {
             GuessArg::Cartesian => InitialGuess::CartesianQuintic,
             GuessArg::Joint => InitialGuess::JointQuintic,
+            GuessArg::Nearest => InitialGuess::NearestJointQuintic,
             GuessArg::Rigid => InitialGuess::RigidOptimum,
         }
     }

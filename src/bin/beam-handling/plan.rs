@@ -85,7 +85,7 @@ pub struct PlanArgs {
     #[arg(long, value_enum, default_value_t = AccelerationArg::Classical)]
     acceleration: AccelerationArg,
     /// NLP starting point.
-    #[arg(long, value_enum, default_value_t = GuessArg::Cartesian)]
+    #[arg(long, value_enum, default_value_t = GuessArg::Nearest)]
     guess: GuessArg,
     /// Ipopt's barrier parameter update (adaptive: globalised by the KKT
     /// error, the library's default).
