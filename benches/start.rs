@@ -1,7 +1,9 @@
 //! Starting point and barrier update of the OCP (11) solve (issue 11): the
-//! paper's Cartesian guess or the aOCP start ([`InitialGuess::RigidOptimum`]),
-//! each with Ipopt's monotone barrier or the adaptive one (globalised by
-//! Ipopt's default filter or by the KKT error, the library's default), exact
+//! paper's Cartesian guess, the joint quintic to the nearest end configuration
+//! ([`InitialGuess::NearestJointQuintic`], the library's default) or the aOCP
+//! start ([`InitialGuess::RigidOptimum`]), each with Ipopt's monotone barrier
+//! or the adaptive one globalised by the KKT error, without or with the affine
+//! corrector (the library's default: adaptive, kkt-error, affine), exact
 //! Hessian, T1–T3 at every travel time of Table II.
 //!
 //! Before the criterion groups it prints one table row per case (status,
@@ -14,25 +16,25 @@ use beam_handling::solver::ipopt::MuStrategy;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::time::Duration;
 
-const STARTS: [(InitialGuess, &str); 2] = [
+const STARTS: [(InitialGuess, &str); 3] = [
     (InitialGuess::CartesianQuintic, "cartesian"),
+    (InitialGuess::NearestJointQuintic, "nearest"),
     (InitialGuess::RigidOptimum, "aocp"),
 ];
-/// The barrier update and, for the adaptive one, `adaptive_mu_globalization`
-/// (`kkt-error` is the library's default, `obj-constr-filter` Ipopt's).
+/// The barrier update and Ipopt's `corrector_type` (`affine` is the
+/// library's default, `none` Ipopt's); the adaptive update is globalised by
+/// the KKT error (the library's default).
 const BARRIERS: [(MuStrategy, &str, &str); 3] = [
-    (MuStrategy::Monotone, "kkt-error", "monotone"),
-    (MuStrategy::Adaptive, "obj-constr-filter", "adaptive-filter"),
-    (MuStrategy::Adaptive, "kkt-error", "adaptive-kkt"),
+    (MuStrategy::Monotone, "none", "monotone"),
+    (MuStrategy::Adaptive, "none", "adaptive-kkt"),
+    (MuStrategy::Adaptive, "affine", "adaptive-kkt-affine"),
 ];
 
-fn planner(guess: InitialGuess, mu: MuStrategy, globalization: &str) -> Planner {
+fn planner(guess: InitialGuess, mu: MuStrategy, corrector: &str) -> Planner {
     let mut settings = OcpSettings::default()
         .with_initial_guess(guess)
         .with_mu_strategy(mu);
-    settings
-        .ipopt
-        .set_str("adaptive_mu_globalization", globalization);
+    settings.ipopt.set_str("corrector_type", corrector);
     Planner::panda(settings).unwrap()
 }
 
@@ -46,8 +48,8 @@ fn table() {
         for tf in task.travel_times() {
             let t = task.task(tf);
             for (guess, start) in STARTS {
-                for (mu, globalization, barrier) in BARRIERS {
-                    let o = planner(guess, mu, globalization)
+                for (mu, corrector, barrier) in BARRIERS {
+                    let o = planner(guess, mu, corrector)
                         .solve(&t, PlanModel::Beam)
                         .unwrap();
                     let s = &o.stats;
@@ -77,8 +79,8 @@ fn starts(c: &mut Criterion) {
     for task in PaperTask::ALL {
         let t = task.task(task.travel_times()[0]);
         for (guess, start) in STARTS {
-            for (mu, globalization, barrier) in BARRIERS {
-                let p = planner(guess, mu, globalization);
+            for (mu, corrector, barrier) in BARRIERS {
+                let p = planner(guess, mu, corrector);
                 g.bench_function(format!("{start}/{barrier}/{}", t.name), |b| {
                     b.iter(|| p.plan(&t, PlanModel::Beam).unwrap())
                 });

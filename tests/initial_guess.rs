@@ -31,9 +31,9 @@ fn nearest_configuration_reaches_the_target_and_is_a_nearest_point() {
         chain.pose_jacobian(&q, &mut kin).unwrap();
         assert!((kin.position - target.position).norm() < 1e-9, "{}", t.name);
         assert!(orientation_error(&kin.rotation, &target.rotation).norm() < 1e-9);
-        for j in 0..q.len() {
+        for (j, &qj) in q.iter().enumerate() {
             assert!(
-                b.q_lower[j] <= q[j] && q[j] <= b.q_upper[j],
+                b.q_lower[j] <= qj && qj <= b.q_upper[j],
                 "{}: joint {j}",
                 t.name
             );
