@@ -449,7 +449,8 @@ pub enum InitialGuess {
 }
 
 /// Everything configurable about the OCP. `Default` gives the paper's setup
-/// (with the exact Hessian and Ipopt's adaptive barrier); change it with the `with_*` methods or by
+/// (with the exact Hessian, Ipopt's adaptive barrier and the nearest joint
+/// guess, [`InitialGuess::NearestJointQuintic`]); change it with the `with_*` methods or by
 /// assigning fields of a default value (the struct is `#[non_exhaustive]`).
 /// [`super::Planner::new`] validates it ([`OcpSettings::validate`]).
 #[non_exhaustive]
