@@ -1,6 +1,7 @@
 //! Errors of building and solving an OCP.
 
 use crate::fmt::Num;
+use super::SolverBackend;
 use crate::solver::ipopt::SolveStatus;
 use thiserror::Error;
 
@@ -69,16 +70,35 @@ pub enum OcpError {
         /// What to change.
         fix: &'static str,
     },
-    /// Ipopt finished without a solution ([`super::Planner::plan`] and
+    /// A setting the selected solver backend cannot take, or an invalid
+    /// option of it.
+    #[error("solver backend {backend}: {setting} = {value} {rule}; {fix}")]
+    BackendSetting {
+        /// The backend.
+        backend: SolverBackend,
+        /// The setting's name.
+        setting: &'static str,
+        /// Its value, as given.
+        value: String,
+        /// The rule it breaks.
+        rule: &'static str,
+        /// What to change.
+        fix: &'static str,
+    },
+    /// The solver finished without a solution ([`super::Planner::plan`] and
     /// [`super::Optimum::converged`]); the status says how.
     #[error(
-        "Ipopt did not solve the OCP at t_f = {travel_time} s: {} after {iterations} iterations \
+        "{} did not solve the OCP at t_f = {travel_time} s: {} after {iterations} iterations \
          (constraint violation {violation:.2e}); {}",
+        backend_name(*backend),
         status.ipopt_name(),
         not_converged_hint(*status)
     )]
     NotConverged {
-        /// Ipopt's status.
+        /// The backend that produced the last iterate.
+        backend: SolverBackend,
+        /// The solver's status (the Riccati backend's as its Ipopt equivalent,
+        /// [`crate::solver::riccati::IpmStatus::ipopt_equivalent`]).
         status: SolveStatus,
         /// Iterations.
         iterations: usize,
@@ -115,6 +135,13 @@ pub(crate) fn is_infeasible(status: SolveStatus) -> bool {
             | SolveStatus::RestorationFailed
             | SolveStatus::ErrorInStepComputation
     )
+}
+
+fn backend_name(backend: SolverBackend) -> &'static str {
+    match backend {
+        SolverBackend::Ipopt => "Ipopt",
+        SolverBackend::Riccati => "The Riccati backend",
+    }
 }
 
 fn not_converged_hint(status: SolveStatus) -> &'static str {

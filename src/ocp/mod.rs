@@ -42,6 +42,7 @@ mod error;
 mod grid;
 mod guess;
 mod hessian;
+mod backend;
 mod layout;
 mod nlp;
 mod planner;
@@ -55,9 +56,12 @@ pub use guess::{JointGuess, cartesian_quintic_guess};
 pub(crate) use hessian::terminal_hessian;
 pub use layout::Layout;
 pub use nlp::{Objective, OcpNlp, Terminal};
-pub use planner::{Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, StartSolve, Timings};
+pub use planner::{
+    Fallback, Optimum, PANDA_BEAM_URDF, PlanModel, Planner, SolveStats, StartSolve, Timings,
+};
 pub use settings::{
-    Bounds, Derating, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
-    SensitivityTerminal, TerminalConstraints, Weights, default_ipopt_options, parse_hessian,
+    Bounds, Derating, InitialGuess, OcpSettings, RiccatiSettings, RobustMethod, RobustSettings,
+    ScenarioTerminal, SensitivityTerminal, SolverBackend, TerminalConstraints, Weights,
+    default_ipopt_options, parse_hessian,
 };
 pub use task::{PaperTask, Q_O1, Q_O2, Q_O3, ResolvedTarget, Target, TargetOrientation, Task};

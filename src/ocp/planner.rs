@@ -1,11 +1,14 @@
 //! From a task to an optimum: build the NLP of OCP (11) or the aOCP and solve
-//! it with Ipopt. Planning stops at the optimum; executing it on a plant
-//! (1 kHz simulation, limit check, residual vibration) is
-//! [`crate::execution`]'s.
+//! it with the backend [`OcpSettings::solver`] names (Ipopt by default, or
+//! the Riccati backend, falling back to Ipopt as
+//! [`super::RiccatiSettings::fallback`] says). Planning stops at the optimum;
+//! executing it on a plant (1 kHz simulation, limit check, residual
+//! vibration) is [`crate::execution`]'s.
 //!
 //! # Which solves are errors
-//! [`Planner::solve`] returns `Ok` for every solve Ipopt finished, whatever
-//! its [`SolveStatus`] (look at [`SolveStats::status`]); [`Planner::plan`]
+//! [`Planner::solve`] returns `Ok` for every solve the solver finished, whatever
+//! its [`SolveStatus`] (look at [`SolveStats::status`]; the Riccati backend's
+//! status is reported as its Ipopt equivalent); [`Planner::plan`]
 //! (and [`Optimum::converged`]) turn a non-success status into
 //! [`OcpError::NotConverged`], carrying the status. `Err` otherwise means the
 //! problem could not be built or Ipopt could not run.
@@ -17,7 +20,7 @@ use super::layout::Layout;
 use super::nlp::{CopyTerminal, Objective, OcpNlp, Terminal};
 use super::settings::{
     Bounds, InitialGuess, OcpSettings, RobustMethod, RobustSettings, ScenarioTerminal,
-    SensitivityTerminal,
+    SensitivityTerminal, SolverBackend,
 };
 use super::task::Task;
 use crate::integrator::Rk4;
@@ -50,8 +53,10 @@ pub enum PlanModel {
 pub struct Timings {
     /// Building the NLP (target, reachability, guess, sparsity).
     pub build: f64,
-    /// The Ipopt call (Ipopt itself plus callbacks, plus the wait for the
-    /// process-wide Ipopt lock, [`Solution::lock_wait_seconds`]).
+    /// The solver call: Ipopt itself plus callbacks, plus the wait for the
+    /// process-wide Ipopt lock ([`Solution::lock_wait_seconds`]); for the
+    /// Riccati backend, setting up its stagewise form and workspace plus its
+    /// solve (no lock). After a fallback, both attempts.
     pub solve: f64,
     /// Of `solve`, the time in our callbacks.
     pub callbacks: f64,
@@ -61,9 +66,11 @@ pub struct Timings {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 #[non_exhaustive]
 pub struct SolveStats {
-    /// Ipopt's status.
+    /// The solver's status (the Riccati backend's as its Ipopt equivalent,
+    /// [`crate::solver::riccati::IpmStatus::ipopt_equivalent`]).
     pub status: SolveStatus,
-    /// Ipopt iterations.
+    /// Solver iterations (after a fallback, the Riccati attempt's included,
+    /// see [`SolveStats::fallback`]).
     pub iterations: usize,
     /// Objective at the last iterate.
     pub objective: f64,
@@ -75,6 +82,47 @@ pub struct SolveStats {
     /// ([`InitialGuess::RigidOptimum`]; `None` for the other guesses). Its
     /// iterations are included in `iterations` and its times in `timings`.
     pub start: Option<StartSolve>,
+    /// The backend that produced this iterate: Ipopt after a fallback.
+    pub backend: SolverBackend,
+    /// Why the Riccati backend, selected, did not produce it (`None`: no
+    /// fallback). A failed attempt's iterations and time are included in
+    /// `iterations` and `timings.solve`.
+    pub fallback: Option<Fallback>,
+}
+
+/// Why a plan asked of the Riccati backend came from Ipopt
+/// ([`super::RiccatiSettings::fallback`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[non_exhaustive]
+pub enum Fallback {
+    /// The model is not one the stagewise form carries (a robust plan's
+    /// scenario copies or sensitivities); the Riccati backend did not run.
+    Unsupported,
+    /// The Riccati solve ended without converging.
+    NotConverged {
+        /// Its status.
+        status: crate::solver::riccati::IpmStatus,
+        /// Its iterations.
+        iterations: usize,
+        /// Its time (setup and solve), s.
+        seconds: f64,
+    },
+}
+
+impl Fallback {
+    /// One line for people: why the plan came from Ipopt.
+    pub fn describe(&self) -> String {
+        match self {
+            Fallback::Unsupported => {
+                "Riccati backend does not support this model (robust plan); solved by Ipopt".into()
+            }
+            Fallback::NotConverged {
+                status, iterations, ..
+            } => format!(
+                "Riccati backend ended {status} after {iterations} iterations; solved by Ipopt"
+            ),
+        }
+    }
 }
 
 /// The aOCP solve behind an [`InitialGuess::RigidOptimum`] start.
@@ -111,7 +159,10 @@ pub struct Optimum {
     pub controls: DMatrix<f64>,
     /// How the solve went.
     pub stats: SolveStats,
-    /// Ipopt's raw solution (x in the NLP layout, multipliers): warm start.
+    /// The solver's raw solution (x in the NLP layout, multipliers): warm
+    /// start. From the Riccati backend ([`SolveStats::backend`]) the
+    /// multipliers are zero (not mapped back), so an Ipopt warm start from it
+    /// is a primal one.
     pub solution: Solution,
     /// The parameters of the sensitivities S_p = ∂θ/∂p the states carry after
     /// θ (as beam rows of [`Optimum::layout`]; empty unless planned with
@@ -120,17 +171,18 @@ pub struct Optimum {
 }
 
 impl Optimum {
-    /// True if Ipopt converged ([`SolveStatus::is_success`]).
+    /// True if the solver converged ([`SolveStatus::is_success`]).
     pub fn is_converged(&self) -> bool {
         self.stats.status.is_success()
     }
 
-    /// This optimum if Ipopt converged, else [`OcpError::NotConverged`].
+    /// This optimum if the solver converged, else [`OcpError::NotConverged`].
     pub fn converged(self) -> Result<Self, OcpError> {
         if self.is_converged() {
             return Ok(self);
         }
         Err(OcpError::NotConverged {
+            backend: self.stats.backend,
             status: self.stats.status,
             iterations: self.stats.iterations,
             violation: self.stats.constraint_violation,
@@ -673,7 +725,7 @@ impl Planner {
     /// solve gets what is left of [`IpoptOptions::max_wall_time`].
     ///
     /// [`IpoptOptions::max_wall_time`]: crate::solver::ipopt::IpoptOptions::max_wall_time
-    fn solve_beam_nlp<D: Dynamics>(
+    fn solve_beam_nlp<D: Dynamics + Clone>(
         &self,
         task: &Task,
         nlp: &mut OcpNlp<D>,
@@ -741,10 +793,14 @@ impl Planner {
         Ok(self.solve(task, model)?.converged()?)
     }
 
-    /// Solve a built NLP of `task` (warm-started if `warm` is given, with
-    /// [`OcpSettings::resolve_warm_start`]). `start` is when the work began
-    /// (the build time is measured from it). `Ok` for every finished solve.
-    pub fn solve_nlp<D: Dynamics>(
+    /// Solve a built NLP of `task` (warm-started if `warm` is given: Ipopt
+    /// with [`OcpSettings::resolve_warm_start`], the Riccati backend from
+    /// `warm.x`) with the backend [`OcpSettings::solver`] names. `start` is
+    /// when the work began (the build time is measured from it). `Ok` for
+    /// every finished solve; with the Riccati backend and
+    /// [`super::RiccatiSettings::fallback`] off, a model it does not support
+    /// is an [`OcpError::BackendSetting`].
+    pub fn solve_nlp<D: Dynamics + Clone>(
         &self,
         task: &Task,
         model: PlanModel,
@@ -754,14 +810,17 @@ impl Planner {
     ) -> crate::Result<Optimum> {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
-        let mut options = self.settings.ipopt.clone();
-        if warm.is_some() {
-            options.warm_start = self.settings.resolve_warm_start;
-        }
-        let solver = IpoptSolver::new(options)?;
         let t_solve = Instant::now();
-        let solution = solver.solve_with(nlp, warm, None)?;
+        let (solution, backend, fallback) = match self.settings.solver {
+            SolverBackend::Ipopt => (self.solve_ipopt(nlp, warm)?, SolverBackend::Ipopt, None),
+            SolverBackend::Riccati => self.solve_riccati(task, nlp, warm)?,
+        };
         let solve = t_solve.elapsed().as_secs_f64();
+        let iterations = solution.iterations
+            + match fallback {
+                Some(Fallback::NotConverged { iterations, .. }) => iterations,
+                _ => 0,
+            };
         let layout = nlp.layout().clone();
         let (n, nx, intervals) = (layout.state.n, layout.nx(), layout.intervals);
         let mut states = DMatrix::zeros(intervals + 1, nx);
@@ -786,7 +845,7 @@ impl Planner {
             controls,
             stats: SolveStats {
                 status: solution.status,
-                iterations: solution.iterations,
+                iterations,
                 objective: solution.objective,
                 constraint_violation: solution.constraint_violation,
                 timings: Timings {
@@ -795,9 +854,67 @@ impl Planner {
                     callbacks: solution.callback_seconds,
                 },
                 start: None,
+                backend,
+                fallback,
             },
             solution,
             sensitivities: &[],
         })
+    }
+
+    /// Ipopt on `nlp` (warm-started from `warm` with
+    /// [`OcpSettings::resolve_warm_start`]).
+    fn solve_ipopt<D: Dynamics>(
+        &self,
+        nlp: &mut OcpNlp<D>,
+        warm: Option<&WarmStart>,
+    ) -> crate::Result<Solution> {
+        let mut options = self.settings.ipopt.clone();
+        if warm.is_some() {
+            options.warm_start = self.settings.resolve_warm_start;
+        }
+        Ok(IpoptSolver::new(options)?.solve_with(nlp, warm, None)?)
+    }
+
+    /// The Riccati backend on `nlp` (from `warm.x` if given), or Ipopt as
+    /// [`super::RiccatiSettings::fallback`] says: the solution, the backend
+    /// that made it and the fallback's reason.
+    fn solve_riccati<D: Dynamics + Clone>(
+        &self,
+        task: &Task,
+        nlp: &mut OcpNlp<D>,
+        warm: Option<&WarmStart>,
+    ) -> crate::Result<(Solution, SolverBackend, Option<Fallback>)> {
+        let fallback = self.settings.riccati.fallback;
+        if crate::solver::riccati::check_supported(nlp.layout()).is_err() {
+            if !fallback {
+                return Err(OcpError::BackendSetting {
+                    backend: SolverBackend::Riccati,
+                    setting: "model",
+                    value: format!("{} beam rows", nlp.layout().state.beams),
+                    rule: "is not supported: the stagewise OCP carries one beam or none \
+                           (robust plans have several)",
+                    fix: "turn the fallback to Ipopt on (drop --no-fallback), \
+                          or use the Ipopt backend",
+                }
+                .into());
+            }
+            let solution = self.solve_ipopt(nlp, warm)?;
+            return Ok((solution, SolverBackend::Ipopt, Some(Fallback::Unsupported)));
+        }
+        if let Some(w) = warm {
+            nlp.set_start(&w.x);
+        }
+        let run = super::backend::solve_riccati(self, task, nlp)?;
+        if run.status.is_success() || !fallback {
+            return Ok((run.solution, SolverBackend::Riccati, None));
+        }
+        let record = Fallback::NotConverged {
+            status: run.status,
+            iterations: run.solution.iterations,
+            seconds: run.solution.wall_seconds,
+        };
+        let solution = self.solve_ipopt(nlp, warm)?;
+        Ok((solution, SolverBackend::Ipopt, Some(record)))
     }
 }

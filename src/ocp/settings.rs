@@ -4,6 +4,7 @@ use super::OcpError;
 use crate::kinematics::Limits;
 use crate::model::{BeamAcceleration, BeamParams};
 use crate::solver::ipopt::{HessianApproximation, IpoptOptions, MuStrategy, WarmStartOptions};
+use crate::solver::riccati::IpmOptions;
 
 /// Objective weights of (11a), discretised as
 /// Σ_{k=0}^{N−1} [(x_k − x_0)ᵀ Q (x_k − x_0) + u_kᵀ R u_k] + ρ Σ_{k=1}^{N−1} ‖u_k − u_{k−1}‖².
@@ -441,6 +442,123 @@ pub enum InitialGuess {
     RigidOptimum,
 }
 
+/// Which solver solves the OCP's NLP ([`OcpSettings::solver`]).
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum SolverBackend {
+    /// Ipopt (with MUMPS) on the transcription's sparse NLP: every model,
+    /// every option of [`OcpSettings::ipopt`]; one solve at a time per process
+    /// (a global lock: MUMPS is not thread-safe). The reference and the default.
+    #[default]
+    Ipopt,
+    /// The stagewise interior point with a Riccati KKT solve
+    /// ([`crate::solver::riccati`]) on the same OCP in stagewise form
+    /// ([`crate::solver::riccati::OcpStages`]): the nominal OCP (11) and the
+    /// aOCP with the exact Hessian, options [`RiccatiSettings::options`]; no
+    /// global lock, so solves on several threads run in parallel. Robust
+    /// models are not supported ([`RiccatiSettings::fallback`]).
+    Riccati,
+}
+
+impl SolverBackend {
+    /// The name as spelled on command lines: `ipopt` or `riccati`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverBackend::Ipopt => "ipopt",
+            SolverBackend::Riccati => "riccati",
+        }
+    }
+}
+
+impl std::fmt::Display for SolverBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Settings of the Riccati backend ([`SolverBackend::Riccati`]).
+///
+/// Its options are its own: [`OcpSettings::ipopt`] does not reach it, so a
+/// tolerance or iteration limit set there is not the Riccati solve's. The
+/// defaults ([`RiccatiSettings::default`]) take Ipopt's meaning and values
+/// for the options both have (`tol` 1e-8, `acceptable_tol` 1e-6,
+/// `acceptable_iter` 15, `max_iter` as [`default_ipopt_options`]).
+/// [`OcpSettings::validate`] refuses, with the Riccati backend, what it
+/// cannot honour: a Hessian other than the exact one and a wall-time budget
+/// (`ipopt.max_wall_time`; the interior point has no clock).
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiccatiSettings {
+    /// Options of the interior point (default: [`IpmOptions::default`] with
+    /// `max_iter` from [`default_ipopt_options`]). Warm re-solves
+    /// ([`super::Planner::resolve_beam_warm`]) start from the previous x with
+    /// these same options (the multipliers are not carried over).
+    pub options: IpmOptions,
+    /// Fall back to Ipopt (default `true`) when the Riccati solve ends
+    /// without converging (any status but Solved/Acceptable) or the model is
+    /// not supported (a robust plan: scenario copies or sensitivities). The
+    /// optimum then says so ([`super::SolveStats::fallback`]). With `false`
+    /// an unconverged Riccati solve is returned as it ended, and an
+    /// unsupported model is an error.
+    pub fallback: bool,
+}
+
+impl Default for RiccatiSettings {
+    fn default() -> Self {
+        Self {
+            options: IpmOptions {
+                max_iter: default_ipopt_options().max_iter as usize,
+                ..IpmOptions::default()
+            },
+            fallback: true,
+        }
+    }
+}
+
+impl RiccatiSettings {
+    /// Check the options: tolerances, barrier and pushes finite and > 0,
+    /// τ_min in (0, 1), bound_frac ≤ 0.5, acceptable_iter ≥ 1.
+    pub fn validate(&self) -> Result<(), OcpError> {
+        let o = &self.options;
+        let rule = |name: &'static str, value: f64, rule: &'static str, fix: &'static str| {
+            OcpError::BackendSetting {
+                backend: SolverBackend::Riccati,
+                setting: name,
+                value: value.to_string(),
+                rule,
+                fix,
+            }
+        };
+        for (name, v, fix) in [
+            ("tol", o.tol, "e.g. 1e-8 (Ipopt's default)"),
+            ("constr_viol_tol", o.constr_viol_tol, "e.g. 1e-4"),
+            ("dual_inf_tol", o.dual_inf_tol, "e.g. 1"),
+            ("compl_inf_tol", o.compl_inf_tol, "e.g. 1e-4"),
+            ("acceptable_tol", o.acceptable_tol, "e.g. 1e-6"),
+            ("acceptable_constr_viol_tol", o.acceptable_constr_viol_tol, "e.g. 1e-2"),
+            ("mu_init", o.mu_init, "e.g. 0.1"),
+            ("bound_push", o.bound_push, "e.g. 1e-2"),
+            ("bound_frac", o.bound_frac, "e.g. 1e-2"),
+            ("diverging_iterates_tol", o.diverging_iterates_tol, "e.g. 1e20"),
+            ("max_penalty", o.max_penalty, "e.g. 1e12"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(rule(name, v, "must be finite and > 0", fix));
+            }
+        }
+        if o.bound_frac > 0.5 {
+            return Err(rule("bound_frac", o.bound_frac, "must be ≤ 0.5", "e.g. 1e-2"));
+        }
+        if !(o.tau_min > 0.0 && o.tau_min < 1.0) {
+            return Err(rule("tau_min", o.tau_min, "must be in (0, 1)", "e.g. 0.99"));
+        }
+        if o.acceptable_iter == 0 {
+            return Err(rule("acceptable_iter", 0.0, "must be ≥ 1", "e.g. 15"));
+        }
+        Ok(())
+    }
+}
+
 /// Everything configurable about the OCP. `Default` gives the paper's setup
 /// (with the exact Hessian and Ipopt's adaptive barrier); change it with the `with_*` methods or by
 /// assigning fields of a default value (the struct is `#[non_exhaustive]`).
@@ -476,7 +594,8 @@ pub struct OcpSettings {
     /// Starting point (default: the paper's Cartesian quintic).
     pub initial_guess: InitialGuess,
     /// Ipopt options (default: [`default_ipopt_options`]), the one source of
-    /// every solver setting, the Hessian included (`ipopt.hessian`, default
+    /// every Ipopt setting (the Riccati backend has its own,
+    /// [`OcpSettings::riccati`]), the Hessian included (`ipopt.hessian`, default
     /// [`HessianApproximation::Exact`]; the paper used L-BFGS, which is
     /// slower here), the barrier update (`ipopt.mu_strategy`, default
     /// [`MuStrategy::Adaptive`]) and the wall-time budget
@@ -488,6 +607,11 @@ pub struct OcpSettings {
     /// Robust planning of the beam model against an ω_n band (default `None`:
     /// OCP (11) as in the paper). The aOCP ignores it.
     pub robust: Option<RobustSettings>,
+    /// Which solver solves the NLP (default [`SolverBackend::Ipopt`]).
+    pub solver: SolverBackend,
+    /// Options and fallback of [`SolverBackend::Riccati`] (default
+    /// [`RiccatiSettings::default`]; unused with Ipopt).
+    pub riccati: RiccatiSettings,
 }
 
 /// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
@@ -527,6 +651,8 @@ impl Default for OcpSettings {
             ipopt: default_ipopt_options(),
             resolve_warm_start: WarmStartOptions::for_resolve(),
             robust: None,
+            solver: SolverBackend::Ipopt,
+            riccati: RiccatiSettings::default(),
         }
     }
 }
@@ -569,6 +695,30 @@ impl OcpSettings {
         crate::model::BeamParams::new(self.beam.omega_n, self.beam.zeta, self.beam.length)?;
         if let Some(r) = &self.robust {
             r.validate()?;
+        }
+        self.riccati.validate()?;
+        if self.solver == SolverBackend::Riccati {
+            if self.ipopt.hessian != HessianApproximation::Exact {
+                return Err(OcpError::BackendSetting {
+                    backend: self.solver,
+                    setting: "hessian",
+                    value: self.ipopt.hessian.ipopt_name().into(),
+                    rule: "is not supported: the Riccati backend uses the exact Hessian",
+                    fix: "use the exact Hessian (--hessian exact), or the Ipopt backend",
+                }
+                .into());
+            }
+            if let Some(t) = self.ipopt.max_wall_time {
+                return Err(OcpError::BackendSetting {
+                    backend: self.solver,
+                    setting: "max_wall_time",
+                    value: format!("{t} s"),
+                    rule: "is not supported: the Riccati backend has no wall-time budget",
+                    fix: "leave it unset (bound the solve with riccati.options.max_iter), \
+                          or use the Ipopt backend",
+                }
+                .into());
+            }
         }
         Ok(())
     }
@@ -656,6 +806,26 @@ impl OcpSettings {
     /// [`InitialGuess::RigidOptimum`] the aOCP start and the beam solve share it).
     pub fn with_max_wall_time(mut self, seconds: Option<f64>) -> Self {
         self.ipopt.max_wall_time = seconds;
+        self
+    }
+
+    /// These settings with the NLP solved by `solver`.
+    pub fn with_solver(mut self, solver: SolverBackend) -> Self {
+        self.solver = solver;
+        self
+    }
+
+    /// These settings with the Riccati backend's interior-point options
+    /// `options` ([`RiccatiSettings::options`]).
+    pub fn with_riccati_options(mut self, options: IpmOptions) -> Self {
+        self.riccati.options = options;
+        self
+    }
+
+    /// These settings with the Riccati backend falling back to Ipopt
+    /// (`true`) or not ([`RiccatiSettings::fallback`]).
+    pub fn with_fallback(mut self, fallback: bool) -> Self {
+        self.riccati.fallback = fallback;
         self
     }
 

@@ -1,5 +1,6 @@
 //! What a solve returns, what the intermediate callback sees, and warm starts.
 
+use super::problem::max_violation;
 use super::{HessianApproximation, SolveStatus};
 use crate::solver::SolverError;
 
@@ -68,6 +69,50 @@ impl Solution {
     /// Primal and dual values of this solution, to seed the next solve.
     pub fn warm_start(&self) -> WarmStart {
         WarmStart::from(self)
+    }
+
+    /// The solution of another solver at `x` in `nlp`'s layout, in this
+    /// shape: f, g and both violations evaluated at `x` as after an Ipopt
+    /// solve, the multipliers zero (that solver's are not mapped), exact
+    /// Hessian, `seconds` of solve and `callback_seconds` of it in callbacks,
+    /// no lock wait.
+    pub(crate) fn from_primal<N: crate::solver::Nlp + ?Sized>(
+        nlp: &mut N,
+        status: SolveStatus,
+        x: Vec<f64>,
+        iterations: usize,
+        seconds: f64,
+        callback_seconds: f64,
+    ) -> Self {
+        let (n, m) = (nlp.num_variables(), nlp.num_constraints());
+        let (mut x_l, mut x_u) = (vec![0.0; n], vec![0.0; n]);
+        let (mut g_l, mut g_u, mut g) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        nlp.variable_bounds(&mut x_l, &mut x_u);
+        nlp.constraint_bounds(&mut g_l, &mut g_u);
+        let objective = nlp.objective(&x, true).unwrap_or(f64::NAN);
+        let constraint_violation = if nlp.constraints(&x, false, &mut g) {
+            max_violation(&g, &g_l, &g_u)
+        } else {
+            g.fill(f64::NAN);
+            f64::NAN
+        };
+        Solution {
+            status,
+            bound_violation: max_violation(&x, &x_l, &x_u),
+            x,
+            constraint_multipliers: vec![0.0; m],
+            lower_bound_multipliers: vec![0.0; n],
+            upper_bound_multipliers: vec![0.0; n],
+            objective,
+            constraint_values: g,
+            constraint_violation,
+            iterations,
+            hessian: HessianApproximation::Exact,
+            ipopt_seconds: (seconds - callback_seconds).max(0.0),
+            callback_seconds,
+            wall_seconds: seconds,
+            lock_wait_seconds: 0.0,
+        }
     }
 }
 

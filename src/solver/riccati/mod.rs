@@ -86,7 +86,7 @@ mod problem;
 pub use flat::StagewiseNlp;
 pub use ipm::{IpmOptions, IpmSolution, IpmSolver, IpmStatus};
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
-pub use ocp::OcpStages;
+pub use ocp::{OcpStages, check_supported};
 
 pub use problem::{
     StageDerivatives, StageDims, StageMultipliers, StageValues, StagewiseProblem, validate,
@@ -101,4 +101,30 @@ pub enum RiccatiError {
     /// The problem's sizes or bounds are inconsistent.
     #[error("invalid stagewise problem: {0}")]
     InvalidProblem(String),
+}
+
+impl IpmStatus {
+    /// The Ipopt status of the same meaning (the names in [`IpmStatus`]'s
+    /// docs), so that a plan reports one status type whichever backend made it.
+    pub fn ipopt_equivalent(self) -> crate::solver::ipopt::SolveStatus {
+        use crate::solver::ipopt::SolveStatus as S;
+        match self {
+            IpmStatus::Solved => S::SolveSucceeded,
+            IpmStatus::Acceptable => S::SolvedToAcceptableLevel,
+            IpmStatus::MaxIterations => S::MaximumIterationsExceeded,
+            IpmStatus::Infeasible => S::InfeasibleProblemDetected,
+            IpmStatus::Diverging => S::DivergingIterates,
+            IpmStatus::LineSearchFailed => S::SearchDirectionBecomesTooSmall,
+            IpmStatus::EvaluationFailed => S::InvalidNumberDetected,
+            IpmStatus::RegularisationFailed => S::ErrorInStepComputation,
+            IpmStatus::DependentConstraints => S::NotEnoughDegreesOfFreedom,
+        }
+    }
+}
+
+/// Serialised as its variant name (e.g. `"MaxIterations"`), as `Display` prints it.
+impl serde::Serialize for IpmStatus {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
 }

@@ -72,14 +72,7 @@ impl<D: Dynamics + Clone> OcpStages<D> {
     pub fn new(planner: &Planner, task: &Task, nlp: &OcpNlp<D>) -> crate::Result<Self> {
         let layout = nlp.layout().clone();
         let state = layout.state;
-        if state.beams > 1 {
-            return Err(crate::ocp::OcpError::InvalidSettings(format!(
-                "the model has {} beam copies (robust planning); the stagewise OCP supports \
-                 one beam or none: plan with the Ipopt backend",
-                state.beams
-            ))
-            .into());
-        }
+        check_supported(&layout)?;
         let s = planner.settings();
         let (n, nx, nu, big_n) = (state.n, layout.nx(), layout.nu(), layout.intervals);
         let weights = nlp.objective_weights();
@@ -153,7 +146,33 @@ impl<D: Dynamics + Clone> OcpStages<D> {
     }
 }
 
+/// Whether the stagewise form can carry an NLP of `layout`: one beam (OCP 11)
+/// or none (the aOCP).
+///
+/// # Errors
+/// [`crate::ocp::OcpError::InvalidSettings`] for several beam rows (a robust
+/// plan's scenario copies or sensitivities), naming the fix (the Ipopt backend).
+pub fn check_supported(layout: &Layout) -> Result<(), crate::ocp::OcpError> {
+    let beams = layout.state.beams;
+    if beams > 1 {
+        return Err(crate::ocp::OcpError::InvalidSettings(format!(
+            "the model has {beams} beam rows (robust planning: scenario copies or \
+             sensitivities); the stagewise OCP supports one beam or none: plan with the \
+             Ipopt backend"
+        )));
+    }
+    Ok(())
+}
+
 impl<D: Dynamics> OcpStages<D> {
+    /// The transcription's variables (its [`Layout`]) of a solution of this
+    /// problem: x_k and u_k of each z_k (w_k = u_{k−1} dropped).
+    pub fn nlp_variables(&self, solution: &super::IpmSolution) -> Vec<f64> {
+        let mut x = vec![0.0; self.lower.len()];
+        self.to_nlp_variables(&solution.z, &mut x);
+        x
+    }
+
     /// The transcription's layout.
     pub fn layout(&self) -> &Layout {
         &self.layout
