@@ -5,7 +5,8 @@ use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{Mismatch, ShapingSpace};
 use beam_handling::model::BeamAcceleration;
 use beam_handling::ocp::{
-    InitialGuess, PaperTask, RobustMethod, RobustSettings, ScenarioTerminal, SensitivityTerminal,
+    InitialGuess, OcpSettings, PaperTask, RobustMethod, RobustSettings, ScenarioTerminal,
+    SensitivityTerminal, SolverBackend,
 };
 use beam_handling::shaping::ShaperKind;
 use beam_handling::solver::ipopt::{HessianApproximation, MuStrategy, OptionValue};
@@ -48,6 +49,48 @@ impl From<HessianArg> for HessianApproximation {
             HessianArg::Exact => HessianApproximation::Exact,
             HessianArg::LimitedMemory => HessianApproximation::LimitedMemory,
         }
+    }
+}
+
+/// The solver of the NLPs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// Ipopt with MUMPS (the reference; one solve at a time per process).
+    Ipopt,
+    /// The stagewise interior point with a Riccati KKT solve (exact Hessian;
+    /// parallel solves; robust plans go to Ipopt).
+    Riccati,
+}
+
+impl From<SolverArg> for SolverBackend {
+    fn from(s: SolverArg) -> Self {
+        match s {
+            SolverArg::Ipopt => SolverBackend::Ipopt,
+            SolverArg::Riccati => SolverBackend::Riccati,
+        }
+    }
+}
+
+/// The solver flags of every command that plans (`plan`, `sweep`,
+/// `minimum-time`, `compare`, `insensitivity`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SolverFlags {
+    /// NLP solver: ipopt, or riccati (falls back to Ipopt, and says so, when
+    /// it does not converge or the model is robust).
+    #[arg(long, value_enum, default_value_t = SolverArg::Ipopt)]
+    pub solver: SolverArg,
+    /// With --solver riccati: no fallback to Ipopt (an unconverged Riccati
+    /// solve is reported as such, a robust model is an error).
+    #[arg(long)]
+    pub no_fallback: bool,
+}
+
+impl SolverFlags {
+    /// `settings` with these flags' backend and fallback.
+    pub fn apply(&self, settings: OcpSettings) -> OcpSettings {
+        settings
+            .with_solver(self.solver.into())
+            .with_fallback(!self.no_fallback)
     }
 }
 

@@ -3,11 +3,11 @@
 //! aOCP in Cartesian and joint space (and the robust OCP with `--robust`);
 //! V/V_aOCP on the planning model and under model mismatch. Prints the table and writes SVG plots.
 
-use crate::args::{HessianArg, MismatchArg, RobustFlags, ShaperArg, TaskArg};
+use crate::args::{HessianArg, MismatchArg, RobustFlags, ShaperArg, SolverFlags, TaskArg};
 use crate::error::CliResult;
 use crate::progress;
 use beam_handling::evaluation::{CompareOptions, DEFAULT_LAGS, compare};
-use beam_handling::ocp::{OcpSettings, PaperTask, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, Planner, SolverBackend};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -26,6 +26,8 @@ pub struct CompareArgs {
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
+    #[command(flatten)]
+    solver: SolverFlags,
     /// Shaper family of the input-shaping baseline.
     #[arg(long, value_enum, ignore_case = true, default_value_t = ShaperArg::Zv)]
     shaper: ShaperArg,
@@ -42,7 +44,10 @@ pub struct CompareArgs {
 
 /// Run `compare`.
 pub fn run(a: &CompareArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian.into()))?;
+    let settings = a
+        .solver
+        .apply(OcpSettings::default().with_hessian(a.hessian.into()));
+    let planner = Planner::panda(settings)?;
     let paper = PaperTask::from(a.task);
     let task = paper.task(paper.travel_times()[0]);
     let mut options = CompareOptions::paper(paper);
@@ -56,10 +61,14 @@ pub fn run(a: &CompareArgs) -> CliResult {
     let c = c?;
     print!("{}", c.table());
     println!(
-        "\n(* the paper's shaping space for {}; ! infeasible)\ntime: plan {:.2} s (parallel solves, Ipopt serialised), shape {:.2} s, \
+        "\n(* the paper's shaping space for {}; ! infeasible)\ntime: plan {:.2} s (parallel solves, {}), shape {:.2} s, \
          simulate {:.2} s ({} plants × {} motions), total {:.2} s",
         c.task,
         c.timings.plan,
+        match planner.settings().solver {
+            SolverBackend::Riccati => "Riccati solves concurrent, Ipopt fallbacks serialised",
+            _ => "Ipopt serialised",
+        },
         c.timings.shape,
         c.timings.simulate,
         c.mismatches.len(),

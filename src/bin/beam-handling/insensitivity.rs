@@ -2,7 +2,7 @@
 //! several methods' motions of one task (the input-shaping insensitivity
 //! plot): a table on stdout, and with `--out` a CSV and an SVG.
 
-use crate::args::{RobustFlags, SpaceArg, TaskArg};
+use crate::args::{RobustFlags, SolverFlags, SpaceArg, TaskArg};
 use crate::error::{CliError, CliResult};
 use beam_handling::evaluation::{
     MotionMethod, ShapingSpace, aocp_reference, method_insensitivity, ratio_grid,
@@ -46,6 +46,8 @@ pub struct InsensitivityArgs {
     space: Option<SpaceArg>,
     #[command(flatten)]
     robust: RobustFlags,
+    #[command(flatten)]
+    solver: SolverFlags,
     /// Write `<task>_insensitivity.csv` and `.svg` here.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -53,7 +55,7 @@ pub struct InsensitivityArgs {
 
 /// Run `insensitivity`.
 pub fn run(a: &InsensitivityArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings::default())?;
+    let planner = Planner::panda(a.solver.apply(OcpSettings::default()))?;
     let paper = PaperTask::from(a.task);
     let t_min = paper.travel_times()[0];
     let task = paper.task(t_min);

@@ -2,7 +2,7 @@
 //! method's motion (robust OCP, nominal OCP, shaped aOCP, aOCP) leaves at most
 //! X % of the aOCP's nominal residual over a plant ω_n band (bisection on N).
 
-use crate::args::{RobustFlags, SpaceArg, TaskArg};
+use crate::args::{RobustFlags, SolverFlags, SpaceArg, TaskArg};
 use crate::error::CliResult;
 use beam_handling::evaluation::{
     BandCriterion, MotionMethod, ShapingSpace, aocp_reference, minimum_robust_time,
@@ -46,11 +46,13 @@ pub struct MinimumTimeArgs {
     space: Option<SpaceArg>,
     #[command(flatten)]
     robust: RobustFlags,
+    #[command(flatten)]
+    solver: SolverFlags,
 }
 
 /// Run `minimum-time`.
 pub fn run(a: &MinimumTimeArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings::default())?;
+    let planner = Planner::panda(a.solver.apply(OcpSettings::default()))?;
     let paper = PaperTask::from(a.task);
     let t_min = paper.travel_times()[0];
     let task = paper.task(t_min);

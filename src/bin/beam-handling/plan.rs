@@ -6,15 +6,16 @@
 //! `{"q0": [...], "target_position": [x, y, z], "target_rpy": [r, p, y], "travel_time": s}`.
 
 use crate::args::{
-    AccelerationArg, GuessArg, HessianArg, MuArg, RobustMethodArg, TaskArg, check_positive,
-    check_vector, parse_ipopt_option,
+    AccelerationArg, GuessArg, HessianArg, MuArg, RobustMethodArg, SolverFlags, TaskArg,
+    check_positive, check_vector, parse_ipopt_option,
 };
 use crate::chains;
 use crate::error::{CliError, CliResult};
 use beam_handling::execution::{Execution, Plant, SimulationOptions, execute};
 use beam_handling::kinematics::Limits;
 use beam_handling::ocp::{
-    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings, Target, Task,
+    OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod, RobustSettings,
+    SolverBackend, Target, Task,
 };
 use beam_handling::solver::ipopt::OptionValue;
 use clap::Args;
@@ -81,6 +82,8 @@ pub struct PlanArgs {
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
+    #[command(flatten)]
+    solver: SolverFlags,
     /// Acceleration of the beam frame that drives the pendulum.
     #[arg(long, value_enum, default_value_t = AccelerationArg::Classical)]
     acceleration: AccelerationArg,
@@ -197,7 +200,9 @@ fn planner(a: &PlanArgs) -> CliResult<Planner> {
     if let Some(t) = a.max_wall_time {
         check_positive("--max-wall-time", t, "s", "--max-wall-time 0.5")?;
     }
-    let mut settings = OcpSettings::default()
+    let mut settings = a
+        .solver
+        .apply(OcpSettings::default())
         .with_hessian(a.hessian.into())
         .with_acceleration(a.acceleration.into())
         .with_initial_guess(a.guess.into())
@@ -334,6 +339,18 @@ fn json(o: &Outcome) -> serde_json::Value {
     if let (Some(r), Some(map)) = (stats.start, json.as_object_mut()) {
         map.insert("start_iterations".into(), r.iterations.into());
     }
+    // Only with --solver riccati: which backend made the plan, and why not
+    // the Riccati one if it fell back.
+    let riccati = stats.backend != SolverBackend::Ipopt || stats.fallback.is_some();
+    if let (true, Some(map)) = (riccati, json.as_object_mut()) {
+        map.insert("backend".into(), stats.backend.name().into());
+        map.insert(
+            "fallback".into(),
+            stats.fallback.map_or(serde_json::Value::Null, |f| {
+                serde_json::to_value(f).unwrap_or(serde_json::Value::Null)
+            }),
+        );
+    }
     json
 }
 
@@ -377,6 +394,10 @@ fn print_summary(a: &PlanArgs, o: &Outcome) {
         stats.status.ipopt_name(),
         stats.iterations
     );
+    println!("  solver             {}", stats.backend);
+    if let Some(f) = &stats.fallback {
+        println!("  fallback           {}", f.describe());
+    }
     if let Some(r) = &stats.start {
         println!(
             "  of which aOCP start {} in {} iterations, solve {:.1} ms",

@@ -7,7 +7,7 @@
 //! once on `--threads` (default: one per core); `--no-speedup` skips the
 //! one-thread run.
 
-use crate::args::{HessianArg, MismatchArg, SpaceArg, TaskArg};
+use crate::args::{HessianArg, MismatchArg, SolverFlags, SpaceArg, TaskArg};
 use crate::error::CliResult;
 use crate::progress;
 use beam_handling::evaluation::{
@@ -45,6 +45,8 @@ pub struct SweepArgs {
     /// Hessian of the Lagrangian.
     #[arg(long, value_enum, default_value_t = HessianArg::Exact)]
     hessian: HessianArg,
+    #[command(flatten)]
+    solver: SolverFlags,
     /// Worker threads (0: one per core).
     #[arg(long, value_name = "N", default_value_t = 0)]
     threads: usize,
@@ -75,7 +77,10 @@ fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
 
 /// Run `sweep`.
 pub fn run(a: &SweepArgs) -> CliResult {
-    let planner = Planner::panda(OcpSettings::default().with_hessian(a.hessian.into()))?;
+    let settings = a
+        .solver
+        .apply(OcpSettings::default().with_hessian(a.hessian.into()));
+    let planner = Planner::panda(settings)?;
     let paper = PaperTask::from(a.task);
     let [t1, _, t3] = paper.travel_times();
     let from = a.from.unwrap_or((t1 - 0.14).max(0.05));
