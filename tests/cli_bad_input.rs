@@ -43,6 +43,22 @@ fn bad_command_lines_fail_with_a_message_naming_the_value() {
         ("wall time -1", args("plan --task T1 --max-wall-time -1"), vec!["-1"]),
         ("wall time NaN", args("plan --task T1 --max-wall-time NaN"), vec!["NaN"]),
         ("wall time inf", args("plan --task T1 --max-wall-time inf"), vec!["inf"]),
+        ("solver foo", args("plan --task T1 --solver foo"), vec!["foo", "riccati"]),
+        (
+            "riccati with L-BFGS",
+            args("plan --task T1 --solver riccati --hessian limited-memory"),
+            vec!["hessian", "limited-memory", "exact"],
+        ),
+        (
+            "riccati with a wall-time budget",
+            args("plan --task T1 --solver riccati --max-wall-time 1"),
+            vec!["max_wall_time", "1 s", "Ipopt backend"],
+        ),
+        (
+            "riccati robust without fallback",
+            args("plan --task T1 --travel-time 0.5 --solver riccati --no-fallback --robust 0.1"),
+            vec!["model", "fallback", "--no-fallback"],
+        ),
         (
             "unknown Ipopt option",
             args("plan --task T1 --ipopt-option no_such_option=1"),

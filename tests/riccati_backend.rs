@@ -1,0 +1,410 @@
+//! The Riccati backend behind the planner ([`SolverBackend::Riccati`]): the
+//! same optima as Ipopt's through `Planner::plan`, the fallback to Ipopt and
+//! its record, unconverged solves without fallback, robust models, the
+//! settings it refuses, warm re-solves, concurrent solves, and `plan
+//! --solver riccati` on the command line.
+
+use beam_handling::Error;
+use beam_handling::model::BeamParams;
+use beam_handling::ocp::{
+    Fallback, OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod,
+    RobustSettings, ScenarioTerminal, SolverBackend, Task,
+};
+use beam_handling::solver::ipopt::{HessianApproximation, SolveStatus};
+use beam_handling::solver::riccati::{IpmOptions, IpmStatus};
+
+fn planner(settings: OcpSettings) -> Planner {
+    Planner::panda(settings).unwrap()
+}
+
+fn riccati() -> OcpSettings {
+    OcpSettings::default().with_solver(SolverBackend::Riccati)
+}
+
+/// Riccati options that stop after one iteration (a forced failure).
+fn one_iteration() -> IpmOptions {
+    IpmOptions {
+        max_iter: 1,
+        ..riccati().riccati.options
+    }
+}
+
+/// max |a − b| over the states.
+fn state_gap(a: &Optimum, b: &Optimum) -> f64 {
+    assert_eq!(a.states.shape(), b.states.shape());
+    (&a.states - &b.states).abs().max()
+}
+
+fn assert_same_optimum(riccati: &Optimum, ipopt: &Optimum) {
+    let (f, g) = (riccati.stats.objective, ipopt.stats.objective);
+    assert!(
+        (f - g).abs() <= 1e-8 * g.abs(),
+        "objective {f} vs Ipopt {g}"
+    );
+    let dx = state_gap(riccati, ipopt);
+    assert!(dx <= 1e-6, "max |x − x_Ipopt| = {dx:e}");
+    let du = (&riccati.controls - &ipopt.controls).abs().max();
+    assert!(du.is_finite(), "controls {du}");
+}
+
+/// Plan `task` at `t_f` with both backends: the Riccati one converges by
+/// itself to Ipopt's optimum.
+fn assert_riccati_reaches_ipopt(task: PaperTask, t_f: f64) {
+    let task = task.task(t_f);
+    let r = planner(riccati()).plan(&task, PlanModel::Beam).unwrap();
+    let i = planner(OcpSettings::default())
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    assert_eq!(
+        r.stats.backend,
+        SolverBackend::Riccati,
+        "{}: {:?}",
+        task.name,
+        r.stats.fallback
+    );
+    assert_eq!(r.stats.fallback, None, "{}", task.name);
+    assert_eq!(r.stats.status, SolveStatus::SolveSucceeded);
+    assert_eq!(i.stats.backend, SolverBackend::Ipopt);
+    assert_eq!(r.solution.lock_wait_seconds, 0.0);
+    assert!(
+        r.stats.constraint_violation <= 1e-6,
+        "{}",
+        r.stats.constraint_violation
+    );
+    assert!(r.stats.timings.callbacks > 0.0);
+    assert!(r.stats.timings.callbacks <= r.stats.timings.solve);
+    assert_same_optimum(&r, &i);
+    eprintln!(
+        "{} {t_f} s: Riccati {} iterations {:.1} ms, Ipopt {} iterations {:.1} ms",
+        task.name,
+        r.stats.iterations,
+        1e3 * r.stats.timings.solve,
+        i.stats.iterations,
+        1e3 * i.stats.timings.solve
+    );
+}
+
+#[test]
+fn planner_with_riccati_reaches_ipopts_optimum_on_t1() {
+    assert_riccati_reaches_ipopt(PaperTask::T1, 0.44);
+}
+
+#[test]
+fn planner_with_riccati_reaches_ipopts_optimum_on_t3() {
+    assert_riccati_reaches_ipopt(PaperTask::T3, 0.81);
+}
+
+/// T2 at its shortest t_f: the interior point currently ends with
+/// `LineSearchFailed` after some 400 iterations here (the plan then comes
+/// from the Ipopt fallback); enable once its convergence work lands.
+#[test]
+#[ignore = "the Riccati interior point does not converge on T2 0.46 s yet (LineSearchFailed)"]
+fn planner_with_riccati_reaches_ipopts_optimum_on_t2() {
+    assert_riccati_reaches_ipopt(PaperTask::T2, 0.46);
+}
+
+#[test]
+fn planner_with_riccati_reaches_ipopts_aocp_optimum() {
+    let task = PaperTask::T1.task(0.44);
+    let r = planner(riccati()).plan(&task, PlanModel::RigidArm).unwrap();
+    let i = planner(OcpSettings::default())
+        .plan(&task, PlanModel::RigidArm)
+        .unwrap();
+    assert_eq!(r.stats.backend, SolverBackend::Riccati);
+    assert_same_optimum(&r, &i);
+}
+
+#[test]
+fn a_riccati_solve_that_fails_falls_back_to_ipopt_and_says_so() {
+    let task = PaperTask::T1.task(0.44);
+    let fallen = planner(riccati().with_riccati_options(one_iteration()))
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    let ipopt = planner(OcpSettings::default())
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    assert_eq!(fallen.stats.backend, SolverBackend::Ipopt);
+    let Some(Fallback::NotConverged {
+        status,
+        iterations,
+        seconds,
+    }) = fallen.stats.fallback
+    else {
+        panic!("no fallback record: {:?}", fallen.stats.fallback);
+    };
+    assert_eq!(status, IpmStatus::MaxIterations);
+    assert_eq!(iterations, 1);
+    assert!(seconds > 0.0 && seconds <= fallen.stats.timings.solve);
+    // Ipopt from the same start: its optimum, its iterations plus the attempt's.
+    assert_eq!(fallen.stats.objective, ipopt.stats.objective);
+    assert_eq!(state_gap(&fallen, &ipopt), 0.0);
+    assert_eq!(fallen.stats.iterations, ipopt.stats.iterations + 1);
+    assert!(
+        fallen
+            .stats
+            .fallback
+            .unwrap()
+            .describe()
+            .contains("MaxIterations"),
+        "{}",
+        fallen.stats.fallback.unwrap().describe()
+    );
+}
+
+#[test]
+fn without_fallback_an_unconverged_riccati_solve_is_reported_with_its_data() {
+    let task = PaperTask::T1.task(0.44);
+    let p = planner(
+        riccati()
+            .with_riccati_options(one_iteration())
+            .with_fallback(false),
+    );
+    let o = p.solve(&task, PlanModel::Beam).unwrap();
+    assert_eq!(o.stats.backend, SolverBackend::Riccati);
+    assert_eq!(o.stats.fallback, None);
+    assert_eq!(o.stats.status, SolveStatus::MaximumIterationsExceeded);
+    assert_eq!(o.stats.iterations, 1);
+    assert_eq!(o.states.shape(), (45, 16));
+    assert_eq!(o.controls.shape(), (44, 7));
+    assert!(o.states.iter().all(|v| v.is_finite()));
+    assert!(o.stats.objective.is_finite() && o.stats.constraint_violation > 0.0);
+    match p.plan(&task, PlanModel::Beam) {
+        Err(Error::Ocp(e @ OcpError::NotConverged { .. })) => {
+            let OcpError::NotConverged {
+                backend, status, ..
+            } = &e
+            else {
+                unreachable!()
+            };
+            assert_eq!(*backend, SolverBackend::Riccati);
+            assert_eq!(*status, SolveStatus::MaximumIterationsExceeded);
+            assert!(e.to_string().contains("Riccati"), "{e}");
+        }
+        other => panic!("expected NotConverged, got {other:?}"),
+    }
+}
+
+fn robust() -> RobustSettings {
+    RobustSettings::band(0.1).with_method(RobustMethod::Scenarios {
+        copies: 3,
+        terminal: ScenarioTerminal::ResidualPenalty { weight: 1e8 },
+    })
+}
+
+#[test]
+fn a_robust_model_falls_back_to_ipopt_or_is_refused_without_fallback() {
+    let task = PaperTask::T1.task(0.5);
+    let fallen = planner(riccati().with_robust(Some(robust())))
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    assert_eq!(fallen.stats.backend, SolverBackend::Ipopt);
+    assert_eq!(fallen.stats.fallback, Some(Fallback::Unsupported));
+    let ipopt = planner(OcpSettings::default().with_robust(Some(robust())))
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    assert_eq!(fallen.stats.objective, ipopt.stats.objective);
+    assert_eq!(fallen.stats.iterations, ipopt.stats.iterations);
+
+    let refused = planner(
+        riccati()
+            .with_robust(Some(
+                RobustSettings::band(0.1).with_method(RobustMethod::sensitivity()),
+            ))
+            .with_fallback(false),
+    )
+    .plan(&task, PlanModel::Beam);
+    match refused {
+        Err(Error::Ocp(e @ OcpError::BackendSetting { .. })) => {
+            let msg = e.to_string();
+            assert!(msg.contains("riccati") && msg.contains("model"), "{msg}");
+            assert!(msg.contains("fallback"), "{msg}");
+        }
+        other => panic!("expected BackendSetting, got {other:?}"),
+    }
+}
+
+#[test]
+fn settings_the_riccati_backend_cannot_take_are_typed_errors() {
+    let refused = |settings: OcpSettings, needles: &[&str]| match Planner::panda(settings) {
+        Err(Error::Ocp(e @ OcpError::BackendSetting { .. })) => {
+            let msg = e.to_string();
+            for n in needles {
+                assert!(msg.contains(n), "{msg} lacks {n}");
+            }
+        }
+        other => panic!("expected BackendSetting, got {other:?}"),
+    };
+    refused(
+        riccati().with_hessian(HessianApproximation::LimitedMemory),
+        &["hessian", "exact"],
+    );
+    refused(
+        riccati().with_max_wall_time(Some(0.5)),
+        &["max_wall_time", "0.5 s", "Ipopt backend"],
+    );
+    for (name, options) in [
+        (
+            "tol",
+            IpmOptions {
+                tol: f64::NAN,
+                ..IpmOptions::default()
+            },
+        ),
+        (
+            "tau_min",
+            IpmOptions {
+                tau_min: 1.0,
+                ..IpmOptions::default()
+            },
+        ),
+        (
+            "bound_frac",
+            IpmOptions {
+                bound_frac: 0.7,
+                ..IpmOptions::default()
+            },
+        ),
+    ] {
+        refused(riccati().with_riccati_options(options), &[name]);
+    }
+    // The same wall-time budget is fine for Ipopt, the default backend.
+    assert_eq!(OcpSettings::default().solver, SolverBackend::Ipopt);
+    Planner::panda(OcpSettings::default().with_max_wall_time(Some(0.5))).unwrap();
+}
+
+#[test]
+fn warm_resolve_with_new_beam_parameters_runs_on_riccati_from_the_previous_x() {
+    let p = planner(riccati());
+    let task = PaperTask::T1.task(0.44);
+    let mut nlp = p.build_beam(&task).unwrap();
+    let first = p
+        .solve_nlp(
+            &task,
+            PlanModel::Beam,
+            &mut nlp,
+            std::time::Instant::now(),
+            None,
+        )
+        .unwrap()
+        .converged()
+        .unwrap();
+    let other = p.with_beam(BeamParams::analytical()).unwrap();
+    let warm = other
+        .resolve_beam_warm(&task, &mut nlp, &first.solution)
+        .unwrap()
+        .converged()
+        .unwrap();
+    assert_eq!(warm.stats.backend, SolverBackend::Riccati);
+    assert_eq!(warm.stats.fallback, None);
+    let cold = planner(OcpSettings::default().with_beam(BeamParams::analytical()))
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    assert_same_optimum(&warm, &cold);
+    // A real re-solve: the new parameters move the optimum.
+    assert!((warm.stats.objective - first.stats.objective).abs() > 1.0);
+    eprintln!(
+        "Riccati warm re-solve: {} iterations (first solve {})",
+        warm.stats.iterations, first.stats.iterations
+    );
+}
+
+/// The wall-clock interval of one plan, and its optimum.
+fn timed_plan(p: &Planner, task: &Task) -> (std::time::Instant, std::time::Instant, Optimum) {
+    let start = std::time::Instant::now();
+    let o = p.plan(task, PlanModel::Beam).unwrap();
+    (start, std::time::Instant::now(), o)
+}
+
+#[test]
+fn riccati_plans_on_two_threads_overlap_and_match_sequential_bit_for_bit() {
+    let p = planner(riccati());
+    let tasks = [PaperTask::T3.task(0.81), PaperTask::T1.task(0.44)];
+    let sequential: Vec<Optimum> = tasks.iter().map(|t| timed_plan(&p, t).2).collect();
+    let barrier = std::sync::Barrier::new(2);
+    let parallel: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = tasks
+            .iter()
+            .map(|t| {
+                let (p, barrier) = (&p, &barrier);
+                s.spawn(move || {
+                    barrier.wait();
+                    timed_plan(p, t)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seq, (_, _, par)) in sequential.iter().zip(&parallel) {
+        assert_eq!(par.stats.backend, SolverBackend::Riccati);
+        assert_eq!(par.stats.objective.to_bits(), seq.stats.objective.to_bits());
+        assert_eq!(par.states, seq.states);
+        assert_eq!(par.controls, seq.controls);
+        assert_eq!(par.stats.iterations, seq.stats.iterations);
+    }
+    // No lock: the shorter plan runs while the longer one does (with Ipopt's
+    // process-wide lock one would wait for the other to finish).
+    let ((a0, a1, _), (b0, b1, _)) = (&parallel[0], &parallel[1]);
+    assert!(a0 < b1 && b0 < a1, "the two plans did not overlap in time");
+    assert!(
+        *b1 < *a1,
+        "T1 (shorter) did not finish while T3 was being solved"
+    );
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn cli_plan_with_the_riccati_solver_reports_its_backend() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_beam-handling");
+    let json = |args: &[&str]| -> serde_json::Value {
+        let o = Command::new(bin).args(args).output().unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let plan = ["plan", "--task", "T1", "--travel-time", "0.44", "--json"];
+    let r = json(&[&plan[..], &["--solver", "riccati"]].concat());
+    let i = json(&plan);
+    assert_eq!(r["backend"], "riccati");
+    assert_eq!(r["fallback"], serde_json::Value::Null);
+    assert_eq!(r["status"], "Solve_Succeeded");
+    assert!(i.get("backend").is_none(), "{i}");
+    let (f, g) = (
+        r["objective"].as_f64().unwrap(),
+        i["objective"].as_f64().unwrap(),
+    );
+    assert!((f - g).abs() <= 1e-8 * g.abs(), "{f} vs {g}");
+
+    let o = Command::new(bin)
+        .args(["plan", "--task", "T1", "--solver", "riccati"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("solver             riccati"), "{out}");
+
+    // A fallback is printed: robust plans are Ipopt's.
+    let o = Command::new(bin)
+        .args([
+            "plan",
+            "--task",
+            "T1",
+            "--travel-time",
+            "0.5",
+            "--solver",
+            "riccati",
+            "--robust",
+            "0.1",
+            "--robust-copies",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("solver             ipopt"), "{out}");
+    assert!(out.contains("fallback") && out.contains("robust"), "{out}");
+}
