@@ -1,7 +1,7 @@
 //! Errors of building and solving an OCP.
 
-use crate::fmt::Num;
 use super::SolverBackend;
+use crate::fmt::Num;
 use crate::solver::ipopt::SolveStatus;
 use thiserror::Error;
 

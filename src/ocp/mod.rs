@@ -38,11 +38,11 @@
 //! t_f = N·h must be a whole number N ≥ 3 of h ([`TimeGrid`]). Planning stops
 //! at the [`Optimum`]; [`crate::execution`] runs it on a plant.
 
+mod backend;
 mod error;
 mod grid;
 mod guess;
 mod hessian;
-mod backend;
 mod layout;
 mod nlp;
 mod planner;

@@ -894,7 +894,7 @@ impl Planner {
                     value: format!("{} beam rows", nlp.layout().state.beams),
                     rule: "is not supported: the stagewise OCP carries one beam or none \
                            (robust plans have several)",
-                    fix: "turn the fallback to Ipopt on (drop --no-fallback), \
+                    fix: "turn RiccatiSettings::fallback on (on the command line: drop --no-fallback), \
                           or use the Ipopt backend",
                 }
                 .into());

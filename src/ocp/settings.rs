@@ -535,11 +535,19 @@ impl RiccatiSettings {
             ("dual_inf_tol", o.dual_inf_tol, "e.g. 1"),
             ("compl_inf_tol", o.compl_inf_tol, "e.g. 1e-4"),
             ("acceptable_tol", o.acceptable_tol, "e.g. 1e-6"),
-            ("acceptable_constr_viol_tol", o.acceptable_constr_viol_tol, "e.g. 1e-2"),
+            (
+                "acceptable_constr_viol_tol",
+                o.acceptable_constr_viol_tol,
+                "e.g. 1e-2",
+            ),
             ("mu_init", o.mu_init, "e.g. 0.1"),
             ("bound_push", o.bound_push, "e.g. 1e-2"),
             ("bound_frac", o.bound_frac, "e.g. 1e-2"),
-            ("diverging_iterates_tol", o.diverging_iterates_tol, "e.g. 1e20"),
+            (
+                "diverging_iterates_tol",
+                o.diverging_iterates_tol,
+                "e.g. 1e20",
+            ),
             ("max_penalty", o.max_penalty, "e.g. 1e12"),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -547,7 +555,12 @@ impl RiccatiSettings {
             }
         }
         if o.bound_frac > 0.5 {
-            return Err(rule("bound_frac", o.bound_frac, "must be ≤ 0.5", "e.g. 1e-2"));
+            return Err(rule(
+                "bound_frac",
+                o.bound_frac,
+                "must be ≤ 0.5",
+                "e.g. 1e-2",
+            ));
         }
         if !(o.tau_min > 0.0 && o.tau_min < 1.0) {
             return Err(rule("tau_min", o.tau_min, "must be in (0, 1)", "e.g. 0.99"));
