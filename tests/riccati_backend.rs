@@ -414,4 +414,3 @@ fn cli_plan_with_the_riccati_solver_reports_its_backend() {
     assert!(out.contains("solver             ipopt"), "{out}");
     assert!(out.contains("fallback") && out.contains("robust"), "{out}");
 }
-

@@ -664,8 +664,9 @@ impl Planner {
 
     /// Re-solve a beam NLP built for `task` (by any planner with the same chain,
     /// step and limits) with this planner's beam parameters, without rebuilding
-    /// it, warm-started from a previous solution of it with
-    /// [`OcpSettings::resolve_warm_start`]. Returns any finished solve, like
+    /// it, warm-started from a previous solution of it: Ipopt with
+    /// [`OcpSettings::resolve_warm_start`], the Riccati backend from its x
+    /// (with [`super::RiccatiSettings::options`]). Returns any finished solve, like
     /// [`Planner::solve`]. It re-solves the nominal OCP (11) of
     /// [`Planner::build_beam`], whatever [`OcpSettings::robust`] says.
     pub fn resolve_beam_warm(
