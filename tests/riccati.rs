@@ -426,10 +426,16 @@ fn riccati_drops_a_duplicated_terminal_row_and_reports_uncontrollable_rows() {
 // Interior point against Ipopt on the same stagewise problem.
 
 use beam_handling::solver::ipopt::{IpoptOptions, IpoptSolver};
-use beam_handling::solver::riccati::{IpmOptions, IpmSolver, IpmStatus, StagewiseNlp};
+use beam_handling::solver::riccati::{
+    IpmMuStrategy, IpmOptions, IpmSolver, IpmStatus, StagewiseNlp,
+};
 
-/// Solve with both backends; returns (Riccati solution, Ipopt's x, Ipopt's f).
-fn both(cart: Cart) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f64) {
+/// Solve with both backends (the Riccati one with barrier update
+/// `mu_strategy`); returns (Riccati solution, Ipopt's x, Ipopt's f).
+fn both(
+    cart: Cart,
+    mu_strategy: IpmMuStrategy,
+) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f64) {
     let mut p = cart.clone();
     // Both converged tighter than the default so that their optima agree to
     // 1e-8 relative.
@@ -438,6 +444,7 @@ fn both(cart: Cart) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f
         &p,
         IpmOptions {
             tol,
+            mu_strategy,
             ..IpmOptions::default()
         },
     )
@@ -460,7 +467,14 @@ fn both(cart: Cart) -> (beam_handling::solver::riccati::IpmSolution, Vec<f64>, f
 }
 
 fn assert_same_optimum(cart: Cart) -> beam_handling::solver::riccati::IpmSolution {
-    let (sol, x, f) = both(cart);
+    assert_same_optimum_with(cart, IpmOptions::default().mu_strategy)
+}
+
+fn assert_same_optimum_with(
+    cart: Cart,
+    mu_strategy: IpmMuStrategy,
+) -> beam_handling::solver::riccati::IpmSolution {
+    let (sol, x, f) = both(cart, mu_strategy);
     assert_eq!(sol.status, IpmStatus::Solved, "{sol:?}");
     assert!(
         (sol.objective - f).abs() <= 1e-8 * f.abs().max(1.0),
@@ -507,8 +521,11 @@ fn interior_point_corrects_the_inertia_on_a_non_convex_problem() {
     let mut cart = Cart::new(20);
     cart.cubic = -20.0;
     cart.a_max = 3.0;
-    let sol = assert_same_optimum(cart);
+    // The monotone barrier crosses the region of negative curvature (the
+    // adaptive one may pass around it, so it checks the optimum only).
+    let sol = assert_same_optimum_with(cart.clone(), IpmMuStrategy::Monotone);
     assert!(sol.regularised_iterations > 0, "{sol:?}");
+    assert_same_optimum_with(cart, IpmMuStrategy::Adaptive);
 }
 
 #[test]

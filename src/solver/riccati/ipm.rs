@@ -4,27 +4,54 @@
 //! Per iteration: evaluate first and second derivatives; measure the
 //! optimality error E_0 = max(‖∇L‖_∞/s_d, ‖c‖_∞, ‖Z·dist‖_∞/s_c) with Ipopt's
 //! scalings s_d, s_c (s_max = 100); update the barrier parameter
-//! monotonically (μ ← max(tol/10, min(κ_μ μ, μ^θ_μ)) while E_μ ≤ κ_ε μ); form
-//! the condensed QP of the [module docs](super) and factorise it, raising δ_w
-//! as Ipopt does until every reduced Hessian is positive definite; recover
-//! the slack and bound-multiplier steps; cut the primal and dual steps by
-//! fraction-to-boundary (τ = max(τ_min, 1 − μ)); backtrack on
-//! φ_μ(z, s) + ν‖c(z, s)‖_1 from the largest primal step with the Armijo rule,
-//! where ν ≥ (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)‖c‖_1) (Nocedal–Wright 18.36)
-//! guarantees descent.
+//! ([`IpmMuStrategy`]); form the condensed QP of the [module docs](super) and
+//! factorise it, raising δ_w as Ipopt does until every reduced Hessian is
+//! positive definite; recover the slack and bound-multiplier steps; cut the
+//! primal and dual steps by fraction-to-boundary (τ = max(τ_min, 1 − μ));
+//! backtrack on φ_μ(z, s) + ν‖c(z, s)‖_1 from the largest primal step with
+//! the Armijo rule, where ν ≥ (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)‖c‖_1)
+//! (Nocedal–Wright 18.36) guarantees descent.
+//!
+//! # Barrier update
+//! Monotone (Fiacco–McCormick, Ipopt's default): μ ← max(tol/10,
+//! min(κ_μ μ, μ^θ_μ)) while E_μ ≤ κ_ε μ. Adaptive (the default here, as
+//! Ipopt's `mu_strategy adaptive` with `adaptive_mu_globalization
+//! kkt-error`): in the free mode μ = σ·avg(Z·dist) with LOQO's centring
+//! σ = 0.1·min(0.05(1 − ξ)/ξ, 2)³, ξ = min(Z·dist)/avg(Z·dist), kept in
+//! [σ_min·avg, μ_max]; the free mode lasts while the KKT error
+//! max(‖∇L‖_∞, ‖c‖_∞, ‖Z·dist‖_∞) falls below 0.9999 × the largest of the
+//! last four accepted values, else the monotone rule takes over from
+//! μ = 0.8·avg(Z·dist) until it does again.
+//!
+//! # Inexact Newton steps
+//! Close to the solution some bound terms Σ = z/dist are huge, and the
+//! recursion's round-off can leave a KKT residual far above that of a
+//! sound solve (it can also report a wrong inertia that a larger δ_w does
+//! not cure). Such a step's multipliers λ, μ are then replaced at the new
+//! point by the least-squares estimate min_{λ,μ} ‖∇_z L‖ (the KKT system with
+//! H = I, as Ipopt's multiplier initialisation), when that lowers the dual
+//! infeasibility. A step from an acceptable iterate whose residual is far
+//! off is kept only if it lowers E_0; otherwise the solve returns that
+//! acceptable iterate.
 //!
 //! Termination: [`IpmStatus::Solved`] when E_0 ≤ tol and the unscaled
 //! constraint violation, dual infeasibility and complementarity meet their
 //! tolerances; [`IpmStatus::Acceptable`] after `acceptable_iter` consecutive
-//! iterates meeting the acceptable levels; [`IpmStatus::Infeasible`] when
-//! the penalty ν needed for descent exceeds `max_penalty` while the
-//! constraints are violated, or the line search fails while they are;
-//! [`IpmStatus::Diverging`] when |z| exceeds `diverging_iterates_tol`.
+//! iterates meeting the acceptable levels, or at an acceptable iterate from
+//! which no further step can be computed or accepted (Ipopt's stop at an
+//! acceptable point); [`IpmStatus::Infeasible`] when the penalty ν needed for
+//! descent exceeds `max_penalty` while the constraints are violated, or the
+//! line search fails while they are; [`IpmStatus::Diverging`] when |z|
+//! exceeds `diverging_iterates_tol`.
+//!
+//! [`IpmSolution::timings`] splits the solve's wall time into callbacks,
+//! Newton systems and line search.
 
 // Index loops mirror the maths (stages, bounds, rows of several arrays).
 #![allow(clippy::needless_range_loop)]
 
 use std::fmt;
+use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -64,6 +91,25 @@ pub struct IpmOptions {
     pub diverging_iterates_tol: f64,
     /// ℓ1 penalty beyond which the problem is declared infeasible.
     pub max_penalty: f64,
+    /// Barrier update (`mu_strategy`; default [`IpmMuStrategy::Adaptive`]).
+    pub mu_strategy: IpmMuStrategy,
+}
+
+/// How the barrier parameter μ is updated (Ipopt's `mu_strategy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IpmMuStrategy {
+    /// Fiacco–McCormick: μ ← max(tol/10, min(κ_μ μ, μ^θ_μ)) once the
+    /// barrier problem is solved to E_μ ≤ κ_ε μ (κ_μ = 0.2, θ_μ = 1.5,
+    /// κ_ε = 10).
+    Monotone,
+    /// A new μ every iteration, σ times the average complementarity
+    /// (LOQO's centring rule), globalised by the KKT error as Ipopt's
+    /// `adaptive_mu_globalization kkt-error`: whenever the KKT error fails
+    /// to fall below 0.9999 × the largest of the last four accepted ones, the
+    /// monotone update takes over from 0.8 × the average complementarity
+    /// until it does.
+    Adaptive,
 }
 
 impl Default for IpmOptions {
@@ -83,6 +129,7 @@ impl Default for IpmOptions {
             bound_frac: 1e-2,
             diverging_iterates_tol: 1e20,
             max_penalty: 1e12,
+            mu_strategy: IpmMuStrategy::Adaptive,
         }
     }
 }
@@ -131,7 +178,7 @@ impl fmt::Display for IpmStatus {
 }
 
 /// The last iterate of a solve.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct IpmSolution {
     /// How the solve ended.
     pub status: IpmStatus,
@@ -158,6 +205,45 @@ pub struct IpmSolution {
     pub mu_eq: Vec<DVector<f64>>,
     /// y_k of the inequality rows (positive when the upper bound is active).
     pub y: Vec<DVector<f64>>,
+    /// Where the solve's time went (not compared by `==`: two solves with
+    /// the same iterates are equal whatever their timings).
+    pub timings: IpmTimings,
+}
+
+impl PartialEq for IpmSolution {
+    fn eq(&self, other: &Self) -> bool {
+        self.status == other.status
+            && self.iterations == other.iterations
+            && self.objective == other.objective
+            && self.constraint_violation == other.constraint_violation
+            && self.dual_infeasibility == other.dual_infeasibility
+            && self.complementarity == other.complementarity
+            && self.mu == other.mu
+            && self.regularised_iterations == other.regularised_iterations
+            && self.z == other.z
+            && self.lambda == other.lambda
+            && self.mu_eq == other.mu_eq
+            && self.y == other.y
+    }
+}
+
+/// Wall-clock split of a solve, s. The three parts are disjoint, so their
+/// sum is at most `total`; the rest is the barrier update, the optimality
+/// errors and the bookkeeping.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct IpmTimings {
+    /// The whole solve, from [`IpmSolver::solve`]'s start until the last
+    /// iterate is known (building the returned [`IpmSolution`] excluded), s.
+    pub total: f64,
+    /// The problem's callbacks (values, first derivatives, Hessian),
+    /// wherever they are called (the line search's trial points included), s.
+    pub evaluation: f64,
+    /// Forming, factorising and solving the Newton system: the Riccati
+    /// recursion with inertia correction and iterative refinement, s.
+    pub kkt: f64,
+    /// The line search besides its callbacks: step recovery,
+    /// fraction-to-boundary, trial points and merit values, s.
+    pub line_search: f64,
 }
 
 /// Per-stage state of the interior point.
@@ -203,7 +289,41 @@ struct Stage {
     dsu: DVector<f64>,
     ynew: DVector<f64>,
     tmp: DVector<f64>,
+    /// λ_k, μ_k before a least-squares multiplier estimate (to restore them).
+    lam_keep: DVector<f64>,
+    mu_keep: DVector<f64>,
+    /// The multipliers before an unreliable step (see `IpmSolver::run`).
+    snap_lam: DVector<f64>,
+    snap_mu: DVector<f64>,
+    snap_y: DVector<f64>,
+    snap_zl: DVector<f64>,
+    snap_zu: DVector<f64>,
+    snap_sl: DVector<f64>,
+    snap_su: DVector<f64>,
 }
+
+/// Scaled KKT residual (of [`RiccatiKkt::solve`]) above which a Newton step
+/// counts as inexact: far above the round-off of a well-conditioned solve.
+const INEXACT_RESIDUAL: f64 = 1e-9;
+
+/// Scaled KKT residual above which a Newton step is not trusted to improve
+/// an acceptable iterate: round-off in the recursion on a badly conditioned
+/// system (very large Σ as μ → 0), orders of magnitude above a sound solve's.
+const UNRELIABLE_RESIDUAL: f64 = 1e-6;
+
+/// Adaptive barrier, globalised by the KKT error (Ipopt's `mu_strategy
+/// adaptive` with `adaptive_mu_globalization kkt-error`): a free-mode μ
+/// stands while the KKT error falls below `KKT_RED` × the largest of the
+/// last `KKT_REFS` accepted errors; otherwise the monotone update takes
+/// over from `MONOTONE_INIT` × the average complementarity.
+const KKT_REFS: usize = 4;
+const KKT_RED: f64 = 0.9999;
+const MONOTONE_INIT: f64 = 0.8;
+/// Smallest centring factor σ of the free mode: at most a factor 1000 off
+/// the average complementarity per iteration (LOQO's rule alone can drop μ
+/// to its floor while the iterate is far from optimal, where the Newton
+/// systems become too badly conditioned for the recursion).
+const SIGMA_MIN: f64 = 1e-3;
 
 fn finite(v: f64) -> bool {
     v.is_finite()
@@ -221,6 +341,7 @@ pub struct IpmSolver {
     sol: KktPoint,
     kkt: RiccatiKkt,
     regularised: usize,
+    times: IpmTimings,
 }
 
 impl IpmSolver {
@@ -277,6 +398,15 @@ impl IpmSolver {
                     dsu: v(ng),
                     ynew: v(ng),
                     tmp: v(nz),
+                    lam_keep: v(d.nx),
+                    mu_keep: v(ne),
+                    snap_lam: v(d.nx),
+                    snap_mu: v(ne),
+                    snap_y: v(ng),
+                    snap_zl: v(nz),
+                    snap_zu: v(nz),
+                    snap_sl: v(ng),
+                    snap_su: v(ng),
                 }
             })
             .collect();
@@ -289,6 +419,7 @@ impl IpmSolver {
             sol: KktPoint::zeros(&dims),
             kkt: RiccatiKkt::new(&dims),
             regularised: 0,
+            times: IpmTimings::default(),
             dims,
             st,
             qm,
@@ -318,8 +449,10 @@ impl IpmSolver {
                     .into(),
             ));
         }
-        let status = self.run(problem);
-        Ok(self.solution(status.0, status.1, status.2))
+        let start = Instant::now();
+        let (status, iterations, mu) = self.run(problem);
+        let total = start.elapsed().as_secs_f64();
+        Ok(self.solution(status, iterations, mu, total))
     }
 
     fn initialise(&mut self, problem: &mut impl StagewiseProblem) -> bool {
@@ -495,6 +628,42 @@ impl IpmSolver {
         [dual, primal, compl, compl_mu, s_d, s_c]
     }
 
+    /// Average and smallest complementarity product over every finite bound
+    /// (of z and of the slacks; x_0 excluded).
+    fn complementarity_spread(&self) -> (f64, f64) {
+        let (mut sum, mut min, mut count) = (0.0, f64::INFINITY, 0usize);
+        let mut add = |m: f64, d: f64| {
+            let p = m * d;
+            sum += p;
+            min = min.min(p);
+            count += 1;
+        };
+        for (k, s) in self.st.iter().enumerate() {
+            let first = if k == 0 { s.d.nx } else { 0 };
+            for i in first..s.d.nz() {
+                if finite(s.lo[i]) {
+                    add(s.zl[i], s.z[i] - s.lo[i]);
+                }
+                if finite(s.hi[i]) {
+                    add(s.zu[i], s.hi[i] - s.z[i]);
+                }
+            }
+            for i in 0..s.d.ng {
+                if finite(s.glo[i]) {
+                    add(s.sl[i], s.s[i] - s.glo[i]);
+                }
+                if finite(s.ghi[i]) {
+                    add(s.su[i], s.ghi[i] - s.s[i]);
+                }
+            }
+        }
+        if count == 0 {
+            (0.0, 0.0)
+        } else {
+            (sum / count as f64, min)
+        }
+    }
+
     /// φ_μ and ‖c‖_1 at the current (or trial) point.
     fn merit(&self, mu: f64, trial: bool) -> (f64, f64) {
         let n = self.dims.len() - 1;
@@ -633,17 +802,50 @@ impl IpmSolver {
         let o = self.options.clone();
         let mut mu = o.mu_init;
         self.regularised = 0;
-        if !self.initialise(problem) {
+        self.times = IpmTimings::default();
+        let t = Instant::now();
+        let ok = self.initialise(problem);
+        self.times.evaluation += t.elapsed().as_secs_f64();
+        if !ok {
             return (IpmStatus::EvaluationFailed, 0, mu);
         }
-        let n = self.dims.len() - 1;
         let (mut nu_pen, mut delta_last, mut acceptable) = (1e-6f64, 0.0, 0usize);
+        // The last Newton step was solved inaccurately: its λ, μ are suspect.
+        let mut inexact = false;
+        let adaptive = o.mu_strategy == IpmMuStrategy::Adaptive;
+        let floor = o.tol / 10.0;
+        let (mut free, mut refs, mut refs_len) = (true, [0.0f64; KKT_REFS], 0usize);
+        let mut mu_max = f64::INFINITY;
+        // E_0 of the acceptable iterate before an unreliable step.
+        let mut probation: Option<f64> = None;
         for iter in 0..=o.max_iter {
-            if !self.derivatives(problem) {
+            let t = Instant::now();
+            let ok = self.derivatives(problem) && (!inexact || self.lsq_multipliers(problem));
+            self.times.evaluation += t.elapsed().as_secs_f64();
+            if !ok {
                 return (IpmStatus::EvaluationFailed, iter, mu);
             }
             let [dual, primal, compl, _, s_d, s_c] = self.errors(0.0);
             let e0 = (dual / s_d).max(primal).max(compl / s_c);
+            if let Some(e_before) = probation.take() {
+                if e0 >= e_before {
+                    // The unreliable step did not help: back to the
+                    // acceptable iterate before it.
+                    self.restore();
+                    let t = Instant::now();
+                    let ok = self.derivatives(problem);
+                    self.times.evaluation += t.elapsed().as_secs_f64();
+                    let status = if ok {
+                        IpmStatus::Acceptable
+                    } else {
+                        IpmStatus::EvaluationFailed
+                    };
+                    return (status, iter - 1, mu);
+                }
+            }
+            if iter == 0 && adaptive {
+                mu_max = 1e3 * self.complementarity_spread().0.max(1e-3);
+            }
             if e0 <= o.tol
                 && primal <= o.constr_viol_tol
                 && dual <= o.dual_inf_tol
@@ -651,7 +853,8 @@ impl IpmSolver {
             {
                 return (IpmStatus::Solved, iter, mu);
             }
-            if e0 <= o.acceptable_tol && primal <= o.acceptable_constr_viol_tol {
+            let is_acceptable = e0 <= o.acceptable_tol && primal <= o.acceptable_constr_viol_tol;
+            if is_acceptable {
                 acceptable += 1;
                 if acceptable >= o.acceptable_iter {
                     return (IpmStatus::Acceptable, iter, mu);
@@ -659,25 +862,79 @@ impl IpmSolver {
             } else {
                 acceptable = 0;
             }
+            // Where no further step can be computed or accepted, an
+            // acceptable iterate ends the solve as Ipopt's does
+            // (STOP_AT_ACCEPTABLE_POINT).
+            let stop = |status: IpmStatus| {
+                if is_acceptable {
+                    IpmStatus::Acceptable
+                } else {
+                    status
+                }
+            };
             if iter == o.max_iter {
                 return (IpmStatus::MaxIterations, iter, mu);
             }
-            // Monotone barrier update.
-            loop {
-                let [dual, primal, _, compl_mu, s_d, s_c] = self.errors(mu);
-                let e_mu = (dual / s_d).max(primal).max(compl_mu / s_c);
-                let floor = o.tol / 10.0;
-                if e_mu > 10.0 * mu || mu <= floor {
-                    break;
+            // Barrier update.
+            if adaptive {
+                let (avg, min) = self.complementarity_spread();
+                let kkt_err = dual.max(primal).max(compl);
+                let progress = refs_len < KKT_REFS
+                    || kkt_err <= KKT_RED * refs[..refs_len].iter().copied().fold(0.0, f64::max);
+                if free && !progress {
+                    free = false;
+                    mu = (MONOTONE_INIT * avg).max(floor);
+                } else if !free && progress {
+                    free = true;
                 }
-                mu = (0.2 * mu).min(mu.powf(1.5)).max(floor);
+                if free {
+                    if refs_len == KKT_REFS {
+                        refs.copy_within(1.., 0);
+                        refs_len -= 1;
+                    }
+                    refs[refs_len] = kkt_err;
+                    refs_len += 1;
+                    mu = if avg > 0.0 {
+                        let xi = (min / avg).clamp(f64::MIN_POSITIVE, 1.0);
+                        let sigma = 0.1 * (0.05 * (1.0 - xi) / xi).min(2.0).powi(3);
+                        (sigma.max(SIGMA_MIN) * avg).clamp(floor, mu_max)
+                    } else {
+                        floor
+                    };
+                }
             }
+            if !adaptive || !free {
+                loop {
+                    let [dual, primal, _, compl_mu, s_d, s_c] = self.errors(mu);
+                    let e_mu = (dual / s_d).max(primal).max(compl_mu / s_c);
+                    if e_mu > 10.0 * mu || mu <= floor {
+                        break;
+                    }
+                    mu = (0.2 * mu).min(mu.powf(1.5)).max(floor);
+                }
+            }
+            let t = Instant::now();
             self.assemble(mu);
-            match self.factor(&mut delta_last) {
+            let factored = self.factor(&mut delta_last);
+            let kres = if factored.is_ok() {
+                self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
+            } else {
+                0.0
+            };
+            self.times.kkt += t.elapsed().as_secs_f64();
+            match factored {
                 Ok(delta) => self.regularised += usize::from(delta > 0.0),
-                Err(status) => return (status, iter, mu),
+                Err(status) => return (stop(status), iter, mu),
             }
-            self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
+            // An unreliable step from an acceptable iterate is kept only if
+            // it lowers E_0 (checked at the next iteration).
+            if kres > UNRELIABLE_RESIDUAL && is_acceptable {
+                self.snapshot();
+                probation = Some(e0);
+            }
+            inexact = kres > INEXACT_RESIDUAL;
+            let t_ls = Instant::now();
+            let mut t_eval = 0.0;
             let tau = o.tau_min.max(1.0 - mu);
             let (alpha_max, alpha_dual, slope) = self.steps(mu, tau);
             let (phi0, theta0) = self.merit(mu, false);
@@ -698,7 +955,10 @@ impl IpmSolver {
             let mut accepted = false;
             while alpha > 1e-16 {
                 self.trial(alpha);
-                if self.evaluate(problem, true) {
+                let t = Instant::now();
+                let ok = self.evaluate(problem, true);
+                t_eval += t.elapsed().as_secs_f64();
+                if ok {
                     let (phi, theta) = self.merit(mu, true);
                     let m = phi + nu_pen * theta;
                     // Armijo, with Ipopt's allowance for round-off in φ near
@@ -711,15 +971,19 @@ impl IpmSolver {
                 }
                 alpha *= 0.5;
             }
+            if accepted {
+                self.accept(alpha, alpha_dual, mu);
+            }
+            self.times.evaluation += t_eval;
+            self.times.line_search += t_ls.elapsed().as_secs_f64() - t_eval;
             if !accepted {
                 let status = if theta0 > o.constr_viol_tol {
                     IpmStatus::Infeasible
                 } else {
                     IpmStatus::LineSearchFailed
                 };
-                return (status, iter, mu);
+                return (stop(status), iter, mu);
             }
-            self.accept(alpha, alpha_dual, mu);
             if self
                 .st
                 .iter()
@@ -727,9 +991,81 @@ impl IpmSolver {
             {
                 return (IpmStatus::Diverging, iter + 1, mu);
             }
-            let _ = n;
         }
         (IpmStatus::MaxIterations, o.max_iter, mu)
+    }
+
+    /// Save the multipliers (the primal point and its values survive an
+    /// accepted step in the trial buffers).
+    fn snapshot(&mut self) {
+        for s in &mut self.st {
+            s.snap_lam.copy_from(&s.lam);
+            s.snap_mu.copy_from(&s.mu);
+            s.snap_y.copy_from(&s.y);
+            s.snap_zl.copy_from(&s.zl);
+            s.snap_zu.copy_from(&s.zu);
+            s.snap_sl.copy_from(&s.sl);
+            s.snap_su.copy_from(&s.su);
+        }
+    }
+
+    /// Undo the last accepted step: the point before it and the multipliers
+    /// of [`IpmSolver::snapshot`].
+    fn restore(&mut self) {
+        for s in &mut self.st {
+            std::mem::swap(&mut s.z, &mut s.zt);
+            std::mem::swap(&mut s.s, &mut s.st);
+            std::mem::swap(&mut s.next, &mut s.next_t);
+            std::mem::swap(&mut s.g, &mut s.g_t);
+            std::mem::swap(&mut s.c, &mut s.c_t);
+            std::mem::swap(&mut s.cost, &mut s.cost_t);
+            s.lam.copy_from(&s.snap_lam);
+            s.mu.copy_from(&s.snap_mu);
+            s.y.copy_from(&s.snap_y);
+            s.zl.copy_from(&s.snap_zl);
+            s.zu.copy_from(&s.snap_zu);
+            s.sl.copy_from(&s.snap_sl);
+            s.su.copy_from(&s.snap_su);
+        }
+    }
+
+    /// Replace λ, μ by the least-squares estimate min ‖∇_z L‖ over (λ, μ)
+    /// with the other multipliers fixed (Ipopt's multiplier initialisation):
+    /// the KKT system with H = I, h = ∇f − z_L + z_U + Gᵀy and no primal
+    /// residual, whose QP multipliers are that estimate. Kept only if it
+    /// lowers the dual infeasibility; the Hessian then follows the new
+    /// multipliers. `false` if a callback fails.
+    fn lsq_multipliers(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+        let before = self.errors(0.0)[0];
+        for (k, s) in self.st.iter_mut().enumerate() {
+            let (q, v) = (&mut self.qm[k], &mut self.qv.stages[k]);
+            q.hess.fill_with_identity();
+            v.grad.copy_from(&s.grad);
+            v.grad -= &s.zl;
+            v.grad += &s.zu;
+            v.grad.gemv_tr(1.0, &s.jg, &s.y, 1.0);
+            v.dynamics.fill(0.0);
+            v.eq.fill(0.0);
+            s.lam_keep.copy_from(&s.lam);
+            s.mu_keep.copy_from(&s.mu);
+        }
+        self.qv.x0.fill(0.0);
+        if self.kkt.factor(&self.qm, 0.0).is_err() {
+            return true;
+        }
+        self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
+        for (k, s) in self.st.iter_mut().enumerate() {
+            s.lam.copy_from(&self.sol.lambda[k]);
+            s.mu.copy_from(&self.sol.mu[k]);
+        }
+        if self.errors(0.0)[0] >= before {
+            for s in &mut self.st {
+                s.lam.copy_from(&s.lam_keep);
+                s.mu.copy_from(&s.mu_keep);
+            }
+            return true;
+        }
+        self.derivatives(problem)
     }
 
     /// Recover ds and the bound-multiplier steps from the QP solution;
@@ -822,7 +1158,7 @@ impl IpmSolver {
             std::mem::swap(&mut s.next, &mut s.next_t);
             std::mem::swap(&mut s.g, &mut s.g_t);
             std::mem::swap(&mut s.c, &mut s.c_t);
-            s.cost = s.cost_t;
+            std::mem::swap(&mut s.cost, &mut s.cost_t);
             let blend = |a: &mut DVector<f64>, b: &DVector<f64>| {
                 for i in 0..a.len() {
                     a[i] += alpha * (b[i] - a[i]);
@@ -857,7 +1193,13 @@ impl IpmSolver {
         }
     }
 
-    fn solution(&mut self, status: IpmStatus, iterations: usize, mu: f64) -> IpmSolution {
+    fn solution(
+        &mut self,
+        status: IpmStatus,
+        iterations: usize,
+        mu: f64,
+        total_seconds: f64,
+    ) -> IpmSolution {
         let [dual, primal, compl, ..] = self.errors(0.0);
         IpmSolution {
             status,
@@ -872,6 +1214,10 @@ impl IpmSolver {
             lambda: self.st.iter().map(|s| s.lam.clone()).collect(),
             mu_eq: self.st.iter().map(|s| s.mu.clone()).collect(),
             y: self.st.iter().map(|s| s.y.clone()).collect(),
+            timings: IpmTimings {
+                total: total_seconds,
+                ..self.times
+            },
         }
     }
 }

@@ -84,7 +84,7 @@ mod ocp;
 mod problem;
 
 pub use flat::StagewiseNlp;
-pub use ipm::{IpmOptions, IpmSolution, IpmSolver, IpmStatus};
+pub use ipm::{IpmMuStrategy, IpmOptions, IpmSolution, IpmSolver, IpmStatus, IpmTimings};
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
 pub use ocp::OcpStages;
 

@@ -1,0 +1,179 @@
+//! The Riccati interior point against Ipopt on the paper's OCPs: the nine
+//! (task, t_f) cases of Table II, the three aOCPs at the shortest times, and
+//! the spatial beam acceleration on two tasks (Table II runs the classical
+//! one). Each case is solved once by each backend; the cases of a test share
+//! one planner. Ipopt solves the transcription with the planner's options
+//! except that it keeps the bounds as given (`bound_relax_factor` 0; by
+//! default Ipopt relaxes them by 1e-8 relative, which moves these optima by
+//! about that much), so both solve the same NLP.
+
+use std::time::Instant;
+
+use beam_handling::model::{BeamAcceleration, Dynamics};
+use beam_handling::ocp::{OcpNlp, OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::solver::riccati::{IpmOptions, IpmSolution, IpmSolver, OcpStages};
+
+/// One case solved by both backends.
+struct Case {
+    name: String,
+    ipopt_iterations: usize,
+    ipopt_objective: f64,
+    riccati: IpmSolution,
+    /// max |x − x_Ipopt| over the transcription's variables.
+    dx: f64,
+}
+
+impl Case {
+    fn relative_objective_error(&self) -> f64 {
+        (self.riccati.objective - self.ipopt_objective).abs() / self.ipopt_objective.abs().max(1.0)
+    }
+}
+
+fn solve_both<D: Dynamics + Clone>(
+    planner: &Planner,
+    name: &str,
+    task: &beam_handling::ocp::Task,
+    model: PlanModel,
+    mut nlp: OcpNlp<D>,
+) -> Case {
+    let mut stages = OcpStages::new(planner, task, &nlp).unwrap();
+    let reference = planner
+        .solve_nlp(task, model, &mut nlp, Instant::now(), None)
+        .unwrap();
+    assert!(
+        reference.stats.status.is_success(),
+        "{name}: Ipopt {:?}",
+        reference.stats.status
+    );
+    let mut ipm = IpmSolver::new(&stages, IpmOptions::default()).unwrap();
+    let riccati = ipm.solve(&mut stages).unwrap();
+    let mut x = vec![0.0; reference.solution.x.len()];
+    stages.to_nlp_variables(&riccati.z, &mut x);
+    let dx = x
+        .iter()
+        .zip(&reference.solution.x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let case = Case {
+        name: name.to_owned(),
+        ipopt_iterations: reference.stats.iterations,
+        ipopt_objective: reference.stats.objective,
+        riccati,
+        dx,
+    };
+    eprintln!(
+        "{}: Ipopt {} iterations, Riccati {} ({:?}, {} regularised); f {:.12e} vs {:.12e} \
+         (rel {:.1e}); max |dx| {:.1e}; {:?}",
+        case.name,
+        case.ipopt_iterations,
+        case.riccati.iterations,
+        case.riccati.status,
+        case.riccati.regularised_iterations,
+        case.riccati.objective,
+        case.ipopt_objective,
+        case.relative_objective_error(),
+        case.dx,
+        case.riccati.timings
+    );
+    case
+}
+
+/// Every case converged (solved or acceptable, as Ipopt's success) to
+/// Ipopt's optimum: objective within 1e-8 relative, variables within 1e-6;
+/// and the time split of every solve is consistent.
+fn assert_same_optima(cases: &[Case]) {
+    for c in cases {
+        let t = c.riccati.timings;
+        let parts = [t.evaluation, t.kkt, t.line_search];
+        assert!(
+            parts.iter().all(|&p| p >= 0.0) && parts.iter().sum::<f64>() <= t.total,
+            "{}: time split {t:?}",
+            c.name
+        );
+        assert!(t.evaluation > 0.0 && t.kkt > 0.0, "{}: {t:?}", c.name);
+    }
+    let bad: Vec<String> = cases
+        .iter()
+        .filter(|c| {
+            !c.riccati.status.is_success() || c.relative_objective_error() > 1e-8 || c.dx > 1e-6
+        })
+        .map(|c| {
+            format!(
+                "{}: {:?} after {} iterations, objective rel. error {:.1e}, max |dx| {:.1e}",
+                c.name,
+                c.riccati.status,
+                c.riccati.iterations,
+                c.relative_objective_error(),
+                c.dx
+            )
+        })
+        .collect();
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+fn beam_cases(planner: &Planner, task: PaperTask, times: &[f64]) -> Vec<Case> {
+    times
+        .iter()
+        .map(|&tf| {
+            let t = task.task(tf);
+            let nlp = planner.build_beam(&t).unwrap();
+            solve_both(planner, &format!("{task:?} {tf}"), &t, PlanModel::Beam, nlp)
+        })
+        .collect()
+}
+
+/// The planner of `settings` with Ipopt keeping the bounds exactly.
+fn planner(mut settings: OcpSettings) -> Planner {
+    settings.ipopt.set_num("bound_relax_factor", 0.0);
+    Planner::panda(settings).unwrap()
+}
+
+fn table_ii(task: PaperTask) {
+    let planner = planner(OcpSettings::default());
+    let cases = beam_cases(&planner, task, &task.travel_times());
+    assert_same_optima(&cases);
+}
+
+#[test]
+fn table_ii_t1_reaches_ipopts_optima() {
+    table_ii(PaperTask::T1);
+}
+
+#[test]
+fn table_ii_t2_reaches_ipopts_optima() {
+    table_ii(PaperTask::T2);
+}
+
+#[test]
+fn table_ii_t3_reaches_ipopts_optima() {
+    table_ii(PaperTask::T3);
+}
+
+#[test]
+fn aocps_at_the_shortest_times_reach_ipopts_optima() {
+    let planner = planner(OcpSettings::default());
+    let cases: Vec<Case> = PaperTask::ALL
+        .iter()
+        .map(|&task| {
+            let tf = task.travel_times()[0];
+            let t = task.task(tf);
+            let nlp = planner.build_rigid(&t).unwrap();
+            solve_both(
+                &planner,
+                &format!("aOCP {task:?} {tf}"),
+                &t,
+                PlanModel::RigidArm,
+                nlp,
+            )
+        })
+        .collect();
+    assert_same_optima(&cases);
+}
+
+#[test]
+fn spatial_beam_acceleration_reaches_ipopts_optima() {
+    let planner = planner(OcpSettings::default().with_acceleration(BeamAcceleration::Spatial));
+    let mut cases = beam_cases(&planner, PaperTask::T1, &[0.44]);
+    cases.extend(beam_cases(&planner, PaperTask::T2, &[0.46]));
+    assert_same_optima(&cases);
+}
