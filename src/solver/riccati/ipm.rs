@@ -325,6 +325,52 @@ const MONOTONE_INIT: f64 = 0.8;
 /// systems become too badly conditioned for the recursion).
 const SIGMA_MIN: f64 = 1e-3;
 
+impl Stage {
+    /// Exchange the point and its values with the trial point's.
+    fn swap_trial(&mut self) {
+        std::mem::swap(&mut self.z, &mut self.zt);
+        std::mem::swap(&mut self.s, &mut self.st);
+        std::mem::swap(&mut self.next, &mut self.next_t);
+        std::mem::swap(&mut self.g, &mut self.g_t);
+        std::mem::swap(&mut self.c, &mut self.c_t);
+        std::mem::swap(&mut self.cost, &mut self.cost_t);
+    }
+
+    /// Each multiplier vector beside its snapshot.
+    fn multipliers_and_snapshot(&mut self) -> [(&mut DVector<f64>, &mut DVector<f64>); 7] {
+        [
+            (&mut self.lam, &mut self.snap_lam),
+            (&mut self.mu, &mut self.snap_mu),
+            (&mut self.y, &mut self.snap_y),
+            (&mut self.zl, &mut self.snap_zl),
+            (&mut self.zu, &mut self.snap_zu),
+            (&mut self.sl, &mut self.snap_sl),
+            (&mut self.su, &mut self.snap_su),
+        ]
+    }
+
+    /// Call `f(multiplier, distance)` for every finite bound of z (from
+    /// component `first` on) and of the slacks.
+    fn complementarity_pairs(&self, first: usize, f: &mut impl FnMut(f64, f64)) {
+        for i in first..self.d.nz() {
+            if finite(self.lo[i]) {
+                f(self.zl[i], self.z[i] - self.lo[i]);
+            }
+            if finite(self.hi[i]) {
+                f(self.zu[i], self.hi[i] - self.z[i]);
+            }
+        }
+        for i in 0..self.d.ng {
+            if finite(self.glo[i]) {
+                f(self.sl[i], self.s[i] - self.glo[i]);
+            }
+            if finite(self.ghi[i]) {
+                f(self.su[i], self.ghi[i] - self.s[i]);
+            }
+        }
+    }
+}
+
 fn finite(v: f64) -> bool {
     v.is_finite()
 }
@@ -600,22 +646,7 @@ impl IpmSolver {
                 compl = compl.max((m * dist).abs());
                 compl_mu = compl_mu.max((m * dist - mu).abs());
             };
-            for i in first..s.d.nz() {
-                if finite(s.lo[i]) {
-                    comp(s.zl[i], s.z[i] - s.lo[i]);
-                }
-                if finite(s.hi[i]) {
-                    comp(s.zu[i], s.hi[i] - s.z[i]);
-                }
-            }
-            for i in 0..s.d.ng {
-                if finite(s.glo[i]) {
-                    comp(s.sl[i], s.s[i] - s.glo[i]);
-                }
-                if finite(s.ghi[i]) {
-                    comp(s.su[i], s.ghi[i] - s.s[i]);
-                }
-            }
+            s.complementarity_pairs(first, &mut comp);
             let bm = s.zl.lp_norm(1) + s.zu.lp_norm(1) + s.sl.lp_norm(1) + s.su.lp_norm(1);
             sum_z += bm;
             sum_mult += bm + s.y.lp_norm(1) + s.mu.lp_norm(1) + s.lam.lp_norm(1);
@@ -639,23 +670,7 @@ impl IpmSolver {
             count += 1;
         };
         for (k, s) in self.st.iter().enumerate() {
-            let first = if k == 0 { s.d.nx } else { 0 };
-            for i in first..s.d.nz() {
-                if finite(s.lo[i]) {
-                    add(s.zl[i], s.z[i] - s.lo[i]);
-                }
-                if finite(s.hi[i]) {
-                    add(s.zu[i], s.hi[i] - s.z[i]);
-                }
-            }
-            for i in 0..s.d.ng {
-                if finite(s.glo[i]) {
-                    add(s.sl[i], s.s[i] - s.glo[i]);
-                }
-                if finite(s.ghi[i]) {
-                    add(s.su[i], s.ghi[i] - s.s[i]);
-                }
-            }
+            s.complementarity_pairs(if k == 0 { s.d.nx } else { 0 }, &mut add);
         }
         if count == 0 {
             (0.0, 0.0)
@@ -827,21 +842,19 @@ impl IpmSolver {
             }
             let [dual, primal, compl, _, s_d, s_c] = self.errors(0.0);
             let e0 = (dual / s_d).max(primal).max(compl / s_c);
-            if let Some(e_before) = probation.take() {
-                if e0 >= e_before {
-                    // The unreliable step did not help: back to the
-                    // acceptable iterate before it.
-                    self.restore();
-                    let t = Instant::now();
-                    let ok = self.derivatives(problem);
-                    self.times.evaluation += t.elapsed().as_secs_f64();
-                    let status = if ok {
-                        IpmStatus::Acceptable
-                    } else {
-                        IpmStatus::EvaluationFailed
-                    };
-                    return (status, iter - 1, mu);
-                }
+            if probation.take().is_some_and(|e_before| e0 >= e_before) {
+                // The unreliable step did not help: back to the acceptable
+                // iterate before it.
+                self.restore();
+                let t = Instant::now();
+                let ok = self.derivatives(problem);
+                self.times.evaluation += t.elapsed().as_secs_f64();
+                let status = if ok {
+                    IpmStatus::Acceptable
+                } else {
+                    IpmStatus::EvaluationFailed
+                };
+                return (status, iter - 1, mu);
             }
             if iter == 0 && adaptive {
                 mu_max = 1e3 * self.complementarity_spread().0.max(1e-3);
@@ -999,13 +1012,9 @@ impl IpmSolver {
     /// accepted step in the trial buffers).
     fn snapshot(&mut self) {
         for s in &mut self.st {
-            s.snap_lam.copy_from(&s.lam);
-            s.snap_mu.copy_from(&s.mu);
-            s.snap_y.copy_from(&s.y);
-            s.snap_zl.copy_from(&s.zl);
-            s.snap_zu.copy_from(&s.zu);
-            s.snap_sl.copy_from(&s.sl);
-            s.snap_su.copy_from(&s.su);
+            for (live, saved) in s.multipliers_and_snapshot() {
+                saved.copy_from(live);
+            }
         }
     }
 
@@ -1013,19 +1022,10 @@ impl IpmSolver {
     /// of [`IpmSolver::snapshot`].
     fn restore(&mut self) {
         for s in &mut self.st {
-            std::mem::swap(&mut s.z, &mut s.zt);
-            std::mem::swap(&mut s.s, &mut s.st);
-            std::mem::swap(&mut s.next, &mut s.next_t);
-            std::mem::swap(&mut s.g, &mut s.g_t);
-            std::mem::swap(&mut s.c, &mut s.c_t);
-            std::mem::swap(&mut s.cost, &mut s.cost_t);
-            s.lam.copy_from(&s.snap_lam);
-            s.mu.copy_from(&s.snap_mu);
-            s.y.copy_from(&s.snap_y);
-            s.zl.copy_from(&s.snap_zl);
-            s.zu.copy_from(&s.snap_zu);
-            s.sl.copy_from(&s.snap_sl);
-            s.su.copy_from(&s.snap_su);
+            s.swap_trial();
+            for (live, saved) in s.multipliers_and_snapshot() {
+                live.copy_from(saved);
+            }
         }
     }
 
@@ -1153,12 +1153,7 @@ impl IpmSolver {
     /// multiplier within [μ/κ_Σ, κ_Σ μ]/distance (κ_Σ = 1e10), as Ipopt does.
     fn accept(&mut self, alpha: f64, alpha_dual: f64, mu: f64) {
         for (k, s) in self.st.iter_mut().enumerate() {
-            std::mem::swap(&mut s.z, &mut s.zt);
-            std::mem::swap(&mut s.s, &mut s.st);
-            std::mem::swap(&mut s.next, &mut s.next_t);
-            std::mem::swap(&mut s.g, &mut s.g_t);
-            std::mem::swap(&mut s.c, &mut s.c_t);
-            std::mem::swap(&mut s.cost, &mut s.cost_t);
+            s.swap_trial();
             let blend = |a: &mut DVector<f64>, b: &DVector<f64>| {
                 for i in 0..a.len() {
                     a[i] += alpha * (b[i] - a[i]);
