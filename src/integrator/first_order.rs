@@ -33,7 +33,7 @@ pub struct Rk4Workspace<W> {
     a_pattern: RowPattern,
     b_pattern: RowPattern,
     /// AVX2 + FMA available (detected once).
-    simd: bool,
+    pub(super) simd: bool,
 }
 
 impl<W> Rk4Workspace<W> {

@@ -7,6 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::first_order::StageRecord;
+use super::propagate::lanes;
 use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
@@ -20,10 +21,17 @@ struct TapeStructure {
     nu: usize,
     /// Structural non-zeros (row, column) of A = ∂f/∂x, by rows.
     a_entries: Vec<(usize, usize)>,
+    /// Where each of `a_entries` is in A's column-major storage.
+    a_offsets: Vec<usize>,
     /// Per stage j: the structural non-zeros (row, column) of
     /// Y_j = ∂(y_j, u)/∂z in rows of curved variables only (the others meet a
     /// zero row and column of W_j), column by column.
     y_entries: Vec<Vec<(usize, usize)>>,
+    /// Per stage: where column c's entries start in `y_entries` (nz + 1).
+    y_col_ptr: Vec<Vec<usize>>,
+    /// Per stage and entry of `y_entries`: its place in the forward pass's
+    /// flattened sensitivity lanes, `None` for the constant u rows.
+    y_sources: Vec<Vec<Option<usize>>>,
 }
 
 /// What the second-order adjoint needs of one forward pass at (x, u): the
@@ -66,12 +74,15 @@ impl Rk4Tape {
     fn record(&mut self, rec: StageRecord<'_>) {
         let st = &*self.structure;
         self.y[rec.j].copy_from_slice(rec.state);
-        for (v, &(r, c)) in self.a[rec.j].iter_mut().zip(&st.a_entries) {
-            *v = rec.dfdx[(r, c)];
+        let a = rec.dfdx.as_slice();
+        for (v, &o) in self.a[rec.j].iter_mut().zip(&st.a_offsets) {
+            *v = a[o];
         }
-        for (v, &(r, c)) in self.y_values[rec.j].iter_mut().zip(&st.y_entries[rec.j]) {
-            if r < st.nx {
-                *v = rec.sensitivity[r * rec.lanes + c / 4][c % 4];
+        debug_assert_eq!(rec.lanes, lanes(st.nx, self.u.len()));
+        let sens = rec.sensitivity.as_flattened();
+        for (v, src) in self.y_values[rec.j].iter_mut().zip(&st.y_sources[rec.j]) {
+            if let Some(o) = *src {
+                *v = sens[o];
             }
         }
     }
@@ -95,6 +106,7 @@ struct Adjoint<W> {
     curved: bool,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
+    /// U = Yᵀ W, row by row (row c at [c·nz, (c+1)·nz)), and Uᵀ.
     tmp: DMatrix<f64>,
     tmp_t: DMatrix<f64>,
     /// Lower triangle of Σ_j Y_jᵀ W_j Y_j.
@@ -153,11 +165,36 @@ impl Rk4 {
                 }
             }
         });
+        let wl4 = 4 * lanes(nx, nu);
+        let y_sources = y_entries
+            .iter()
+            .map(|e| {
+                e.iter()
+                    .map(|&(r, c)| (r < nx).then_some(r * wl4 + c))
+                    .collect()
+            })
+            .collect();
+        let y_col_ptr = y_entries
+            .iter()
+            .map(|e| {
+                let mut ptr = vec![0; nz + 1];
+                for &(_, c) in e {
+                    ptr[c + 1] += 1;
+                }
+                for c in 0..nz {
+                    ptr[c + 1] += ptr[c];
+                }
+                ptr
+            })
+            .collect();
         let structure = Arc::new(TapeStructure {
             nx,
             nu,
+            a_offsets: a_entries.iter().map(|&(r, c)| c * nx + r).collect(),
             a_entries,
             y_entries,
+            y_col_ptr,
+            y_sources,
         });
         Rk4HessianWorkspace {
             tape: Rk4Tape::new(structure),
@@ -325,41 +362,110 @@ impl Rk4 {
             ) {
                 return false;
             }
-            // T = W Y, then acc += Tᵀ Y (= Yᵀ W Y, W symmetric), both over the
-            // non-zeros of Y and as contiguous column updates (column-major storage).
-            ws.tmp.fill(0.0);
-            let w = ws.w.as_slice();
-            let t = ws.tmp.as_mut_slice();
-            let nzy = st.y_entries[j].iter().zip(&tape.y_values[j]);
-            for (&(r, c), &y) in nzy.clone() {
-                for (ti, wi) in t[c * nz..(c + 1) * nz]
-                    .iter_mut()
-                    .zip(&w[r * nz..(r + 1) * nz])
-                {
-                    *ti += y * wi;
-                }
+            let (ptr, ent) = (&st.y_col_ptr[j], &st.y_entries[j]);
+            StageProduct {
+                nz,
+                w: ws.w.as_slice(),
+                u: ws.tmp.as_mut_slice(),
+                ut: ws.tmp_t.as_mut_slice(),
+                acc: ws.acc.as_mut_slice(),
+                ptr,
+                ent,
+                val: &tape.y_values[j],
             }
-            ws.tmp_t.tr_copy_from(&ws.tmp);
-            let tt = ws.tmp_t.as_slice();
-            let o = ws.acc.as_mut_slice();
-            for (&(r, c), &y) in nzy {
-                for (oi, ti) in o[c * nz + c..(c + 1) * nz]
-                    .iter_mut()
-                    .zip(&tt[r * nz + c..(r + 1) * nz])
-                {
-                    *oi += y * ti;
-                }
-            }
+            .run(ws.first.simd);
         }
+        let (acc, o) = (ws.acc.as_slice(), out.as_mut_slice());
         for c in 0..nz {
             for r in c..nz {
-                let v = ws.acc[(r, c)];
-                out[(r, c)] += v;
+                let v = acc[c * nz + r];
+                o[c * nz + r] += v;
                 if r != c {
-                    out[(c, r)] += v;
+                    o[r * nz + c] += v;
                 }
             }
         }
         true
+    }
+}
+
+/// acc += lower triangle of Yᵀ W Y for one stage (all column-major nz×nz),
+/// over the structural non-zeros (`ent`, `val`, column starts `ptr`) of Y.
+struct StageProduct<'a> {
+    nz: usize,
+    w: &'a [f64],
+    /// Scratch: U = Yᵀ W row by row, and Uᵀ.
+    u: &'a mut [f64],
+    ut: &'a mut [f64],
+    acc: &'a mut [f64],
+    ptr: &'a [usize],
+    ent: &'a [(usize, usize)],
+    val: &'a [f64],
+}
+
+impl StageProduct<'_> {
+    fn run(self, simd: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2(p: StageProduct<'_>) {
+                p.body();
+            }
+            // SAFETY: `simd` is only true when AVX2 and FMA were detected at
+            // run time (`propagate::simd_available`).
+            unsafe { avx2(self) };
+            return;
+        }
+        let _ = simd;
+        self.body();
+    }
+
+    /// U = Yᵀ W row by row (row c = Σ_{(r,c)∈Y} y W[:, r], W symmetric, so
+    /// contiguous columns of W), its transpose, then acc[c.., c] += y · Uᵀ[r, c..]
+    /// (= (Yᵀ W Y)[c.., c]) per non-zero (r, c) of Y: every product is a
+    /// contiguous update. (No fused multiply-adds are emitted: the values are
+    /// those of the plain build.)
+    #[inline(always)]
+    fn body(self) {
+        let Self {
+            nz,
+            w,
+            u,
+            ut,
+            acc,
+            ptr,
+            ent,
+            val,
+        } = self;
+        for (c, uc) in u.chunks_exact_mut(nz).enumerate() {
+            let (b, e) = (ptr[c], ptr[c + 1]);
+            if b == e {
+                uc.fill(0.0);
+                continue;
+            }
+            let (r0, y0) = (ent[b].0, val[b]);
+            for (o, wv) in uc.iter_mut().zip(&w[r0 * nz..(r0 + 1) * nz]) {
+                *o = y0 * wv;
+            }
+            for (&(r, _), &y) in ent[b + 1..e].iter().zip(&val[b + 1..e]) {
+                for (o, wv) in uc.iter_mut().zip(&w[r * nz..(r + 1) * nz]) {
+                    *o += y * wv;
+                }
+            }
+        }
+        for (c, uc) in u.chunks_exact(nz).enumerate() {
+            for (t, &v) in ut.iter_mut().skip(c).step_by(nz).zip(uc) {
+                *t = v;
+            }
+        }
+        for c in 0..nz {
+            let (b, e) = (ptr[c], ptr[c + 1]);
+            let dst = &mut acc[c * nz + c..(c + 1) * nz];
+            for (&(r, _), &y) in ent[b..e].iter().zip(&val[b..e]) {
+                for (oi, ti) in dst.iter_mut().zip(&ut[r * nz + c..(r + 1) * nz]) {
+                    *oi += y * ti;
+                }
+            }
+        }
     }
 }

@@ -499,10 +499,13 @@ impl PendulumHessian {
         let v = self.vlt[n];
         let beta_v = f.b.sym_cov(&v);
         let beta_t_v = f.b_t.sym_cov(&v);
-        out.fill(0.0);
+        // `check_square` made `out` nz×nz (column-major).
+        let nz = out.nrows();
+        let o = out.as_mut_slice();
+        o.fill(0.0);
         let mut set = |r: usize, c: usize, val: f64| {
-            out[(r, c)] = scale * val;
-            out[(c, r)] = scale * val;
+            o[c * nz + r] = scale * val;
+            o[r * nz + c] = scale * val;
         };
 
         // Per-joint covectors.
