@@ -453,9 +453,9 @@ impl StageProduct<'_> {
                 }
             }
         }
-        for (c, uc) in u.chunks_exact(nz).enumerate() {
-            for (t, &v) in ut.iter_mut().skip(c).step_by(nz).zip(uc) {
-                *t = v;
+        for (r, utr) in ut.chunks_exact_mut(nz).enumerate() {
+            for (t, uc) in utr.iter_mut().zip(u.chunks_exact(nz)) {
+                *t = uc[r];
             }
         }
         for c in 0..nz {
