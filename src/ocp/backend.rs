@@ -11,11 +11,7 @@ use super::planner::Planner;
 use super::task::Task;
 use crate::model::Dynamics;
 use crate::solver::ipopt::Solution;
-use crate::solver::riccati::{
-    IpmSolver, IpmStatus, OcpStages, StageDerivatives, StageDims, StageMultipliers, StageValues,
-    StagewiseProblem,
-};
-use nalgebra::DMatrix;
+use crate::solver::riccati::{IpmSolver, IpmStatus, OcpStages};
 use std::time::Instant;
 
 /// A finished Riccati solve: its last iterate as a transcription
@@ -39,12 +35,8 @@ pub(super) fn solve_riccati<D: Dynamics + Clone>(
     let mut stages = OcpStages::new(planner, task, nlp)?;
     let options = planner.settings().riccati.options.clone();
     let mut solver = IpmSolver::new(&stages, options).map_err(invalid)?;
-    let mut timed = Timed {
-        problem: &mut stages,
-        seconds: 0.0,
-    };
-    let ipm = solver.solve(&mut timed).map_err(invalid)?;
-    let callbacks = timed.seconds;
+    let ipm = solver.solve(&mut stages).map_err(invalid)?;
+    let callbacks = ipm.timings.evaluation;
     let seconds = t.elapsed().as_secs_f64();
     let x = stages.nlp_variables(&ipm);
     let solution = Solution::from_primal(
@@ -68,57 +60,4 @@ fn invalid(e: crate::solver::riccati::RiccatiError) -> crate::Error {
         "the Riccati backend could not set up the OCP ({e}); plan with the Ipopt backend"
     ))
     .into()
-}
-
-/// A problem whose evaluation callbacks are timed (the `callbacks` share of
-/// [`super::Timings`]); two clock reads per call, no allocation.
-struct Timed<'a, P> {
-    problem: &'a mut P,
-    /// s in `evaluate`, `derivatives` and `hessian`.
-    seconds: f64,
-}
-
-impl<P> Timed<'_, P> {
-    fn time<R>(&mut self, f: impl FnOnce(&mut P) -> R) -> R {
-        let t = Instant::now();
-        let r = f(self.problem);
-        self.seconds += t.elapsed().as_secs_f64();
-        r
-    }
-}
-
-impl<P: StagewiseProblem> StagewiseProblem for Timed<'_, P> {
-    fn num_intervals(&self) -> usize {
-        self.problem.num_intervals()
-    }
-    fn dims(&self, k: usize) -> StageDims {
-        self.problem.dims(k)
-    }
-    fn initial_state(&self, x0: &mut [f64]) {
-        self.problem.initial_state(x0)
-    }
-    fn initial_guess(&self, k: usize, z: &mut [f64]) {
-        self.problem.initial_guess(k, z)
-    }
-    fn bounds(&self, k: usize, lower: &mut [f64], upper: &mut [f64]) {
-        self.problem.bounds(k, lower, upper)
-    }
-    fn ineq_bounds(&self, k: usize, lower: &mut [f64], upper: &mut [f64]) {
-        self.problem.ineq_bounds(k, lower, upper)
-    }
-    fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
-        self.time(|p| p.evaluate(k, z, out))
-    }
-    fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
-        self.time(|p| p.derivatives(k, z, out))
-    }
-    fn hessian(
-        &mut self,
-        k: usize,
-        z: &[f64],
-        m: StageMultipliers<'_>,
-        hess: &mut DMatrix<f64>,
-    ) -> bool {
-        self.time(|p| p.hessian(k, z, m, hess))
-    }
 }
