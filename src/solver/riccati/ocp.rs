@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, Matrix3xX, Vector3};
 
 use super::StagewiseProblem;
 use super::problem::{StageDerivatives, StageDims, StageMultipliers, StageValues};
-use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Workspace};
+use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
 use crate::model::Dynamics;
 use crate::ocp::{Layout, OcpNlp, Planner, ResolvedTarget, Task, terminal_hessian};
@@ -58,6 +58,14 @@ pub struct OcpStages<D: Dynamics> {
     /// Scratch: F(x_k, u_k) and the terminal pose curvature (n × n).
     next: Vec<f64>,
     term_h: DMatrix<f64>,
+    /// Per stage k < N: the forward pass of the last
+    /// [`StagewiseProblem::derivatives`] and the (x_k, u_k) it was taken at
+    /// (nx + nu entries per stage; `taped[k]` says whether there is one), so
+    /// that the Hessian at the same point (the solver asks for both at every
+    /// iterate) runs the reverse pass only.
+    tapes: Vec<Rk4Tape>,
+    taped_at: Vec<f64>,
+    taped: Vec<bool>,
 }
 
 impl<D: Dynamics + Clone> OcpStages<D> {
@@ -123,9 +131,9 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             .collect();
         let model = nlp.model().clone();
         let rk4 = Rk4::new(s.step, s.substeps)?;
+        let hws = rk4.hessian_workspace(&model);
         Ok(Self {
             ws: rk4.workspace(&model),
-            hws: rk4.hessian_workspace(&model),
             rk4,
             model,
             chain: planner.chain().clone(),
@@ -148,6 +156,10 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             h_xu: DMatrix::zeros(nx + nu, nx + nu),
             next: vec![0.0; nx],
             term_h: DMatrix::zeros(n, n),
+            tapes: (0..big_n).map(|_| hws.new_tape()).collect(),
+            taped_at: vec![0.0; big_n * (nx + nu)],
+            taped: vec![false; big_n],
+            hws,
             layout,
         })
     }
@@ -346,15 +358,32 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         let a = &mut *out.dynamics;
         a.fill(0.0);
         // x_{k+1} rows: [∂F/∂x 0 ∂F/∂u]; w_{k+1} rows: [0 0 I].
-        self.rk4.step_with_sensitivities(
-            &self.model,
-            &mut self.ws,
-            x,
-            u,
-            &mut self.next,
-            &mut self.dfdx,
-            &mut self.dfdu,
-        );
+        if self.hws.has_curvature() {
+            self.rk4.step_with_sensitivities_taped(
+                &self.model,
+                &mut self.ws,
+                x,
+                u,
+                &mut self.next,
+                &mut self.dfdx,
+                &mut self.dfdu,
+                &mut self.tapes[k],
+            );
+            let at = &mut self.taped_at[k * (nx + nu)..(k + 1) * (nx + nu)];
+            at[..nx].copy_from_slice(x);
+            at[nx..].copy_from_slice(u);
+            self.taped[k] = true;
+        } else {
+            self.rk4.step_with_sensitivities(
+                &self.model,
+                &mut self.ws,
+                x,
+                u,
+                &mut self.next,
+                &mut self.dfdx,
+                &mut self.dfdu,
+            );
+        }
         for i in 0..nx {
             for c in 0..nx {
                 a[(i, c)] = self.dfdx[(i, c)];
@@ -405,14 +434,18 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         }
         let (x, u) = (&z[..nx], &z[nx + nu..]);
         self.h_xu.fill(0.0);
-        if !self.rk4.step_hessian(
-            &self.model,
-            &mut self.hws,
-            x,
-            u,
-            &m.dynamics[..nx],
-            &mut self.h_xu,
-        ) {
+        let at = &self.taped_at[k * (nx + nu)..(k + 1) * (nx + nu)];
+        let taped = self.taped[k] && at[..nx] == *x && at[nx..] == *u;
+        let lambda = &m.dynamics[..nx];
+        let ok = if taped {
+            let tape = &self.tapes[k];
+            self.rk4
+                .tape_hessian(&self.model, &mut self.hws, tape, lambda, &mut self.h_xu)
+        } else {
+            self.rk4
+                .step_hessian(&self.model, &mut self.hws, x, u, lambda, &mut self.h_xu)
+        };
+        if !ok {
             return false;
         }
         // (x, u) → (x, w, u): u moves from column nx to nx + nu.
