@@ -289,209 +289,6 @@ impl Elimination {
     }
 }
 
-/// Dense kernels on column-major storage. Each fixes its order of summation
-/// (an entry of a matrix-vector product sums its terms in column order, a dot
-/// product in four interleaved partial sums) and vectorises across entries
-/// only, so the AVX2 and the baseline builds of the recursion give identical
-/// results.
-mod dense {
-    use nalgebra::DMatrix;
-
-    /// y += a x.
-    #[inline(always)]
-    pub fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-        for (yi, xi) in y.iter_mut().zip(x) {
-            *yi += a * xi;
-        }
-    }
-
-    /// xᵀy, as four interleaved partial sums added at the end.
-    #[inline(always)]
-    pub fn dot(x: &[f64], y: &[f64]) -> f64 {
-        let n = x.len().min(y.len());
-        let (x, y) = (&x[..n], &y[..n]);
-        let mut acc = [0.0; 4];
-        let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-        let (xr, yr) = (xc.remainder(), yc.remainder());
-        for (a, b) in xc.zip(yc) {
-            for l in 0..4 {
-                acc[l] += a[l] * b[l];
-            }
-        }
-        for (l, (a, b)) in xr.iter().zip(yr).enumerate() {
-            acc[l] += a * b;
-        }
-        (acc[0] + acc[1]) + (acc[2] + acc[3])
-    }
-
-    /// Rows r0..r0 + n of column c of `m`.
-    #[inline(always)]
-    pub fn col(m: &DMatrix<f64>, c: usize, r0: usize, n: usize) -> &[f64] {
-        let o = c * m.nrows() + r0;
-        &m.as_slice()[o..o + n]
-    }
-
-    /// Rows r0..r0 + n of column c of `m`, mutable.
-    #[inline(always)]
-    pub fn col_mut(m: &mut DMatrix<f64>, c: usize, r0: usize, n: usize) -> &mut [f64] {
-        let o = c * m.nrows() + r0;
-        &mut m.as_mut_slice()[o..o + n]
-    }
-
-    /// y += Σ_j a_j d[o_j..o_j + y.len()] over the terms (o_j, a_j), four
-    /// rows at a time with the partial sums in registers; each entry sums
-    /// its terms in order, as a sequence of axpy updates would.
-    #[inline(always)]
-    pub fn combine<I>(y: &mut [f64], d: &[f64], terms: I)
-    where
-        I: Iterator<Item = (usize, f64)> + Clone,
-    {
-        let n = y.len();
-        let full = n - n % 4;
-        let (head, tail) = y.split_at_mut(full);
-        for (b, yb) in head.chunks_exact_mut(4).enumerate() {
-            let i = 4 * b;
-            let mut acc = [yb[0], yb[1], yb[2], yb[3]];
-            for (o, a) in terms.clone() {
-                let x = &d[o + i..o + i + 4];
-                for l in 0..4 {
-                    acc[l] += a * x[l];
-                }
-            }
-            yb.copy_from_slice(&acc);
-        }
-        for (l, yi) in tail.iter_mut().enumerate() {
-            let i = full + l;
-            let mut acc = *yi;
-            for (o, a) in terms.clone() {
-                acc += a * d[o + i];
-            }
-            *yi = acc;
-        }
-    }
-
-    /// y += A x with A the block of `a` at (r0, c0) of y.len() rows and
-    /// x.len() columns.
-    #[inline(always)]
-    pub fn gemv_n(y: &mut [f64], a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64]) {
-        let ld = a.nrows();
-        let terms = x
-            .iter()
-            .enumerate()
-            .map(|(c, &xc)| ((c0 + c) * ld + r0, xc));
-        combine(y, a.as_slice(), terms);
-    }
-
-    /// y += Aᵀx with A the block of `a` at (r0, c0) of x.len() rows and
-    /// y.len() columns.
-    #[inline(always)]
-    pub fn gemv_t(y: &mut [f64], a: &DMatrix<f64>, r0: usize, c0: usize, x: &[f64]) {
-        for (c, yc) in y.iter_mut().enumerate() {
-            *yc += dot(col(a, c0 + c, r0, x.len()), x);
-        }
-    }
-
-    /// Copy the lower triangle of the leading n × n block to the upper, in
-    /// columns `from..n` only.
-    #[inline(always)]
-    pub fn mirror_lower(a: &mut DMatrix<f64>, n: usize, from: usize) {
-        let ld = a.nrows();
-        let d = a.as_mut_slice();
-        for j in from..n {
-            for i in 0..j {
-                d[j * ld + i] = d[i * ld + j];
-            }
-        }
-    }
-}
-
-use dense::{axpy, col, col_mut, combine, dot, gemv_n, gemv_t, mirror_lower};
-
-/// The non-zeros of [A_k B_k] by columns, gathered by every factorisation:
-/// the recursion's products with [A B] then cost its non-zeros (the OCP's
-/// carried inputs give zero columns, the arm's double integrator sparse
-/// rows), not nx_{k+1} · nz_k.
-#[derive(Debug, Clone)]
-struct SparseCols {
-    rows: usize,
-    /// Column c holds entries start[c]..start[c + 1] of `row` and `val`.
-    start: Vec<usize>,
-    row: Vec<usize>,
-    val: Vec<f64>,
-}
-
-impl SparseCols {
-    fn new(rows: usize, cols: usize) -> Self {
-        Self {
-            rows,
-            start: vec![0; cols + 1],
-            row: vec![0; rows * cols],
-            val: vec![0.0; rows * cols],
-        }
-    }
-
-    #[inline(always)]
-    fn gather(&mut self, m: &DMatrix<f64>) {
-        let mut n = 0;
-        for c in 0..m.ncols() {
-            self.start[c] = n;
-            for (r, &v) in col(m, c, 0, self.rows).iter().enumerate() {
-                if v != 0.0 {
-                    self.row[n] = r;
-                    self.val[n] = v;
-                    n += 1;
-                }
-            }
-        }
-        self.start[m.ncols()] = n;
-    }
-
-    /// (rows, values) of column c.
-    #[inline(always)]
-    fn col(&self, c: usize) -> (&[usize], &[f64]) {
-        let (a, b) = (self.start[c], self.start[c + 1]);
-        (&self.row[a..b], &self.val[a..b])
-    }
-
-    /// The terms (offset, value) of column c for [`combine`] over a
-    /// column-major matrix whose column r starts at r · ld + r0: y +=
-    /// X[:, rows] · values.
-    #[inline(always)]
-    fn terms(
-        &self,
-        c: usize,
-        ld: usize,
-        r0: usize,
-    ) -> impl Iterator<Item = (usize, f64)> + Clone + '_ {
-        let (rows, vals) = self.col(c);
-        rows.iter().zip(vals).map(move |(&r, &v)| (r * ld + r0, v))
-    }
-
-    /// y += M x over the first x.len() columns.
-    #[inline(always)]
-    fn gemv_n(&self, y: &mut [f64], x: &[f64]) {
-        for (c, &xc) in x.iter().enumerate() {
-            let (rows, vals) = self.col(c);
-            for (&r, &v) in rows.iter().zip(vals) {
-                y[r] += v * xc;
-            }
-        }
-    }
-
-    /// y[c] += M[:, c]·x for the first y.len() columns.
-    #[inline(always)]
-    fn gemv_t(&self, y: &mut [f64], x: &[f64]) {
-        for (c, yc) in y.iter_mut().enumerate() {
-            let (rows, vals) = self.col(c);
-            let mut acc = 0.0;
-            for (&r, &v) in rows.iter().zip(vals) {
-                acc += v * x[r];
-            }
-            *yc += acc;
-        }
-    }
-}
-
 /// Per-stage blocks of the factorisation.
 #[derive(Debug, Clone)]
 struct StageWork {
@@ -499,28 +296,22 @@ struct StageWork {
     nu: usize,
     ne: usize,
     el: Elimination,
-    /// [A_k B_k] of the last factorisation.
-    ab: SparseCols,
-    /// Ĥ (nz × nz, symmetric).
+    /// Ĥ (nz × nz).
     hh: DMatrix<f64>,
-    /// P_{k+1}[A B] (nx_{k+1} × nz) and its transpose (nz × nx_{k+1}).
+    /// P_{k+1}[A B] (nx_{k+1} × nz).
     pab: DMatrix<f64>,
-    pab_t: DMatrix<f64>,
     /// Free u columns (nf = nu − ρ).
     free: Vec<usize>,
-    /// T (nu × nf), K₀ᵀ (nx × nu), Ĥ_uu T (nu × nf), (Ĥ_ux + Ĥ_uu K₀)ᵀ
-    /// (nx × nu); only for ρ > 0 (else T = I, K₀ = 0).
+    /// T (nu × nf), K₀ (nu × nx), Ĥ_uu T (nu × nf), Ĥ_uu K₀ + Ĥ_ux (nu × nx).
     t: DMatrix<f64>,
-    k0_t: DMatrix<f64>,
+    k0: DMatrix<f64>,
     hut: DMatrix<f64>,
-    w_t: DMatrix<f64>,
-    /// Cholesky factor L of H_v (nf × nf, lower).
+    huk: DMatrix<f64>,
+    /// Cholesky factor of H_v (nf × nf, lower), H_vx then H_v⁻¹H_vx (nf × nx).
     hv: DMatrix<f64>,
-    /// H_xv = Ĥ_xu T + K₀ᵀĤ_uu T (nx × nf), overwritten by Y = H_xv L⁻ᵀ and
-    /// then by H_xv H_v⁻¹.
-    hxv: DMatrix<f64>,
-    /// Kᵀ (nx × nu), P_k (nx × nx, symmetric).
-    kk_t: DMatrix<f64>,
+    hvx: DMatrix<f64>,
+    /// K (nu × nx), P_k (nx × nx).
+    kk: DMatrix<f64>,
     p: DMatrix<f64>,
     // Vectors of the solve.
     hvec: DVector<f64>,
@@ -556,18 +347,16 @@ impl StageWork {
                 pivcol: vec![0; r],
                 used: vec![false; nz],
             },
-            ab: SparseCols::new(nx_next, nz),
             hh: DMatrix::zeros(nz, nz),
             pab: DMatrix::zeros(nx_next, nz),
-            pab_t: DMatrix::zeros(nz, nx_next),
             free: vec![0; nu],
             t: DMatrix::zeros(nu, nu),
-            k0_t: DMatrix::zeros(nx, nu),
+            k0: DMatrix::zeros(nu, nx),
             hut: DMatrix::zeros(nu, nu),
-            w_t: DMatrix::zeros(nx, nu),
+            huk: DMatrix::zeros(nu, nx),
             hv: DMatrix::zeros(nu, nu),
-            hxv: DMatrix::zeros(nx, nu),
-            kk_t: DMatrix::zeros(nx, nu),
+            hvx: DMatrix::zeros(nu, nx),
+            kk: DMatrix::zeros(nu, nx),
             p: DMatrix::zeros(nx, nx),
             hvec: DVector::zeros(nz),
             mvec: DVector::zeros(r),
@@ -589,7 +378,6 @@ impl StageWork {
 
 /// In-place Cholesky of the leading n × n block (lower triangle); `false`
 /// if it is not numerically positive definite.
-#[inline(always)]
 fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
     for j in 0..n {
         let mut d = a[(j, j)];
@@ -613,7 +401,6 @@ fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
 }
 
 /// Solve (L Lᵀ) y = b in place for the first n entries of `b`.
-#[inline(always)]
 fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut s = b[i];
@@ -631,75 +418,6 @@ fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
     }
 }
 
-/// AVX2 and FMA detected on this CPU (the kernels use AVX2 only: no fused
-/// multiply-add, so both builds round alike).
-fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// Run `f(args)` (an `#[inline(always)]` function) in a copy compiled for
-/// AVX2 when `simd` is set, else in the baseline build.
-macro_rules! simd_dispatch {
-    ($simd:expr, $f:ident($($arg:expr),* $(,)?)) => {{
-        #[cfg(target_arch = "x86_64")]
-        {
-            if $simd {
-                // SAFETY: `simd` is only set when AVX2 was detected at run
-                // time (`simd_available`).
-                unsafe { avx2::$f($($arg),*) }
-            } else {
-                $f($($arg),*)
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = $simd;
-            $f($($arg),*)
-        }
-    }};
-}
-
-/// The recursion compiled for AVX2 (the same code, inlined).
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use super::{KktPoint, KktVectors, StageMatrices, StageWork};
-
-    #[target_feature(enable = "avx2")]
-    pub fn factor_all(st: &mut [StageWork], m: &[StageMatrices], delta_w: f64) -> Option<usize> {
-        super::factor_all(st, m, delta_w)
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub fn solve_once(
-        st: &mut [StageWork],
-        m: &[StageMatrices],
-        delta: f64,
-        v: &KktVectors,
-        sol: &mut KktPoint,
-    ) {
-        super::solve_once(st, m, delta, v, sol)
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub fn residual_of(
-        m: &[StageMatrices],
-        delta: f64,
-        v: &KktVectors,
-        sol: &KktPoint,
-        out: &mut KktVectors,
-        factored: Option<&[StageWork]>,
-    ) -> f64 {
-        super::residual_of(m, delta, v, sol, out, factored)
-    }
-}
-
 /// The Riccati factorisation and solve of a stagewise KKT system.
 #[derive(Debug, Clone)]
 pub struct RiccatiKkt {
@@ -707,8 +425,6 @@ pub struct RiccatiKkt {
     delta: f64,
     residual: KktVectors,
     correction: KktPoint,
-    /// Run the recursion's AVX2 build (detected at [`RiccatiKkt::new`]).
-    simd: bool,
     /// Maximum iterative-refinement steps per solve.
     pub refinement_steps: usize,
 }
@@ -725,7 +441,6 @@ impl RiccatiKkt {
             delta: 0.0,
             residual: KktVectors::zeros(dims),
             correction: KktPoint::zeros(dims),
-            simd: simd_available(),
             refinement_steps: 3,
         }
     }
@@ -763,8 +478,7 @@ impl RiccatiKkt {
         Ok(())
     }
 
-    /// Factorise H_k + δ_w I, [A_k B_k], [C_k D_k] by the backward recursion
-    /// (H_k is read as symmetric: its lower triangle).
+    /// Factorise H_k + δ_w I, [A_k B_k], [C_k D_k] by the backward recursion.
     ///
     /// # Errors
     /// [`KktFailure::WrongInertia`] at the first (latest) stage whose reduced
@@ -773,9 +487,13 @@ impl RiccatiKkt {
     pub fn factor(&mut self, m: &[StageMatrices], delta_w: f64) -> Result<(), KktFailure> {
         self.check_shapes(m)?;
         self.delta = delta_w;
-        let failed = simd_dispatch!(self.simd, factor_all(&mut self.stages, m, delta_w));
-        if let Some(stage) = failed {
-            return Err(KktFailure::WrongInertia { stage });
+        let n = self.stages.len() - 1;
+        for k in (0..=n).rev() {
+            let (head, tail) = self.stages.split_at_mut(k + 1);
+            let s = &mut head[k];
+            if !factor_stage(s, tail.first(), &m[k], delta_w) {
+                return Err(KktFailure::WrongInertia { stage: k });
+            }
         }
         if self.stages[0].el.rows_x > 0 {
             return Err(KktFailure::DependentConstraints {
@@ -790,36 +508,26 @@ impl RiccatiKkt {
     /// relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices.
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
-        let (simd, delta) = (self.simd, self.delta);
-        simd_dispatch!(simd, solve_once(&mut self.stages, m, delta, v, sol));
+        solve_once(&mut self.stages, m, self.delta, v, sol);
         let scale = v.norm_inf().max(1.0);
-        let mut res = simd_dispatch!(
-            simd,
-            residual_of(m, delta, v, sol, &mut self.residual, Some(&self.stages))
-        ) / scale;
+        let mut res = residual(m, self.delta, v, sol, &mut self.residual) / scale;
         for _ in 0..self.refinement_steps {
             if res <= 1e-15 {
                 break;
             }
-            simd_dispatch!(
-                simd,
-                solve_once(
-                    &mut self.stages,
-                    m,
-                    delta,
-                    &self.residual,
-                    &mut self.correction,
-                )
+            solve_once(
+                &mut self.stages,
+                m,
+                self.delta,
+                &self.residual,
+                &mut self.correction,
             );
             for k in 0..sol.z.len() {
                 sol.z[k] += &self.correction.z[k];
                 sol.lambda[k] += &self.correction.lambda[k];
                 sol.mu[k] += &self.correction.mu[k];
             }
-            let new = simd_dispatch!(
-                simd,
-                residual_of(m, delta, v, sol, &mut self.residual, Some(&self.stages))
-            ) / scale;
+            let new = residual(m, self.delta, v, sol, &mut self.residual) / scale;
             let stalled = new >= 0.5 * res;
             res = new;
             if stalled {
@@ -835,23 +543,8 @@ impl RiccatiKkt {
     }
 }
 
-/// The backward matrix recursion; the latest stage whose reduced Hessian is
-/// not positive definite, if any.
-#[inline(always)]
-fn factor_all(st: &mut [StageWork], m: &[StageMatrices], delta_w: f64) -> Option<usize> {
-    let n = st.len() - 1;
-    for k in (0..=n).rev() {
-        let (head, tail) = st.split_at_mut(k + 1);
-        if !factor_stage(&mut head[k], tail.first(), &m[k], delta_w) {
-            return Some(k);
-        }
-    }
-    None
-}
-
 /// One stage of the backward matrix recursion; `false` if the reduced
 /// Hessian is not positive definite.
-#[inline(always)]
 fn factor_stage(
     s: &mut StageWork,
     next: Option<&StageWork>,
@@ -859,36 +552,12 @@ fn factor_stage(
     delta_w: f64,
 ) -> bool {
     let (nx, nu, ne) = (s.nx, s.nu, s.ne);
-    let nz = nx + nu;
-    // Ĥ = H + δ_w I + [A B]ᵀP_{k+1}[A B], lower triangle, over the
-    // non-zeros of [A B].
     s.hh.copy_from(&mk.hess);
-    for i in 0..nz {
+    for i in 0..nx + nu {
         s.hh[(i, i)] += delta_w;
     }
-    let m_next = next.map_or(0, |t| t.el.rows_x);
-    if let Some(t) = next {
-        let nxn = t.nx;
-        s.ab.gather(&mk.dynamics);
-        let p = t.p.as_slice();
-        for (c, out) in s.pab.as_mut_slice().chunks_exact_mut(nxn).enumerate() {
-            out.fill(0.0);
-            combine(out, p, s.ab.terms(c, nxn, 0));
-        }
-        let pab_t = s.pab_t.as_mut_slice();
-        for (c, pc) in s.pab.as_slice().chunks_exact(nxn).enumerate() {
-            for (r, &v) in pc.iter().enumerate() {
-                pab_t[r * nz + c] = v;
-            }
-        }
-        for b in 0..nz {
-            let out = col_mut(&mut s.hh, b, b, nz - b);
-            combine(out, pab_t, s.ab.terms(b, nz, b));
-        }
-    }
-    // The upper blocks that the recursion reads: Ĥ_xu and Ĥ_uu.
-    mirror_lower(&mut s.hh, nz, nx);
     // Stacked rows [D C; Γ'B Γ'A].
+    let m_next = next.map_or(0, |t| t.el.rows_x);
     let el = &mut s.el;
     el.rows = ne + m_next;
     for i in 0..ne {
@@ -899,20 +568,16 @@ fn factor_stage(
             el.w[(i, nu + c)] = mk.eq[(i, c)];
         }
     }
-    if let Some(t) = next.filter(|_| m_next > 0) {
-        // Column c of Γ'[A B] is Σ_r Γ'[:, r] [A B][r, c] (Γ' = the x columns
-        // of the next stage's x-only rows).
-        for c in 0..nz {
-            let wc = if c < nx { nu + c } else { c - nx };
-            let out = col_mut(&mut el.w, wc, ne, m_next);
-            out.fill(0.0);
-            let ld = t.el.w.nrows();
-            let terms = s.ab.terms(c, ld, t.nu * ld + t.el.rank_u);
-            combine(out, t.el.w.as_slice(), terms);
-        }
+    if let Some(t) = next {
+        s.pab.gemm(1.0, &t.p, &mk.dynamics, 0.0);
+        s.hh.gemm_tr(1.0, &mk.dynamics, &s.pab, 1.0);
+        let gamma = t.el.w.view((t.el.rank_u, t.nu), (m_next, t.nx));
+        el.w.view_mut((ne, 0), (m_next, nu))
+            .gemm(1.0, &gamma, &mk.dynamics.columns(nx, nu), 0.0);
+        el.w.view_mut((ne, nu), (m_next, nx))
+            .gemm(1.0, &gamma, &mk.dynamics.columns(0, nx), 0.0);
     }
-    // Every multiplier of L that `apply_e` reads is written by this
-    // elimination, so L needs no clearing.
+    el.l.fill(0.0);
     el.used.fill(false);
     el.rank_u = 0;
     el.rows_x = 0;
@@ -928,158 +593,57 @@ fn factor_stage(
     let nf = s.nf();
     if nu == 0 {
         s.p.copy_from(&s.hh.view((0, 0), (nx, nx)));
-        mirror_lower(&mut s.p, nx, 0);
         return true;
     }
-    let rank_u = s.el.rank_u;
-    if rank_u == 0 {
-        // T = I, K₀ = 0: H_v = Ĥ_uu, H_xv = Ĥ_xu, H̃_xx = Ĥ_xx.
-        for c in 0..nu {
-            for i in c..nu {
-                s.hv[(i, c)] = s.hh[(nx + i, nx + c)];
-            }
-            col_mut(&mut s.hxv, c, 0, nx).copy_from_slice(col(&s.hh, nx + c, 0, nx));
-        }
-    } else {
-        reduce_over_pivots(s);
-    }
-    if !cholesky(&mut s.hv, nf) {
-        return false;
-    }
-    // Y = H_xv L⁻ᵀ column by column (Y Lᵀ = H_xv).
-    for f in 0..nf {
-        for g in 0..f {
-            let l = s.hv[(f, g)];
-            if l != 0.0 {
-                let (yg, yf) = two_cols(&mut s.hxv, g, f, nx);
-                axpy(yf, -l, yg);
-            }
-        }
-        let d = s.hv[(f, f)];
-        for v in col_mut(&mut s.hxv, f, 0, nx) {
-            *v /= d;
-        }
-    }
-    // H_xv H_v⁻¹ = Y L⁻¹ (back substitution over the columns, in place).
-    for f in (0..nf).rev() {
-        for g in f + 1..nf {
-            let l = s.hv[(g, f)];
-            if l != 0.0 {
-                let (yg, yf) = two_cols(&mut s.hxv, g, f, nx);
-                axpy(yf, -l, yg);
-            }
-        }
-        let d = s.hv[(f, f)];
-        for v in col_mut(&mut s.hxv, f, 0, nx) {
-            *v /= d;
-        }
-    }
-    // Kᵀ = K₀ᵀ − H_xv H_v⁻¹ Tᵀ.
-    if rank_u == 0 {
-        for c in 0..nu {
-            for (k, &z) in col_mut(&mut s.kk_t, c, 0, nx)
-                .iter_mut()
-                .zip(col(&s.hxv, c, 0, nx))
-            {
-                *k = -z;
-            }
-        }
-    } else {
-        s.kk_t.copy_from(&s.k0_t);
-        for c in 0..nu {
-            for f in 0..nf {
-                let tcf = s.t[(c, f)];
-                if tcf != 0.0 {
-                    let (kk, z) = (&mut s.kk_t, &s.hxv);
-                    axpy(col_mut(kk, c, 0, nx), -tcf, col(z, f, 0, nx));
-                }
-            }
-        }
-    }
-    // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K) = [I; K]ᵀĤ[I; K], a congruence
-    // (kept positive semidefinite by round-off where Ĥ is, unlike the
-    // Schur complement Ĥ_xx − H_xv H_v⁻¹H_vx that equals it), lower triangle
-    // then mirrored. w_t = (Ĥ_ux + Ĥ_uu K)ᵀ = Ĥ_xu + KᵀĤ_uu.
-    xu_plus_kt_uu(&mut s.w_t, &s.hh, &s.kk_t);
-    let (kt, wt, ld) = (s.kk_t.as_slice(), s.w_t.as_slice(), s.hh.nrows());
-    for j in 0..nx {
-        let len = nx - j;
-        let out = col_mut(&mut s.p, j, j, len);
-        out.copy_from_slice(col(&s.hh, j, j, len));
-        // Column j: Σ_c Ĥ_xu[:, c] K[c, j] + Σ_c Kᵀ[:, c] W[c, j].
-        let xu = (0..nu).map(|c| ((nx + c) * ld + j, kt[c * nx + j]));
-        combine(out, s.hh.as_slice(), xu);
-        combine(out, kt, (0..nu).map(|c| (c * nx + j, wt[c * nx + j])));
-    }
-    mirror_lower(&mut s.p, nx, 0);
-    true
-}
-
-/// out = Ĥ_xu + KᵀĤ_uu (nx × nu) for Ĥ = `hh` and Kᵀ = `k_t` (nx × nu).
-#[inline(always)]
-fn xu_plus_kt_uu(out: &mut DMatrix<f64>, hh: &DMatrix<f64>, k_t: &DMatrix<f64>) {
-    let (nx, nu) = k_t.shape();
-    for c in 0..nu {
-        let o = col_mut(out, c, 0, nx);
-        o.copy_from_slice(col(hh, nx + c, 0, nx));
-        gemv_n(o, k_t, 0, 0, col(hh, nx + c, nx, nu));
-    }
-}
-
-/// Columns a and b (a ≠ b) of `m`, rows 0..n, the first shared and the
-/// second mutable.
-#[inline(always)]
-fn two_cols(m: &mut DMatrix<f64>, a: usize, b: usize, n: usize) -> (&[f64], &mut [f64]) {
-    let ld = m.nrows();
-    let data = m.as_mut_slice();
-    if a < b {
-        let (lo, hi) = data.split_at_mut(b * ld);
-        (&lo[a * ld..a * ld + n], &mut hi[..n])
-    } else {
-        let (lo, hi) = data.split_at_mut(a * ld);
-        (&hi[..n], &mut lo[b * ld..b * ld + n])
-    }
-}
-
-/// With ρ > 0 pivot rows, u = T v + K₀ x (+ k₀): T (nu × nf) and K₀ by back
-/// substitution, then H_v = TᵀĤ_uu T (lower) and H_xv = (Ĥ_xu + K₀ᵀĤ_uu) T.
-#[inline(always)]
-fn reduce_over_pivots(s: &mut StageWork) {
-    let (nx, nu) = (s.nx, s.nu);
-    let nf = s.nf();
+    // T and K₀ column by column (u = T v + K₀ x + k₀ meets the pivot rows).
     for q in 0..nf {
         s.vu.fill(0.0);
         s.vu[s.free[q]] = 1.0;
         s.el.back_substitute(&mut s.vu, |_| 0.0);
-        col_mut(&mut s.t, q, 0, nu).copy_from_slice(s.vu.as_slice());
+        s.t.set_column(q, &s.vu);
     }
     for j in 0..nx {
         s.vu.fill(0.0);
         let w = &s.el.w;
         s.el.back_substitute(&mut s.vu, |i| w[(i, nu + j)]);
-        for c in 0..nu {
-            s.k0_t[(j, c)] = s.vu[c];
+        s.k0.set_column(j, &s.vu);
+    }
+    let huu = s.hh.view((nx, nx), (nu, nu));
+    let hux = s.hh.view((nx, 0), (nu, nx));
+    let t = s.t.columns(0, nf);
+    s.hut.columns_mut(0, nf).gemm(1.0, &huu, &t, 0.0);
+    s.huk.copy_from(&hux);
+    s.huk.gemm(1.0, &huu, &s.k0, 1.0);
+    s.hv.view_mut((0, 0), (nf, nf))
+        .gemm_tr(1.0, &t, &s.hut.columns(0, nf), 0.0);
+    s.hvx.rows_mut(0, nf).gemm_tr(1.0, &t, &s.huk, 0.0);
+    if !cholesky(&mut s.hv, nf) {
+        return false;
+    }
+    for j in 0..nx {
+        cholesky_solve(&s.hv, nf, s.hvx.column_mut(j).as_mut_slice());
+    }
+    // K = K₀ − T H_v⁻¹ H_vx.
+    s.kk.copy_from(&s.k0);
+    s.kk.gemm(-1.0, &t, &s.hvx.rows(0, nf), 1.0);
+    // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K), symmetrised.
+    s.huk.copy_from(&hux);
+    s.huk.gemm(1.0, &huu, &s.kk, 1.0);
+    s.p.copy_from(&s.hh.view((0, 0), (nx, nx)));
+    s.p.gemm(1.0, &s.hh.view((0, nx), (nx, nu)), &s.kk, 1.0);
+    s.p.gemm_tr(1.0, &s.kk, &s.huk, 1.0);
+    for i in 0..nx {
+        for j in 0..i {
+            let v = 0.5 * (s.p[(i, j)] + s.p[(j, i)]);
+            s.p[(i, j)] = v;
+            s.p[(j, i)] = v;
         }
     }
-    // Wᵀ = Ĥ_xu + K₀ᵀĤ_uu (nx × nu).
-    xu_plus_kt_uu(&mut s.w_t, &s.hh, &s.k0_t);
-    // Ĥ_uu T, H_v = Tᵀ(Ĥ_uu T), H_xv = Wᵀ T.
-    for f in 0..nf {
-        let out = col_mut(&mut s.hut, f, 0, nu);
-        out.fill(0.0);
-        gemv_n(out, &s.hh, nx, nx, col(&s.t, f, 0, nu));
-        for g in f..nf {
-            s.hv[(g, f)] = dot(col(&s.t, g, 0, nu), col(&s.hut, f, 0, nu));
-        }
-        let out = col_mut(&mut s.hxv, f, 0, nx);
-        out.fill(0.0);
-        gemv_n(out, &s.w_t, 0, 0, col(&s.t, f, 0, nu));
-    }
+    true
 }
 
 /// One pass of the vector recursion (backward), the forward primal and
 /// multiplier pass and the backward costate pass.
-#[inline(always)]
 fn solve_once(
     st: &mut [StageWork],
     m: &[StageMatrices],
@@ -1098,14 +662,14 @@ fn solve_once(
         s.mvec.fill(0.0);
         s.mvec.rows_mut(0, ne).copy_from(&vk.eq);
         if let Some(t) = tail.first() {
-            let b = vk.dynamics.as_slice();
             s.pb.copy_from(&t.pvec);
-            gemv_n(s.pb.as_mut_slice(), &t.p, 0, 0, b);
-            s.ab.gemv_t(s.hvec.as_mut_slice(), s.pb.as_slice());
+            s.pb.gemv(1.0, &t.p, &vk.dynamics, 1.0);
+            s.hvec.gemv_tr(1.0, &m[k].dynamics, &s.pb, 1.0);
             let mn = t.el.rows_x;
-            let (r0, mv) = (t.el.rank_u, &mut s.mvec.as_mut_slice()[ne..ne + mn]);
-            mv.copy_from_slice(&t.mvec.as_slice()[r0..r0 + mn]);
-            gemv_n(mv, &t.el.w, r0, t.nu, b);
+            let gamma = t.el.w.view((t.el.rank_u, t.nu), (mn, t.nx));
+            let mut mv = s.mvec.rows_mut(ne, mn);
+            mv.copy_from(&t.mvec.rows(t.el.rank_u, mn));
+            mv.gemv(1.0, &gamma, &vk.dynamics, 1.0);
         }
         s.el.apply_e(&mut s.mvec);
         if nu == 0 {
@@ -1113,40 +677,25 @@ fn solve_once(
             continue;
         }
         let nf = s.nf();
-        let (hu, hx) = (&s.hvec.as_slice()[nx..], &s.hvec.as_slice()[..nx]);
-        if s.el.rank_u == 0 {
-            // k = −Ĥ_uu⁻¹ĥ_u.
-            s.vf.copy_from_slice(hu);
-            cholesky_solve(&s.hv, nf, s.vf.as_mut_slice());
-            for (k, &f) in s.kvec.iter_mut().zip(s.vf.iter()) {
-                *k = -f;
-            }
-        } else {
-            s.k0v.fill(0.0);
-            let mv = &s.mvec;
-            s.el.back_substitute(&mut s.k0v, |i| mv[i]);
-            // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v.
-            s.vu.copy_from_slice(hu);
-            gemv_n(s.vu.as_mut_slice(), &s.hh, nx, nx, s.k0v.as_slice());
-            let vf = &mut s.vf.as_mut_slice()[..nf];
-            vf.fill(0.0);
-            gemv_t(vf, &s.t, 0, 0, s.vu.as_slice());
-            cholesky_solve(&s.hv, nf, vf);
-            let (t, vf) = (&s.t, &s.vf);
-            for c in 0..nu {
-                let mut acc = 0.0;
-                for f in 0..nf {
-                    acc += t[(c, f)] * vf[f];
-                }
-                s.kvec[c] = s.k0v[c] - acc;
-            }
-        }
+        s.k0v.fill(0.0);
+        let mv = &s.mvec;
+        s.el.back_substitute(&mut s.k0v, |i| mv[i]);
+        // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v.
+        let huu = s.hh.view((nx, nx), (nu, nu));
+        s.vu.copy_from(&s.hvec.rows(nx, nu));
+        s.vu.gemv(1.0, &huu, &s.k0v, 1.0);
+        let t = s.t.columns(0, nf);
+        s.vf.rows_mut(0, nf).gemv_tr(1.0, &t, &s.vu, 0.0);
+        cholesky_solve(&s.hv, nf, s.vf.as_mut_slice());
+        s.kvec.copy_from(&s.k0v);
+        s.kvec.gemv(-1.0, &t, &s.vf.rows(0, nf), 1.0);
         // p = ĥ_x + Ĥ_xu k + Kᵀ(Ĥ_uu k + ĥ_u).
-        s.vu.copy_from_slice(hu);
-        gemv_n(s.vu.as_mut_slice(), &s.hh, nx, nx, s.kvec.as_slice());
-        s.pvec.copy_from_slice(hx);
-        gemv_n(s.pvec.as_mut_slice(), &s.hh, 0, nx, s.kvec.as_slice());
-        gemv_n(s.pvec.as_mut_slice(), &s.kk_t, 0, 0, s.vu.as_slice());
+        s.vu.copy_from(&s.hvec.rows(nx, nu));
+        s.vu.gemv(1.0, &huu, &s.kvec, 1.0);
+        s.pvec.copy_from(&s.hvec.rows(0, nx));
+        s.pvec
+            .gemv(1.0, &s.hh.view((0, nx), (nx, nu)), &s.kvec, 1.0);
+        s.pvec.gemv_tr(1.0, &s.kk, &s.vu, 1.0);
     }
     // Forward: primal, then the stacked multipliers ω = Eᵀ(ω̃₁, ν_k, 0).
     sol.z[0].rows_mut(0, st[0].nx).copy_from(&v.x0);
@@ -1157,16 +706,14 @@ fn solve_once(
         let (nx, nu, ne) = (s.nx, s.nu, s.ne);
         s.omega.fill(0.0);
         if nu > 0 {
-            let (xs, us) = sol.z[k].as_mut_slice().split_at_mut(nx);
-            for c in 0..nu {
-                us[c] = s.kvec[c] + dot(col(&s.kk_t, c, 0, nx), xs);
-            }
-            if s.el.rank_u > 0 {
-                // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
-                s.vu.copy_from(&s.hvec.rows(nx, nu));
-                gemv_n(s.vu.as_mut_slice(), &s.hh, nx, 0, sol.z[k].as_slice());
-                s.el.multipliers(&s.vu, &mut s.omega);
-            }
+            let z = &mut sol.z[k];
+            let (xs, mut us) = z.rows_range_pair_mut(0..nx, nx..nx + nu);
+            us.copy_from(&s.kvec);
+            us.gemv(1.0, &s.kk, &xs, 1.0);
+            // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
+            s.vu.copy_from(&s.hvec.rows(nx, nu));
+            s.vu.gemv(1.0, &s.hh.rows(nx, nu), &*z, 1.0);
+            s.el.multipliers(&s.vu, &mut s.omega);
         }
         let r = s.el.rank_u;
         for i in 0..s.el.rows_x {
@@ -1178,23 +725,22 @@ fn solve_once(
             let mn = t.el.rows_x;
             t.nu_x.rows_mut(0, mn).copy_from(&s.omega.rows(ne, mn));
             let (a, b) = sol.z.split_at_mut(k + 1);
-            let xn = &mut b[0].as_mut_slice()[..t.nx];
-            xn.copy_from_slice(v.stages[k].dynamics.as_slice());
-            s.ab.gemv_n(xn, a[k].as_slice());
+            let mut xn = b[0].rows_mut(0, t.nx);
+            xn.copy_from(&v.stages[k].dynamics);
+            xn.gemv(1.0, &m[k].dynamics, &a[k], 1.0);
         }
     }
     // Backward: costates from stationarity in x.
     for k in (0..=n).rev() {
         let nx = st[k].nx;
         let (head, tail) = sol.lambda.split_at_mut(k + 1);
-        let lam = head[k].as_mut_slice();
-        let z = sol.z[k].as_slice();
-        lam.copy_from_slice(&v.stages[k].grad.as_slice()[..nx]);
-        gemv_n(lam, &m[k].hess, 0, 0, z);
-        axpy(lam, delta, &z[..nx]);
-        gemv_t(lam, &m[k].eq, 0, 0, sol.mu[k].as_slice());
+        let lam = &mut head[k];
+        lam.copy_from(&v.stages[k].grad.rows(0, nx));
+        lam.gemv(1.0, &m[k].hess.rows(0, nx), &sol.z[k], 1.0);
+        lam.axpy(delta, &sol.z[k].rows(0, nx), 1.0);
+        lam.gemv_tr(1.0, &m[k].eq.columns(0, nx), &sol.mu[k], 1.0);
         if let Some(ln) = tail.first() {
-            st[k].ab.gemv_t(lam, ln.as_slice());
+            lam.gemv_tr(1.0, &m[k].dynamics.columns(0, nx), ln, 1.0);
         }
     }
 }
@@ -1208,18 +754,6 @@ pub fn residual(
     sol: &KktPoint,
     out: &mut KktVectors,
 ) -> f64 {
-    residual_of(m, delta, v, sol, out, None)
-}
-
-#[inline(always)]
-fn residual_of(
-    m: &[StageMatrices],
-    delta: f64,
-    v: &KktVectors,
-    sol: &KktPoint,
-    out: &mut KktVectors,
-    factored: Option<&[StageWork]>,
-) -> f64 {
     let n = m.len() - 1;
     out.x0.copy_from(&v.x0);
     let nx0 = sol.lambda[0].len();
@@ -1227,33 +761,20 @@ fn residual_of(
     for k in 0..=n {
         let (mk, vk, o) = (&m[k], &v.stages[k], &mut out.stages[k]);
         let nx = sol.lambda[k].len();
-        let z = sol.z[k].as_slice();
-        let g = o.grad.as_mut_slice();
-        g.copy_from_slice(vk.grad.as_slice());
-        gemv_n(g, &mk.hess, 0, 0, z);
-        axpy(g, delta, z);
-        gemv_t(g, &mk.eq, 0, 0, sol.mu[k].as_slice());
-        for (gi, li) in g[..nx].iter_mut().zip(sol.lambda[k].iter()) {
-            *gi -= li;
-        }
-        let e = o.eq.as_mut_slice();
-        e.copy_from_slice(vk.eq.as_slice());
-        gemv_n(e, &mk.eq, 0, 0, z);
+        o.grad.copy_from(&vk.grad);
+        o.grad.gemv(1.0, &mk.hess, &sol.z[k], 1.0);
+        o.grad.axpy(delta, &sol.z[k], 1.0);
+        o.grad.gemv_tr(1.0, &mk.eq, &sol.mu[k], 1.0);
+        let mut gx = o.grad.rows_mut(0, nx);
+        gx -= &sol.lambda[k];
+        o.eq.copy_from(&vk.eq);
+        o.eq.gemv(1.0, &mk.eq, &sol.z[k], 1.0);
         if k < n {
-            let (ln, d) = (sol.lambda[k + 1].as_slice(), o.dynamics.as_mut_slice());
-            d.copy_from_slice(vk.dynamics.as_slice());
-            // The factorisation's non-zeros of [A B] where there is one.
-            if let Some(st) = factored {
-                st[k].ab.gemv_t(g, ln);
-                st[k].ab.gemv_n(d, z);
-            } else {
-                gemv_t(g, &mk.dynamics, 0, 0, ln);
-                gemv_n(d, &mk.dynamics, 0, 0, z);
-            }
-            let nxn = ln.len();
-            for (di, xi) in d.iter_mut().zip(&sol.z[k + 1].as_slice()[..nxn]) {
-                *di -= xi;
-            }
+            o.grad.gemv_tr(1.0, &mk.dynamics, &sol.lambda[k + 1], 1.0);
+            let nxn = sol.lambda[k + 1].len();
+            o.dynamics.copy_from(&vk.dynamics);
+            o.dynamics.gemv(1.0, &mk.dynamics, &sol.z[k], 1.0);
+            o.dynamics -= &sol.z[k + 1].rows(0, nxn);
         }
     }
     out.norm_inf()
