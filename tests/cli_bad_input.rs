@@ -50,9 +50,9 @@ fn bad_command_lines_fail_with_a_message_naming_the_value() {
             vec!["hessian", "limited-memory", "exact"],
         ),
         (
-            "riccati with a wall-time budget",
-            args("plan --task T1 --solver riccati --max-wall-time 1"),
-            vec!["max_wall_time", "1 s", "Ipopt backend"],
+            "riccati with a wall-time budget of 0",
+            args("plan --task T1 --solver riccati --max-wall-time 0"),
+            vec!["--max-wall-time", "0"],
         ),
         (
             "riccati robust without fallback",

@@ -1,8 +1,8 @@
 //! The Riccati backend behind the planner ([`SolverBackend::Riccati`]): the
 //! same optima as Ipopt's through `Planner::plan`, the fallback to Ipopt and
-//! its record, unconverged solves without fallback, robust models, the
-//! settings it refuses, warm re-solves, concurrent solves, and `plan
-//! --solver riccati` on the command line.
+//! its record, unconverged solves without fallback, wall-time budgets,
+//! robust models, the settings it refuses, warm re-solves, concurrent
+//! solves, and `plan --solver riccati` on the command line.
 
 use beam_handling::Error;
 use beam_handling::model::BeamParams;
@@ -10,6 +10,7 @@ use beam_handling::ocp::{
     Fallback, OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod,
     RobustSettings, ScenarioTerminal, SolverBackend, Task,
 };
+use beam_handling::solver::SolverError;
 use beam_handling::solver::ipopt::{HessianApproximation, SolveStatus};
 use beam_handling::solver::riccati::{IpmOptions, IpmStatus};
 
@@ -202,6 +203,118 @@ fn without_fallback_an_unconverged_riccati_solve_is_reported_with_its_data() {
     }
 }
 
+/// The smallest budgets: spent before the first iteration.
+const TINY: f64 = 1e-9;
+
+#[test]
+fn a_spent_wall_time_budget_ends_the_riccati_plan_with_its_status_and_data() {
+    assert_eq!(
+        IpmStatus::MaxWallTime.ipopt_equivalent(),
+        SolveStatus::MaximumWallTimeExceeded
+    );
+    let task = PaperTask::T1.task(0.44);
+    // With the fallback on or off: the plan's budget is spent, so no Ipopt
+    // solve follows and the Riccati iterate is returned as it ended.
+    for fallback in [false, true] {
+        let p = planner(
+            riccati()
+                .with_max_wall_time(Some(TINY))
+                .with_fallback(fallback),
+        );
+        let o = p.solve(&task, PlanModel::Beam).unwrap();
+        assert_eq!(o.stats.backend, SolverBackend::Riccati, "{fallback}");
+        assert_eq!(o.stats.fallback, None, "{fallback}");
+        assert_eq!(o.stats.status, SolveStatus::MaximumWallTimeExceeded);
+        assert_eq!(o.stats.iterations, 0);
+        assert_eq!(o.states.shape(), (45, 16));
+        assert_eq!(o.controls.shape(), (44, 7));
+        assert!(o.states.iter().all(|v| v.is_finite()));
+        assert!(o.controls.iter().all(|v| v.is_finite()));
+        assert!(o.stats.objective.is_finite() && o.stats.constraint_violation > 0.0);
+        match p.plan(&task, PlanModel::Beam) {
+            Err(Error::Ocp(OcpError::NotConverged {
+                backend, status, ..
+            })) => {
+                assert_eq!(backend, SolverBackend::Riccati);
+                assert_eq!(status, SolveStatus::MaximumWallTimeExceeded);
+            }
+            other => panic!("expected NotConverged, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_spent_riccati_budget_falls_back_to_ipopt_with_what_is_left_of_the_plans() {
+    let task = PaperTask::T1.task(0.44);
+    let own_tiny = IpmOptions {
+        max_wall_time: Some(TINY),
+        ..riccati().riccati.options
+    };
+    let ipopt = planner(OcpSettings::default())
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+    // The Riccati options' own budget is spent, the plan's (none, then a
+    // generous one) is not: Ipopt takes over from the same start.
+    for plan_budget in [None, Some(600.0)] {
+        let fallen = planner(
+            riccati()
+                .with_riccati_options(own_tiny.clone())
+                .with_max_wall_time(plan_budget),
+        )
+        .plan(&task, PlanModel::Beam)
+        .unwrap();
+        assert_eq!(fallen.stats.backend, SolverBackend::Ipopt);
+        let Some(Fallback::NotConverged {
+            status, iterations, ..
+        }) = fallen.stats.fallback
+        else {
+            panic!("no fallback record: {:?}", fallen.stats.fallback);
+        };
+        assert_eq!(status, IpmStatus::MaxWallTime);
+        assert_eq!(iterations, 0);
+        assert_eq!(fallen.stats.objective, ipopt.stats.objective);
+        assert_eq!(fallen.stats.iterations, ipopt.stats.iterations);
+    }
+}
+
+#[test]
+fn a_generous_wall_time_budget_changes_no_riccati_plan() {
+    let task = PaperTask::T1.task(0.44);
+    let free = planner(riccati()).plan(&task, PlanModel::Beam).unwrap();
+    let own = IpmOptions {
+        max_wall_time: Some(600.0),
+        ..riccati().riccati.options
+    };
+    for settings in [
+        riccati().with_max_wall_time(Some(600.0)),
+        riccati().with_riccati_options(own),
+    ] {
+        let o = planner(settings).plan(&task, PlanModel::Beam).unwrap();
+        assert_eq!(o.stats.backend, SolverBackend::Riccati);
+        assert_eq!(o.stats.fallback, None);
+        assert_eq!(o.stats.status, free.stats.status);
+        assert_eq!(o.stats.iterations, free.stats.iterations);
+        assert_eq!(o.stats.objective.to_bits(), free.stats.objective.to_bits());
+        assert_eq!(o.states, free.states);
+        assert_eq!(o.controls, free.controls);
+    }
+}
+
+#[test]
+fn a_malformed_plan_budget_is_ipopts_typed_error_with_riccati_too() {
+    let task = PaperTask::T1.task(0.44);
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let p = planner(riccati().with_fallback(false).with_max_wall_time(Some(bad)));
+        match p.solve(&task, PlanModel::Beam) {
+            Err(Error::Solver(SolverError::InvalidOption { name, reason })) => {
+                assert_eq!(name, "max_wall_time");
+                assert!(reason.contains("finite and > 0"), "{reason}");
+            }
+            other => panic!("{bad}: expected InvalidOption, got {other:?}"),
+        }
+    }
+}
+
 fn robust() -> RobustSettings {
     RobustSettings::band(0.1).with_method(RobustMethod::Scenarios {
         copies: 3,
@@ -256,10 +369,18 @@ fn settings_the_riccati_backend_cannot_take_are_typed_errors() {
         riccati().with_hessian(HessianApproximation::LimitedMemory),
         &["hessian", "exact"],
     );
-    refused(
-        riccati().with_max_wall_time(Some(0.5)),
-        &["max_wall_time", "0.5 s", "Ipopt backend"],
-    );
+    // A wall-time budget is the Riccati solve's too (see the wall-time
+    // tests below); a malformed one of its own options is refused by name.
+    Planner::panda(riccati().with_max_wall_time(Some(0.5))).unwrap();
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        refused(
+            riccati().with_riccati_options(IpmOptions {
+                max_wall_time: Some(bad),
+                ..IpmOptions::default()
+            }),
+            &["max_wall_time", &bad.to_string(), "finite and > 0"],
+        );
+    }
     for (name, options) in [
         (
             "tol",
@@ -395,6 +516,17 @@ fn cli_plan_with_the_riccati_solver_reports_its_backend() {
         i["objective"].as_f64().unwrap(),
     );
     assert!((f - g).abs() <= 1e-8 * g.abs(), "{f} vs {g}");
+    // A wall-time budget is taken with the Riccati solver.
+    let b = json(
+        &[
+            &plan[..],
+            &["--solver", "riccati", "--max-wall-time", "600"],
+        ]
+        .concat(),
+    );
+    assert_eq!(b["backend"], "riccati");
+    assert_eq!(b["status"], "Solve_Succeeded");
+    assert_eq!(b["objective"], r["objective"]);
 
     let o = Command::new(bin)
         .args(["plan", "--task", "T1", "--solver", "riccati"])

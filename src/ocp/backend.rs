@@ -28,16 +28,37 @@ pub(super) struct RiccatiRun {
 
 /// Solve `nlp` (built by `planner` for `task`, a model
 /// [`crate::solver::riccati::check_supported`] accepts) from its starting
-/// point with the Riccati backend's options. `Ok` for every finished solve,
-/// converged or not.
+/// point with the Riccati backend's options, within the plan's wall-time
+/// budget `ipopt.max_wall_time` (s, from this call, setting up included) as
+/// well as the options' own. `Ok` for every finished solve, converged or not.
+///
+/// # Errors
+/// A plan budget that is not finite and > 0 is the
+/// [`crate::solver::SolverError::InvalidOption`] Ipopt would report.
 pub(super) fn solve_riccati<D: Dynamics + Clone>(
     planner: &Planner,
     task: &Task,
     nlp: &mut OcpNlp<D>,
 ) -> crate::Result<RiccatiRun> {
     let t = Instant::now();
+    let plan_budget = match planner.settings().ipopt.max_wall_time {
+        Some(b) if !(b.is_finite() && b > 0.0) => {
+            return Err(crate::solver::SolverError::InvalidOption {
+                name: "max_wall_time".into(),
+                reason: format!("must be finite and > 0, got {b}"),
+            }
+            .into());
+        }
+        b => b,
+    };
     let mut stages = OcpStages::new(planner, task, nlp)?;
-    let options = planner.settings().riccati.options.clone();
+    let mut options = planner.settings().riccati.options.clone();
+    if let Some(b) = plan_budget {
+        // Spent in setting up: the smallest positive budget stops at
+        // iteration 0.
+        let left = (b - t.elapsed().as_secs_f64()).max(f64::MIN_POSITIVE);
+        options.max_wall_time = Some(options.max_wall_time.map_or(left, |own| own.min(left)));
+    }
     let mut solver = IpmSolver::new(&stages, options).map_err(invalid)?;
     let mut timed = Timed {
         problem: &mut stages,

@@ -817,8 +817,13 @@ impl Planner {
         let grid = self.grid(task)?;
         let build = start.elapsed().as_secs_f64();
         let t_solve = Instant::now();
+        let budget = self.settings.ipopt.max_wall_time;
         let (solution, backend, fallback) = match self.settings.solver {
-            SolverBackend::Ipopt => (self.solve_ipopt(nlp, warm)?, SolverBackend::Ipopt, None),
+            SolverBackend::Ipopt => (
+                self.solve_ipopt(nlp, warm, budget)?,
+                SolverBackend::Ipopt,
+                None,
+            ),
             SolverBackend::Riccati => self.solve_riccati(task, nlp, warm)?,
         };
         let solve = t_solve.elapsed().as_secs_f64();
@@ -869,13 +874,16 @@ impl Planner {
     }
 
     /// Ipopt on `nlp` (warm-started from `warm` with
-    /// [`OcpSettings::resolve_warm_start`]).
+    /// [`OcpSettings::resolve_warm_start`]) within the wall-time budget
+    /// `max_wall_time` (s; `None`: none).
     fn solve_ipopt<D: Dynamics>(
         &self,
         nlp: &mut OcpNlp<D>,
         warm: Option<&WarmStart>,
+        max_wall_time: Option<f64>,
     ) -> crate::Result<Solution> {
         let mut options = self.settings.ipopt.clone();
+        options.max_wall_time = max_wall_time;
         if warm.is_some() {
             options.warm_start = self.settings.resolve_warm_start;
         }
@@ -884,7 +892,10 @@ impl Planner {
 
     /// The Riccati backend on `nlp` (from `warm.x` if given), or Ipopt as
     /// [`super::RiccatiSettings::fallback`] says: the solution, the backend
-    /// that made it and the fallback's reason.
+    /// that made it and the fallback's reason. The plan's wall-time budget
+    /// (`ipopt.max_wall_time`, s) bounds both solves together: a fallback
+    /// gets what the Riccati attempt left of it, and none runs once it is
+    /// spent (the Riccati iterate is returned as it ended).
     fn solve_riccati<D: Dynamics + Clone>(
         &self,
         task: &Task,
@@ -905,14 +916,19 @@ impl Planner {
                 }
                 .into());
             }
-            let solution = self.solve_ipopt(nlp, warm)?;
+            let solution = self.solve_ipopt(nlp, warm, self.settings.ipopt.max_wall_time)?;
             return Ok((solution, SolverBackend::Ipopt, Some(Fallback::Unsupported)));
         }
         if let Some(w) = warm {
             nlp.set_start(&w.x);
         }
         let run = super::backend::solve_riccati(self, task, nlp)?;
-        if run.status.is_success() || !fallback {
+        let left = self
+            .settings
+            .ipopt
+            .max_wall_time
+            .map(|b| b - run.solution.wall_seconds);
+        if run.status.is_success() || !fallback || left.is_some_and(|l| l <= 0.0) {
             return Ok((run.solution, SolverBackend::Riccati, None));
         }
         let record = Fallback::NotConverged {
@@ -920,7 +936,7 @@ impl Planner {
             iterations: run.solution.iterations,
             seconds: run.solution.wall_seconds,
         };
-        let solution = self.solve_ipopt(nlp, warm)?;
+        let solution = self.solve_ipopt(nlp, warm, left)?;
         Ok((solution, SolverBackend::Ipopt, Some(record)))
     }
 }

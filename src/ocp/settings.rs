@@ -491,8 +491,13 @@ impl std::fmt::Display for SolverBackend {
 /// for the options both have (`tol` 1e-8, `acceptable_tol` 1e-6,
 /// `acceptable_iter` 15, `max_iter` as [`default_ipopt_options`]).
 /// [`OcpSettings::validate`] refuses, with the Riccati backend, what it
-/// cannot honour: a Hessian other than the exact one and a wall-time budget
-/// (`ipopt.max_wall_time`; the interior point has no clock).
+/// cannot honour: a Hessian other than the exact one.
+///
+/// The one exception is the plan's wall-time budget `ipopt.max_wall_time`
+/// (s): it bounds the Riccati solve too (with `options.max_wall_time`, the
+/// smaller of the two), and a fallback Ipopt solve gets only what the
+/// Riccati attempt left of it; a Riccati solve that spent it is returned as
+/// it ended ([`crate::solver::riccati::IpmStatus::MaxWallTime`], no fallback).
 #[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub struct RiccatiSettings {
@@ -524,7 +529,8 @@ impl Default for RiccatiSettings {
 
 impl RiccatiSettings {
     /// Check the options: tolerances, barrier and pushes finite and > 0,
-    /// τ_min in (0, 1), bound_frac ≤ 0.5, acceptable_iter ≥ 1.
+    /// τ_min in (0, 1), bound_frac ≤ 0.5, acceptable_iter ≥ 1, a wall-time
+    /// budget finite and > 0 (s).
     pub fn validate(&self) -> Result<(), OcpError> {
         let o = &self.options;
         let rule = |name: &'static str, value: f64, rule: &'static str, fix: &'static str| {
@@ -574,6 +580,16 @@ impl RiccatiSettings {
         }
         if o.acceptable_iter == 0 {
             return Err(rule("acceptable_iter", 0.0, "must be ≥ 1", "e.g. 15"));
+        }
+        if let Some(t) = o.max_wall_time
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(rule(
+                "max_wall_time",
+                t,
+                "must be finite and > 0 (s)",
+                "e.g. 10, or None for no budget",
+            ));
         }
         Ok(())
     }
@@ -723,28 +739,17 @@ impl OcpSettings {
             r.validate()?;
         }
         self.riccati.validate()?;
-        if self.solver == SolverBackend::Riccati {
-            if self.ipopt.hessian != HessianApproximation::Exact {
-                return Err(OcpError::BackendSetting {
-                    backend: self.solver,
-                    setting: "hessian",
-                    value: self.ipopt.hessian.ipopt_name().into(),
-                    rule: "is not supported: the Riccati backend uses the exact Hessian",
-                    fix: "use the exact Hessian (--hessian exact), or the Ipopt backend",
-                }
-                .into());
+        if self.solver == SolverBackend::Riccati
+            && self.ipopt.hessian != HessianApproximation::Exact
+        {
+            return Err(OcpError::BackendSetting {
+                backend: self.solver,
+                setting: "hessian",
+                value: self.ipopt.hessian.ipopt_name().into(),
+                rule: "is not supported: the Riccati backend uses the exact Hessian",
+                fix: "use the exact Hessian (--hessian exact), or the Ipopt backend",
             }
-            if let Some(t) = self.ipopt.max_wall_time {
-                return Err(OcpError::BackendSetting {
-                    backend: self.solver,
-                    setting: "max_wall_time",
-                    value: format!("{t} s"),
-                    rule: "is not supported: the Riccati backend has no wall-time budget",
-                    fix: "leave it unset (bound the solve with riccati.options.max_iter), \
-                          or use the Ipopt backend",
-                }
-                .into());
-            }
+            .into());
         }
         Ok(())
     }

@@ -95,7 +95,8 @@ pub struct PlanArgs {
     #[arg(long, value_enum, default_value_t = MuArg::Adaptive)]
     mu_strategy: MuArg,
     /// Wall-time budget of the plan, s (finite, > 0): past it the solve stops
-    /// with Maximum_WallTime_Exceeded (checked once per Ipopt iteration).
+    /// with Maximum_WallTime_Exceeded (checked once per iteration; with
+    /// `--solver riccati` the Riccati solve and any Ipopt fallback share it).
     #[arg(long, value_name = "SECONDS")]
     max_wall_time: Option<f64>,
     /// Any other Ipopt option NAME=VALUE (repeatable; an integer is passed as

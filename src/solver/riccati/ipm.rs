@@ -42,7 +42,8 @@
 //! acceptable point); [`IpmStatus::Infeasible`] when the penalty ν needed for
 //! descent exceeds `max_penalty` while the constraints are violated, or the
 //! line search fails while they are; [`IpmStatus::Diverging`] when |z|
-//! exceeds `diverging_iterates_tol`.
+//! exceeds `diverging_iterates_tol`; [`IpmStatus::MaxWallTime`] once the
+//! solve has run `max_wall_time` (one clock read per iteration).
 //!
 //! [`IpmSolution::timings`] splits the solve's wall time into callbacks,
 //! Newton systems and line search.
@@ -93,6 +94,12 @@ pub struct IpmOptions {
     pub max_penalty: f64,
     /// Barrier update (`mu_strategy`; default [`IpmMuStrategy::Adaptive`]).
     pub mu_strategy: IpmMuStrategy,
+    /// Wall-time budget of one solve (`max_wall_time`), s, from
+    /// [`IpmSolver::solve`]'s start; checked once per iteration after the
+    /// convergence tests, so a solve that has spent it ends
+    /// [`IpmStatus::MaxWallTime`] at its current iterate (default `None`: no
+    /// budget).
+    pub max_wall_time: Option<f64>,
 }
 
 /// How the barrier parameter μ is updated (Ipopt's `mu_strategy`).
@@ -130,6 +137,7 @@ impl Default for IpmOptions {
             diverging_iterates_tol: 1e20,
             max_penalty: 1e12,
             mu_strategy: IpmMuStrategy::Adaptive,
+            max_wall_time: None,
         }
     }
 }
@@ -145,6 +153,8 @@ pub enum IpmStatus {
     Acceptable,
     /// `max_iter` reached (`Maximum_Iterations_Exceeded`).
     MaxIterations,
+    /// `max_wall_time` spent (`Maximum_WallTime_Exceeded`).
+    MaxWallTime,
     /// The constraints cannot be met (`Infeasible_Problem_Detected`).
     Infeasible,
     /// The iterates grew beyond `diverging_iterates_tol`, e.g. an unbounded
@@ -496,7 +506,7 @@ impl IpmSolver {
             ));
         }
         let start = Instant::now();
-        let (status, iterations, mu) = self.run(problem);
+        let (status, iterations, mu) = self.run(problem, start);
         let total = start.elapsed().as_secs_f64();
         Ok(self.solution(status, iterations, mu, total))
     }
@@ -813,7 +823,11 @@ impl IpmSolver {
         }
     }
 
-    fn run(&mut self, problem: &mut impl StagewiseProblem) -> (IpmStatus, usize, f64) {
+    fn run(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+        start: Instant,
+    ) -> (IpmStatus, usize, f64) {
         let o = self.options.clone();
         let mut mu = o.mu_init;
         self.regularised = 0;
@@ -887,6 +901,13 @@ impl IpmSolver {
             };
             if iter == o.max_iter {
                 return (IpmStatus::MaxIterations, iter, mu);
+            }
+            // As Ipopt: after the convergence tests, so that a converged
+            // iterate is reported as such however long it took.
+            if o.max_wall_time
+                .is_some_and(|budget| start.elapsed().as_secs_f64() >= budget)
+            {
+                return (IpmStatus::MaxWallTime, iter, mu);
             }
             // Barrier update.
             if adaptive {

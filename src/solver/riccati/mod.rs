@@ -112,6 +112,7 @@ impl IpmStatus {
             IpmStatus::Solved => S::SolveSucceeded,
             IpmStatus::Acceptable => S::SolvedToAcceptableLevel,
             IpmStatus::MaxIterations => S::MaximumIterationsExceeded,
+            IpmStatus::MaxWallTime => S::MaximumWallTimeExceeded,
             IpmStatus::Infeasible => S::InfeasibleProblemDetected,
             IpmStatus::Diverging => S::DivergingIterates,
             IpmStatus::LineSearchFailed => S::SearchDirectionBecomesTooSmall,
