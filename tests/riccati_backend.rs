@@ -2,7 +2,8 @@
 //! same optima as Ipopt's through `Planner::plan`, the fallback to Ipopt and
 //! its record, unconverged solves without fallback, wall-time budgets,
 //! robust models, the settings it refuses, warm re-solves, concurrent
-//! solves, and `plan --solver riccati` on the command line.
+//! solves, travel-time sweeps, and `plan`/`sweep --solver riccati` on the
+//! command line.
 
 use beam_handling::Error;
 use beam_handling::model::BeamParams;
@@ -313,6 +314,87 @@ fn a_malformed_plan_budget_is_ipopts_typed_error_with_riccati_too() {
             other => panic!("{bad}: expected InvalidOption, got {other:?}"),
         }
     }
+}
+
+#[test]
+fn a_sweep_on_the_riccati_backend_finds_ipopts_optima() {
+    use beam_handling::evaluation::{Mismatch, ShapingSpace, SweepOptions, sweep};
+    use beam_handling::shaping::ShaperKind;
+    let task = PaperTask::T1.task(0.44);
+    let mut options = SweepOptions::new(vec![0.44, 0.5, 0.56], ShapingSpace::Joint);
+    options.mismatches = vec![Mismatch::Nominal];
+    options.shapers = vec![ShaperKind::Zv];
+    let r = sweep(&planner(riccati()), &task, &options).unwrap();
+    let i = sweep(&planner(exact_bounds_ipopt()), &task, &options).unwrap();
+    assert_eq!(r.points.len(), 3);
+    for (pr, pi) in r.points.iter().zip(&i.points) {
+        assert_eq!(pr.intervals, pi.intervals);
+        for (name, a, b) in [("OCP", &pr.ocp, &pi.ocp), ("aOCP", &pr.aocp, &pi.aocp)] {
+            let t = pr.travel_time;
+            assert!(a.is_feasible() && b.is_feasible(), "{name} {t} s");
+            assert_eq!(a.backend, Some(SolverBackend::Riccati), "{name} {t} s");
+            assert_eq!(b.backend, Some(SolverBackend::Ipopt), "{name} {t} s");
+            let (f, g) = (a.objective, b.objective);
+            assert!(
+                (f - g).abs() <= 1e-8 * g.abs(),
+                "{name} {t} s: objective {f} vs Ipopt {g}"
+            );
+        }
+        // Shaped motions come from the aOCP: no solve of their own.
+        assert!(pr.shaped[0].objective.is_nan() && pr.shaped[0].backend.is_none());
+    }
+}
+
+#[cfg(feature = "cli")]
+#[test]
+fn cli_sweep_with_the_riccati_solver_plans_with_it_and_finds_ipopts_shortest_times() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_beam-handling");
+    let run = |solver: &str| -> String {
+        let o = Command::new(bin)
+            .args([
+                "sweep",
+                "--task",
+                "T1",
+                "--from",
+                "0.42",
+                "--to",
+                "0.46",
+                "--step",
+                "0.02",
+                "--mismatch",
+                "nominal",
+                "--no-speedup",
+                "--solver",
+                solver,
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let (r, i) = (run("riccati"), run("ipopt"));
+    // 0.44 and 0.46 s (at least) are feasible for both models: every
+    // feasible plan is Riccati's, as many as Ipopt's.
+    let count = |out: &str, backend: &str| -> usize {
+        let line = out.lines().find(|l| l.starts_with("solver ")).unwrap();
+        let tail = line.split(&format!("by {backend} ")).nth(1).unwrap();
+        tail.split(',').next().unwrap().trim().parse().unwrap()
+    };
+    assert!(r.contains("solver riccati:"), "{r}");
+    assert!(count(&r, "riccati") >= 4, "{r}");
+    assert_eq!(count(&r, "ipopt"), 0, "{r}");
+    assert_eq!(count(&i, "riccati"), 0, "{i}");
+    assert_eq!(count(&i, "ipopt"), count(&r, "riccati"), "{r}\n{i}");
+    // The same shortest feasible travel times by bisection.
+    let shortest = |out: &str| -> Vec<String> {
+        out.lines()
+            .filter(|l| l.contains(": t_f = "))
+            .map(|l| l.split(" solves").next().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(shortest(&r).len(), 2, "{r}");
+    assert_eq!(shortest(&r), shortest(&i), "{r}\n{i}");
 }
 
 fn robust() -> RobustSettings {

@@ -4,7 +4,7 @@
 use super::outcome::{Executable, Feasibility, execute_all, plants, try_plan};
 use super::{EvaluationError, Mismatch, Progress, ShapingSpace, design_frequency, shape_plan};
 use crate::execution::{Motion, SimulationOptions};
-use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
+use crate::ocp::{PlanModel, Planner, SolverBackend, Task, TimeGrid};
 use crate::shaping::{CartesianOptions, ShaperKind};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -99,6 +99,12 @@ pub struct SweepOutcome {
     /// Wall-clock time of the attempt (build, lock wait, solve, 1 kHz
     /// execution on the planning model), s; also for infeasible attempts.
     pub plan_seconds: f64,
+    /// The optimum's objective (NaN: no feasible plan, or a shaped motion).
+    pub objective: f64,
+    /// The backend that made the plan ([`crate::ocp::SolveStats::backend`]:
+    /// Ipopt after a Riccati fallback; `None`: no feasible plan, or a shaped
+    /// motion).
+    pub backend: Option<SolverBackend>,
 }
 
 impl SweepOutcome {
@@ -115,6 +121,8 @@ impl SweepOutcome {
             solve_seconds: 0.0,
             lock_wait_seconds: 0.0,
             plan_seconds: 0.0,
+            objective: f64::NAN,
+            backend: None,
         }
     }
 }
@@ -172,6 +180,8 @@ fn outcome_of(
                 solve_seconds: (stats.timings.solve - lock).max(0.0),
                 lock_wait_seconds: lock,
                 plan_seconds,
+                objective: stats.objective,
+                backend: Some(stats.backend),
             }
         }
         Feasibility::Infeasible(reason) => {
@@ -230,6 +240,8 @@ fn point(
                     solve_seconds: 0.0,
                     lock_wait_seconds: 0.0,
                     plan_seconds: 0.0,
+                    objective: f64::NAN,
+                    backend: None,
                 });
             }
             None => {

@@ -14,7 +14,7 @@ use beam_handling::evaluation::{
     ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_time, model_name, plot_tradeoff,
     sweep, travel_time_grid,
 };
-use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, SolverBackend};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -103,6 +103,15 @@ pub fn run(a: &SweepArgs) -> CliResult {
     let parallel = parallel?;
     print!("{}", parallel.table());
     println!("\n(! infeasible but simulated; — no motion)");
+    // Which backend made the feasible plans (Ipopt after a Riccati fallback).
+    let plans = parallel.points.iter().flat_map(|p| [&p.ocp, &p.aocp]);
+    let by = |b: SolverBackend| plans.clone().filter(|o| o.backend == Some(b)).count();
+    println!(
+        "solver {}: feasible plans by riccati {}, by ipopt {}",
+        planner.settings().solver,
+        by(SolverBackend::Riccati),
+        by(SolverBackend::Ipopt)
+    );
 
     println!("\nshortest feasible t_f (bisection on N, h = {h} s):");
     for model in [PlanModel::Beam, PlanModel::RigidArm] {
