@@ -3,7 +3,8 @@
 //! `callback_costs WHAT REPS` with WHAT one of `rk4` (one RK4 step with
 //! sensitivities of the setup model, h = 0.01 s, M = 2), `jac` (the T1 NLP's
 //! Jacobian), `hess` (one forward pass, then REPS Hessians at the same x) or
-//! `plan` (the whole T1 plan, Ipopt included; `all`: Jacobian then Hessian,
+//! `plan` (the whole T1 plan, Ipopt included), `execute` (the plan then its
+//! 1 kHz execution and limit check, as `benches/solve.rs`; `all`: Jacobian then Hessian,
 //! REPS times). Run it with REPS and with 0:
 //! the difference over REPS is the cost of one call.
 //!
@@ -49,6 +50,16 @@ fn main() {
             t0.elapsed().as_secs_f64() * 1e6 / reps as f64,
             a[(15, 3)]
         );
+        return;
+    }
+    if what == "execute" {
+        let sim = beam_handling::execution::SimulationOptions::default();
+        for _ in 0..reps {
+            let p =
+                beam_handling::execution::plan_and_execute(&planner, &task, PlanModel::Beam, &sim)
+                    .unwrap();
+            println!("execute it {}", p.0.stats.iterations);
+        }
         return;
     }
     if what == "plan" {
