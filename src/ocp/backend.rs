@@ -37,22 +37,11 @@ pub(super) fn solve_riccati<D: Dynamics + Clone>(
     nlp: &mut OcpNlp<D>,
 ) -> crate::Result<RiccatiRun> {
     let t = Instant::now();
-    let plan_budget = match planner.settings().ipopt.max_wall_time {
-        Some(b) if !(b.is_finite() && b > 0.0) => {
-            return Err(crate::solver::SolverError::InvalidOption {
-                name: "max_wall_time".into(),
-                reason: format!("must be finite and > 0, got {b}"),
-            }
-            .into());
-        }
-        b => b,
-    };
+    let plan_budget = planner.settings().ipopt.checked_max_wall_time()?;
     let mut stages = OcpStages::new(planner, task, nlp)?;
     let mut options = planner.settings().riccati.options.clone();
     if let Some(b) = plan_budget {
-        // Spent in setting up: the smallest positive budget stops at
-        // iteration 0.
-        let left = (b - t.elapsed().as_secs_f64()).max(f64::MIN_POSITIVE);
+        let left = super::planner::budget_left(b, t.elapsed().as_secs_f64());
         options.max_wall_time = Some(options.max_wall_time.map_or(left, |own| own.min(left)));
     }
     let mut solver = IpmSolver::new(&stages, options).map_err(invalid)?;

@@ -743,9 +743,7 @@ impl Planner {
         let rigid = self.start_from_rigid(task, nlp)?;
         let mut beam = self.clone();
         if let Some(budget) = &mut beam.settings.ipopt.max_wall_time {
-            // Spent: the smallest positive budget stops at iteration 0.
-            let left = *budget - start.elapsed().as_secs_f64();
-            *budget = left.max(f64::MIN_POSITIVE);
+            *budget = budget_left(*budget, start.elapsed().as_secs_f64());
         }
         let mut optimum = beam.solve_nlp(task, PlanModel::Beam, nlp, start, None)?;
         let (r, s) = (&rigid.stats, &mut optimum.stats);
@@ -923,12 +921,9 @@ impl Planner {
             nlp.set_start(&w.x);
         }
         let run = super::backend::solve_riccati(self, task, nlp)?;
-        let left = self
-            .settings
-            .ipopt
-            .max_wall_time
-            .map(|b| b - run.solution.wall_seconds);
-        if run.status.is_success() || !fallback || left.is_some_and(|l| l <= 0.0) {
+        let budget = self.settings.ipopt.max_wall_time;
+        let spent = run.solution.wall_seconds;
+        if run.status.is_success() || !fallback || budget.is_some_and(|b| b <= spent) {
             return Ok((run.solution, SolverBackend::Riccati, None));
         }
         let record = Fallback::NotConverged {
@@ -936,7 +931,14 @@ impl Planner {
             iterations: run.solution.iterations,
             seconds: run.solution.wall_seconds,
         };
+        let left = budget.map(|b| budget_left(b, spent));
         let solution = self.solve_ipopt(nlp, warm, left)?;
         Ok((solution, SolverBackend::Ipopt, Some(record)))
     }
+}
+
+/// What is left of a wall-time budget of `budget` s after `spent` s; once it
+/// is spent, the smallest positive budget, which stops a solve at iteration 0.
+pub(super) fn budget_left(budget: f64, spent: f64) -> f64 {
+    (budget - spent).max(f64::MIN_POSITIVE)
 }

@@ -62,6 +62,18 @@ fn positive(name: &str, v: f64) -> Result<f64, SolverError> {
     }
 }
 
+impl IpoptOptions {
+    /// [`IpoptOptions::max_wall_time`] (s), checked as a solve checks it.
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidOption`] unless it is finite and > 0.
+    pub(crate) fn checked_max_wall_time(&self) -> Result<Option<f64>, SolverError> {
+        self.max_wall_time
+            .map(|s| positive("max_wall_time", s))
+            .transpose()
+    }
+}
+
 fn int(name: &str, v: u32) -> Result<ffi::Int, SolverError> {
     ffi::Int::try_from(v).map_err(|_| invalid(name, format!("{v} does not fit Ipopt's int")))
 }
@@ -156,14 +168,10 @@ impl OptionPlan {
             }
         };
 
-        let max_wall_time = match o.max_wall_time {
-            None => None,
-            Some(s) => {
-                let s = positive("max_wall_time", s)?;
-                // A budget beyond Duration's range is no budget.
-                Duration::try_from_secs_f64(s).ok()
-            }
-        };
+        // A budget beyond Duration's range is no budget.
+        let max_wall_time = o
+            .checked_max_wall_time()?
+            .and_then(|s| Duration::try_from_secs_f64(s).ok());
 
         Ok(OptionPlan {
             common,
