@@ -119,7 +119,8 @@ impl Bilinear {
     /// The covector Bs(·, y).
     fn sym_cov(&self, y: &Twist) -> Cov {
         let mut w = y.v.cross(&self.m);
-        for (a, b, c) in &self.terms {
+        // A term with c = 0 (θ̈'s B has one product) adds nothing.
+        for (a, b, c) in self.terms.iter().filter(|t| t.2 != 0.0) {
             w += *c * (b.dot(&y.w) * a + a.dot(&y.w) * b);
         }
         Cov {
@@ -131,7 +132,7 @@ impl Bilinear {
     /// B(x, x).
     fn quadratic(&self, x: &Twist) -> f64 {
         let mut s = self.m.dot(&x.w.cross(&x.v));
-        for (a, b, c) in &self.terms {
+        for (a, b, c) in self.terms.iter().filter(|t| t.2 != 0.0) {
             s += c * a.dot(&x.w) * b.dot(&x.w);
         }
         s
@@ -180,6 +181,23 @@ pub struct PendulumHessian {
     eta: Vec<Cov>,
     rho_minus_beta: Vec<Cov>,
     phi: Vec<Cov>,
+}
+
+/// Twists of one joint k shared by its θ-mixed entries and its blocks.
+#[derive(Clone, Copy)]
+struct JointTerms {
+    /// ξ_k.
+    xi: Twist,
+    /// Y_k = [ξ_k, V_{<k}].
+    y: Twist,
+    /// V_{<k}.
+    vlt: Twist,
+    /// X_k = [ξ_k, A_{<k}].
+    x_k: Twist,
+    /// V_{≥k} = V − V_{<k}.
+    v_ge: Twist,
+    /// S_k = V_{<k} − V_{>k}.
+    s_m: Twist,
 }
 
 /// Which index of z = (q, θ, q̇, θ̇, u) each variable has.
@@ -447,7 +465,7 @@ impl PendulumHessian {
         let beta_t_v = f.b_t.sym_cov(&self.vlt[n]);
         out.fill(0.0);
         for k in 0..n {
-            let [q_k, dq_k, u_k] = self.theta_mixed(&f, &beta_t_v, k);
+            let [q_k, dq_k, u_k] = Self::theta_mixed(&f, &beta_t_v, &self.joint_terms(k));
             out[ix.q(k)] = q_k;
             out[ix.dq(k)] = dq_k;
             out[ix.u(k)] = u_k;
@@ -468,27 +486,61 @@ impl PendulumHessian {
         Ok(())
     }
 
-    /// ∂²/∂θ∂(q_k, q̇_k, u_k) of ℓ(A) + B(V, V); `prefix` has run and
-    /// `beta_t_v` = Bs_θ(·, V).
-    fn theta_mixed(&self, f: &Forms, beta_t_v: &Cov, k: usize) -> [f64; 3] {
+    /// The per-joint twists of joint k that every block needs; `prefix` has run.
+    #[inline(always)]
+    fn joint_terms(&self, k: usize) -> JointTerms {
         let (xi, y, vlt) = (self.xi[k], self.y[k], self.vlt[k]);
         let v = self.vlt[self.n];
+        JointTerms {
+            xi,
+            y,
+            vlt,
+            x_k: xi.bracket(&self.alt[k]),
+            v_ge: v.sub(&vlt),
+            s_m: vlt.sub(&v.sub(&self.vlt[k + 1])),
+        }
+    }
+
+    /// ∂²/∂θ∂(q_k, q̇_k, u_k) of ℓ(A) + B(V, V) from joint k's terms;
+    /// `beta_t_v` = Bs_θ(·, V).
+    #[inline(always)]
+    fn theta_mixed(f: &Forms, beta_t_v: &Cov, t: &JointTerms) -> [f64; 3] {
         // θ–q_k: −ℓ_θ(D_k A) − Bs_θ(Y_k, V), D_k A = X_k + [Y_k, V_{≥k}].
-        let dka = xi
-            .bracket(&self.alt[k])
-            .add_scaled(1.0, &y.bracket(&v.sub(&vlt)));
+        let dka = t.x_k.add_scaled(1.0, &t.y.bracket(&t.v_ge));
         // θ–q̇_k: ℓ_θ([S_k, ξ_k]) + Bs_θ(ξ_k, V); θ–u_k: ℓ_θ(ξ_k).
-        let s_m = vlt.sub(&v.sub(&self.vlt[k + 1]));
         [
-            -f.ell_t.dot(&dka) - beta_t_v.dot(&y),
-            f.ell_t.dot(&s_m.bracket(&xi)) + beta_t_v.dot(&xi),
-            f.ell_t.dot(&xi),
+            -f.ell_t.dot(&dka) - beta_t_v.dot(&t.y),
+            f.ell_t.dot(&t.s_m.bracket(&t.xi)) + beta_t_v.dot(&t.xi),
+            f.ell_t.dot(&t.xi),
         ]
     }
 
     /// θ–θ: ℓ_θθ(A) + B_θθ(V, V); `prefix` has run.
     fn theta_theta(&self, f: &Forms) -> f64 {
         f.ell_tt.dot(&self.alt[self.n]) + f.b_tt.quadratic(&self.vlt[self.n])
+    }
+
+    /// Zero the entries of the nz×nz column-major `o` outside
+    /// [`Self::pattern`] that `fill` does not write: the θ̇ row and column,
+    /// the q̇–u and u–u blocks and u_k–q_l for k > l.
+    fn zero_structure(n: usize, o: &mut [f64]) {
+        let ix = Idx { n };
+        let nz = 3 * n + 2;
+        let th_dot = ix.dq(n - 1) + 1;
+        o[th_dot * nz..(th_dot + 1) * nz].fill(0.0);
+        for col in o.chunks_exact_mut(nz) {
+            col[th_dot] = 0.0;
+        }
+        for k in 0..n {
+            // Column q_k: rows u_{k+1..n}.
+            o[k * nz + ix.u(k + 1)..(k + 1) * nz].fill(0.0);
+            // Column q̇_k: rows θ̇ and u.
+            o[ix.dq(k) * nz + th_dot..(ix.dq(k) + 1) * nz].fill(0.0);
+            // Column u_k: rows q_{0..k} and everything from q̇ on.
+            let cu = ix.u(k) * nz;
+            o[cu..cu + k].fill(0.0);
+            o[cu + ix.dq(0)..cu + nz].fill(0.0);
+        }
     }
 
     /// The blocks; `prefix` has run. Formulas are in the module docs' notation,
@@ -499,10 +551,12 @@ impl PendulumHessian {
         let v = self.vlt[n];
         let beta_v = f.b.sym_cov(&v);
         let beta_t_v = f.b_t.sym_cov(&v);
-        // `check_square` made `out` nz×nz (column-major).
+        // `check_square` made `out` nz×nz (column-major). Every entry is
+        // written once (with its mirror): the structural zeros below, the rest
+        // by `set`, so no pass over the whole matrix is needed.
         let nz = out.nrows();
         let o = out.as_mut_slice();
-        o.fill(0.0);
+        Self::zero_structure(n, o);
         let mut set = |r: usize, c: usize, val: f64| {
             o[c * nz + r] = scale * val;
             o[r * nz + c] = scale * val;
@@ -510,7 +564,15 @@ impl PendulumHessian {
 
         // Per-joint covectors.
         for k in 0..n {
-            let (xi, y, vlt) = (self.xi[k], self.y[k], self.vlt[k]);
+            let t = self.joint_terms(k);
+            let JointTerms {
+                xi,
+                y,
+                vlt,
+                x_k,
+                v_ge,
+                s_m,
+            } = t;
             self.sig[k] = f.ell.ad_t(&xi);
             self.beta_xi[k] = f.b.sym_cov(&xi);
             let rho = f.ell.ad_t(&y);
@@ -520,22 +582,19 @@ impl PendulumHessian {
             // ∂²/∂q_k∂q_l, l ≥ k: ℓ([ξ_l, X_k]) + ℓ([[ξ_l, Y_k], V_{≥k}])
             //   + ℓ([Y_k, [ξ_l, V_{[k,l)}]]) + Bs([ξ_l, Y_k], V) + Bs(Y_k, Y_l),
             // X_k = [ξ_k, A_{<k}], rewritten as κ_k·ξ_l + η_k·Y_l.
-            let x_k = xi.bracket(&self.alt[k]);
-            let v_ge = v.sub(&vlt);
             let mu = f.ell.ad_t(&v_ge).ad_t(&y);
             let lambda = f.ell.ad_t(&x_k);
             let nu = beta_v.ad_t(&y);
             let tau = rho.ad_t(&vlt);
             self.kappa[k] = mu.sub(&lambda).sub(&nu).add(&tau);
             // ∂²/∂q̇_m∂q_k, k > m: φ_m·ξ_k + (ρ_k − Bs(·, Y_k))·ξ_m.
-            let s_m = vlt.sub(&v.sub(&self.vlt[k + 1]));
             let z_m = vlt.add_scaled(1.0, &self.vlt[k + 1]);
             let pi = self.sig[k].ad_t(&z_m);
             let chi = f.ell.ad_t(&s_m).ad_t(&xi);
             let psi = beta_v.ad_t(&xi);
             self.phi[k] = chi.add(&psi).sub(&pi);
 
-            let [q_k, dq_k, u_k] = self.theta_mixed(f, &beta_t_v, k);
+            let [q_k, dq_k, u_k] = Self::theta_mixed(f, &beta_t_v, &t);
             set(ix.theta(), ix.q(k), q_k);
             set(ix.theta(), ix.dq(k), dq_k);
             set(ix.theta(), ix.u(k), u_k);
@@ -543,28 +602,28 @@ impl PendulumHessian {
         set(ix.theta(), ix.theta(), self.theta_theta(f));
 
         for k in 0..n {
-            for l in k..n {
+            // l = k: the bracket of q̇–q̇ and u_k–q_k vanish.
+            let val = self.kappa[k].dot(&self.xi[k]) + self.eta[k].dot(&self.y[k]);
+            set(ix.q(k), ix.q(k), val);
+            set(ix.dq(k), ix.dq(k), self.beta_xi[k].dot(&self.xi[k]));
+            set(ix.u(k), ix.q(k), 0.0);
+            for l in k + 1..n {
                 // q–q.
                 let val = self.kappa[k].dot(&self.xi[l]) + self.eta[k].dot(&self.y[l]);
                 set(ix.q(k), ix.q(l), val);
-                // q̇–q̇: ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l) (the bracket vanishes for l = k).
-                let c_kl = if l > k {
-                    self.sig[k].dot(&self.xi[l])
-                } else {
-                    0.0
-                };
+                // q̇–q̇: ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l).
+                let c_kl = self.sig[k].dot(&self.xi[l]);
                 set(ix.dq(k), ix.dq(l), c_kl + self.beta_xi[l].dot(&self.xi[k]));
                 // u_k–q_l: ℓ([ξ_k, ξ_l]) for k < l.
                 set(ix.u(k), ix.q(l), c_kl);
             }
-            for m in 0..n {
-                // q̇_m–q_k.
-                let val = if k <= m {
-                    -self.eta[k].dot(&self.xi[m])
-                } else {
-                    self.phi[m].dot(&self.xi[k]) + self.rho_minus_beta[k].dot(&self.xi[m])
-                };
+            // q̇_m–q_k.
+            for m in 0..k {
+                let val = self.phi[m].dot(&self.xi[k]) + self.rho_minus_beta[k].dot(&self.xi[m]);
                 set(ix.dq(m), ix.q(k), val);
+            }
+            for m in k..n {
+                set(ix.dq(m), ix.q(k), -self.eta[k].dot(&self.xi[m]));
             }
         }
     }
