@@ -299,7 +299,18 @@ fn hessian_matches_finite_differences_on_synthetic_chains() {
                     dq,
                     ddq: u,
                 };
+                hes.fill(f64::NAN); // every entry must be overwritten
                 ws.hessian(&pend, &point, 1.0, &mut hes).unwrap();
+                let pattern = PendulumHessian::pattern(n);
+                for i in 0..nz {
+                    for j in 0..nz {
+                        let v = hes[(i, j)];
+                        assert!(v.is_finite(), "n = {n}: entry ({i}, {j}) not written");
+                        if !pattern.contains(&(i, j)) {
+                            assert_eq!(v, 0.0, "n = {n}: ({i}, {j}) outside the pattern");
+                        }
+                    }
+                }
                 let mut ws_fd = PendulumHessian::new(n);
                 let fd = fd_hessian(
                     &mut |z| screw_theta_ddot(&chain, &pend, &mut ws_fd, z),

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
 use super::chain::Chain;
-use super::{FrameDerivatives, FrameKinematics, JointType};
+use super::{FrameDerivatives, FrameKinematics, JointType, with_avx2};
 
 #[inline(always)]
 fn col3(m: &Matrix3xX<f64>, j: usize) -> Vector3<f64> {
@@ -80,6 +80,21 @@ impl Chain {
         dq: &[f64],
         ddq: &[f64],
         out: &mut FrameKinematics,
+        der: Option<&mut FrameDerivatives>,
+    ) {
+        with_avx2(
+            #[inline(always)]
+            || self.forward_body(q, dq, ddq, out, der),
+        )
+    }
+
+    #[inline(always)]
+    fn forward_body(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+        out: &mut FrameKinematics,
         mut der: Option<&mut FrameDerivatives>,
     ) {
         let (omega, omega_dot) = self.pose_pass::<true>(q, dq, ddq, out);
@@ -140,6 +155,14 @@ impl Chain {
 
     /// Pose and J only; the rate quantities are set to zero.
     pub(crate) fn pose_jacobian_unchecked(&self, q: &[f64], out: &mut FrameKinematics) {
+        with_avx2(
+            #[inline(always)]
+            || self.pose_jacobian_body(q, out),
+        )
+    }
+
+    #[inline(always)]
+    fn pose_jacobian_body(&self, q: &[f64], out: &mut FrameKinematics) {
         self.pose_pass::<false>(q, &[], &[], out);
         let p = out.position;
         for j in 0..self.joints.len() {

@@ -51,6 +51,7 @@ impl Twist {
     };
 
     /// Lie bracket [self, o] = (ω₁ × v₂ − ω₂ × v₁, ω₁ × ω₂).
+    #[inline(always)]
     fn bracket(&self, o: &Twist) -> Twist {
         Twist {
             v: self.w.cross(&o.v) - o.w.cross(&self.v),
@@ -59,6 +60,7 @@ impl Twist {
     }
 
     /// self + s·o.
+    #[inline(always)]
     fn add_scaled(&self, s: f64, o: &Twist) -> Twist {
         Twist {
             v: self.v + s * o.v,
@@ -66,6 +68,7 @@ impl Twist {
         }
     }
 
+    #[inline(always)]
     fn sub(&self, o: &Twist) -> Twist {
         Twist {
             v: self.v - o.v,
@@ -80,11 +83,13 @@ impl Cov {
         w: Vector3::new(0.0, 0.0, 0.0),
     };
 
+    #[inline(always)]
     fn dot(&self, x: &Twist) -> f64 {
         self.v.dot(&x.v) + self.w.dot(&x.w)
     }
 
     /// The covector ad_xᵀ c: (ad_xᵀ c)·y = c·[x, y].
+    #[inline(always)]
     fn ad_t(&self, x: &Twist) -> Cov {
         Cov {
             v: self.v.cross(&x.w),
@@ -92,6 +97,7 @@ impl Cov {
         }
     }
 
+    #[inline(always)]
     fn add(&self, o: &Cov) -> Cov {
         Cov {
             v: self.v + o.v,
@@ -99,6 +105,7 @@ impl Cov {
         }
     }
 
+    #[inline(always)]
     fn sub(&self, o: &Cov) -> Cov {
         Cov {
             v: self.v - o.v,
@@ -117,6 +124,7 @@ struct Bilinear {
 
 impl Bilinear {
     /// The covector Bs(·, y).
+    #[inline(always)]
     fn sym_cov(&self, y: &Twist) -> Cov {
         let mut w = y.v.cross(&self.m);
         // A term with c = 0 (θ̈'s B has one product) adds nothing.
@@ -130,6 +138,7 @@ impl Bilinear {
     }
 
     /// B(x, x).
+    #[inline(always)]
     fn quadratic(&self, x: &Twist) -> f64 {
         let mut s = self.m.dot(&x.w.cross(&x.v));
         for (a, b, c) in self.terms.iter().filter(|t| t.2 != 0.0) {
@@ -235,6 +244,7 @@ impl Forms {
     /// ∂θ̈/∂θ = −ω_n² + ℓ_θ(A) + B_θ(V, V) has the structure of θ̈ with every
     /// form replaced by its θ-derivative (and no θ̇ term), so its Hessian is
     /// the same fill with (ℓ, ℓ_θ, ℓ_θθ, B, B_θ, B_θθ) shifted by one order.
+    #[inline(always)]
     fn of(pendulum: &Pendulum, rotation: &Matrix3<f64>, theta: f64, derivative: bool) -> Self {
         let f = Self::new(pendulum, rotation, theta);
         if !derivative {
@@ -260,6 +270,7 @@ impl Forms {
         }
     }
 
+    #[inline(always)]
     fn new(pendulum: &Pendulum, rotation: &Matrix3<f64>, theta: f64) -> Self {
         let il = 1.0 / pendulum.params.length;
         let c = match pendulum.acceleration {
@@ -358,11 +369,15 @@ impl PendulumHessian {
     }
 
     /// Fill twists and prefix sums: ξ_i, V_{<k}, A_{<k}, Y_k.
+    #[inline(always)]
     fn prefix(&mut self, p: &PendulumPoint) {
         let n = self.n;
-        for i in 0..n {
-            let c = p.jacobian.column(i);
-            self.xi[i] = Twist {
+        for (xi, c) in self
+            .xi
+            .iter_mut()
+            .zip(p.jacobian.as_slice().chunks_exact(6))
+        {
+            *xi = Twist {
                 v: Vector3::new(c[0], c[1], c[2]),
                 w: Vector3::new(c[3], c[4], c[5]),
             };
@@ -435,9 +450,14 @@ impl PendulumHessian {
     ) -> Result<(), ModelError> {
         self.check(p)?;
         self.check_square(out)?;
-        self.prefix(p);
-        let forms = Forms::of(pendulum, p.rotation, p.theta, derivative);
-        self.fill(&forms, scale, out);
+        crate::kinematics::with_avx2(
+            #[inline(always)]
+            || {
+                self.prefix(p);
+                let forms = Forms::of(pendulum, p.rotation, p.theta, derivative);
+                self.fill(&forms, scale, out);
+            },
+        );
         Ok(())
     }
 
@@ -516,6 +536,7 @@ impl PendulumHessian {
     }
 
     /// θ–θ: ℓ_θθ(A) + B_θθ(V, V); `prefix` has run.
+    #[inline(always)]
     fn theta_theta(&self, f: &Forms) -> f64 {
         f.ell_tt.dot(&self.alt[self.n]) + f.b_tt.quadratic(&self.vlt[self.n])
     }
@@ -523,6 +544,7 @@ impl PendulumHessian {
     /// Zero the entries of the nz×nz column-major `o` outside
     /// [`Self::pattern`] that `fill` does not write: the θ̇ row and column,
     /// the q̇–u and u–u blocks and u_k–q_l for k > l.
+    #[inline(always)]
     fn zero_structure(n: usize, o: &mut [f64]) {
         let ix = Idx { n };
         let nz = 3 * n + 2;
@@ -545,6 +567,7 @@ impl PendulumHessian {
 
     /// The blocks; `prefix` has run. Formulas are in the module docs' notation,
     /// S_m = V_{<m} − V_{>m} = ∂(Σ_{i<j} q̇_i q̇_j [ξ_i, ξ_j])/∂q̇_m bracketed with ξ_m.
+    #[inline(always)]
     fn fill(&mut self, f: &Forms, scale: f64, out: &mut DMatrix<f64>) {
         let n = self.n;
         let ix = Idx { n };

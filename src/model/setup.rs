@@ -109,6 +109,19 @@ pub(crate) fn theta_ddot_gradient_at(
     theta: f64,
     theta_dot: f64,
 ) -> (f64, f64, f64) {
+    crate::kinematics::with_avx2(
+        #[inline(always)]
+        || gradient_body(pendulum, ws, theta, theta_dot),
+    )
+}
+
+#[inline(always)]
+fn gradient_body(
+    pendulum: &Pendulum,
+    ws: &mut SetupWorkspace,
+    theta: f64,
+    theta_dot: f64,
+) -> (f64, f64, f64) {
     let SetupWorkspace {
         kinematics: kin,
         derivatives: der,
