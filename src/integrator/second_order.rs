@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::first_order::StageRecord;
-use super::propagate::lanes;
+use super::propagate::{Lane, axpy, lanes, scale};
 use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
@@ -32,6 +32,10 @@ struct TapeStructure {
     /// Per stage and entry of `y_entries`: its place in the forward pass's
     /// flattened sensitivity lanes, `None` for the constant u rows.
     y_sources: Vec<Vec<Option<usize>>>,
+    /// Per row r of W: the lanes [lo, hi) of z (four columns each) that hold
+    /// its structural non-zeros ([`Dynamics::hessian_pattern`]), (0, 0) for
+    /// a zero row; the products with W skip the other lanes.
+    w_lanes: Vec<(usize, usize)>,
 }
 
 /// What the second-order adjoint needs of one forward pass at (x, u): the
@@ -106,11 +110,13 @@ struct Adjoint<W> {
     curved: bool,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
-    /// U = Yᵀ W, row by row (row c at [c·nz, (c+1)·nz)), and Uᵀ.
-    tmp: DMatrix<f64>,
-    tmp_t: DMatrix<f64>,
-    /// Lower triangle of Σ_j Y_jᵀ W_j Y_j.
-    acc: DMatrix<f64>,
+    /// Scratch of [`StageProduct`] in rows of `lanes(nx, nu)` lanes: W's rows,
+    /// U = Yᵀ W by rows (padded to whole lanes of rows) and Uᵀ.
+    w_rows: Vec<Lane>,
+    u_rows: Vec<Lane>,
+    ut_rows: Vec<Lane>,
+    /// Σ_j Y_jᵀ W_j Y_j by columns in lanes (the lower triangle is read).
+    acc: Vec<Lane>,
     xbar: Vec<f64>,
     ybar: Vec<f64>,
 }
@@ -165,7 +171,23 @@ impl Rk4 {
                 }
             }
         });
-        let wl4 = 4 * lanes(nx, nu);
+        let wl = lanes(nx, nu);
+        let wl4 = 4 * wl;
+        let mut w_lanes = vec![(usize::MAX, 0); nz];
+        for (i, j) in model.hessian_pattern() {
+            if i < nz && j < nz {
+                for (r, c) in [(i, j), (j, i)] {
+                    let (lo, hi) = &mut w_lanes[r];
+                    *lo = (*lo).min(c / 4);
+                    *hi = (*hi).max(c / 4 + 1);
+                }
+            }
+        }
+        for range in &mut w_lanes {
+            if range.0 > range.1 {
+                *range = (0, 0);
+            }
+        }
         let y_sources = y_entries
             .iter()
             .map(|e| {
@@ -195,6 +217,7 @@ impl Rk4 {
             y_entries,
             y_col_ptr,
             y_sources,
+            w_lanes,
         });
         Rk4HessianWorkspace {
             tape: Rk4Tape::new(structure),
@@ -203,9 +226,10 @@ impl Rk4 {
                 curved: curved_var.iter().any(|&v| v),
                 kbar: vec![vec![0.0; nx]; m],
                 w: DMatrix::zeros(nz, nz),
-                tmp: DMatrix::zeros(nz, nz),
-                tmp_t: DMatrix::zeros(nz, nz),
-                acc: DMatrix::zeros(nz, nz),
+                w_rows: vec![[0.0; 4]; nz * wl],
+                u_rows: vec![[0.0; 4]; wl4 * wl],
+                ut_rows: vec![[0.0; 4]; wl4 * wl],
+                acc: vec![[0.0; 4]; nz * wl],
                 xbar: vec![0.0; nx],
                 ybar: vec![0.0; nx],
             },
@@ -351,7 +375,7 @@ impl Rk4 {
             }
         }
         // Σ_j Y_jᵀ W_j Y_j, lower triangle.
-        ws.acc.fill(0.0);
+        ws.acc.fill([0.0; 4]);
         for j in 0..4 * self.substeps {
             if !model.hessian_contraction(
                 &mut ws.first.model,
@@ -366,19 +390,22 @@ impl Rk4 {
             StageProduct {
                 nz,
                 w: ws.w.as_slice(),
-                u: ws.tmp.as_mut_slice(),
-                ut: ws.tmp_t.as_mut_slice(),
-                acc: ws.acc.as_mut_slice(),
+                w_lanes: &st.w_lanes,
+                w_rows: &mut ws.w_rows,
+                u: &mut ws.u_rows,
+                ut: &mut ws.ut_rows,
+                acc: &mut ws.acc,
                 ptr,
                 ent,
                 val: &tape.y_values[j],
             }
             .run(ws.first.simd);
         }
-        let (acc, o) = (ws.acc.as_slice(), out.as_mut_slice());
+        let (acc, o) = (ws.acc.as_flattened(), out.as_mut_slice());
+        let wl4 = 4 * lanes(nx, nu);
         for c in 0..nz {
             for r in c..nz {
-                let v = acc[c * nz + r];
+                let v = acc[c * wl4 + r];
                 o[c * nz + r] += v;
                 if r != c {
                     o[r * nz + c] += v;
@@ -389,15 +416,19 @@ impl Rk4 {
     }
 }
 
-/// acc += lower triangle of Yᵀ W Y for one stage (all column-major nz×nz),
-/// over the structural non-zeros (`ent`, `val`, column starts `ptr`) of Y.
+/// acc += Yᵀ W Y for one stage (its lower triangle exact; W column-major
+/// nz×nz, the rest in rows of whole lanes), over the structural non-zeros
+/// (`ent`, `val`, column starts `ptr`) of Y and the lanes of W's rows that
+/// hold its structural non-zeros.
 struct StageProduct<'a> {
     nz: usize,
     w: &'a [f64],
-    /// Scratch: U = Yᵀ W row by row, and Uᵀ.
-    u: &'a mut [f64],
-    ut: &'a mut [f64],
-    acc: &'a mut [f64],
+    w_lanes: &'a [(usize, usize)],
+    /// Scratch: W's rows, U = Yᵀ W row by row, and Uᵀ.
+    w_rows: &'a mut [Lane],
+    u: &'a mut [Lane],
+    ut: &'a mut [Lane],
+    acc: &'a mut [Lane],
     ptr: &'a [usize],
     ent: &'a [(usize, usize)],
     val: &'a [f64],
@@ -420,16 +451,30 @@ impl StageProduct<'_> {
         self.body();
     }
 
-    /// U = Yᵀ W row by row (row c = Σ_{(r,c)∈Y} y W[:, r], W symmetric, so
-    /// contiguous columns of W), its transpose, then acc[c.., c] += y · Uᵀ[r, c..]
-    /// (= (Yᵀ W Y)[c.., c]) per non-zero (r, c) of Y: every product is a
-    /// contiguous update. (No fused multiply-adds are emitted: the values are
-    /// those of the plain build.)
+    /// W's rows into whole lanes (W symmetric: its contiguous columns; only the
+    /// lanes of its structural non-zeros, the others stay zero); U = Yᵀ W
+    /// row by row (row c = Σ_{(r,c)∈Y} y W[r, :]), its transpose, then acc[c/4.., c] += y · Uᵀ[r, c/4..]
+    /// (= (Yᵀ W Y)[.., c]) per non-zero (r, c) of Y: every product is a
+    /// lane-wise update. Per entry of the lower triangle the operations and
+    /// their order are those of the dense product (no fused multiply-adds are
+    /// emitted), so the values are those of the plain build.
     #[inline(always)]
     fn body(self) {
+        // A constant row width lets the compiler unroll every lane loop.
+        match self.nz.div_ceil(4) {
+            6 => self.kernel(6),
+            wl => self.kernel(wl),
+        }
+    }
+
+    /// `body` with `wl` = ⌈nz/4⌉ lanes per row.
+    #[inline(always)]
+    fn kernel(self, wl: usize) {
         let Self {
             nz,
             w,
+            w_lanes,
+            w_rows,
             u,
             ut,
             acc,
@@ -437,34 +482,42 @@ impl StageProduct<'_> {
             ent,
             val,
         } = self;
-        for (c, uc) in u.chunks_exact_mut(nz).enumerate() {
-            let (b, e) = (ptr[c], ptr[c + 1]);
-            if b == e {
-                uc.fill(0.0);
-                continue;
-            }
-            let (r0, y0) = (ent[b].0, val[b]);
-            for (o, wv) in uc.iter_mut().zip(&w[r0 * nz..(r0 + 1) * nz]) {
-                *o = y0 * wv;
-            }
-            for (&(r, _), &y) in ent[b + 1..e].iter().zip(&val[b + 1..e]) {
-                for (o, wv) in uc.iter_mut().zip(&w[r * nz..(r + 1) * nz]) {
-                    *o += y * wv;
-                }
+        for (r, &(lo, hi)) in w_lanes.iter().enumerate() {
+            let col = &w[r * nz..(r + 1) * nz];
+            let dst = &mut w_rows[r * wl..(r + 1) * wl];
+            for l in lo..hi {
+                dst[l] = match col.get(4 * l..4 * l + 4) {
+                    Some(&[a, b, c, d]) => [a, b, c, d],
+                    _ => std::array::from_fn(|k| col.get(4 * l + k).copied().unwrap_or(0.0)),
+                };
             }
         }
-        for (r, utr) in ut.chunks_exact_mut(nz).enumerate() {
-            for (t, uc) in utr.iter_mut().zip(u.chunks_exact(nz)) {
-                *t = uc[r];
+        for (c, uc) in u.chunks_exact_mut(wl).take(nz).enumerate() {
+            let (ent, val) = (&ent[ptr[c]..ptr[c + 1]], &val[ptr[c]..ptr[c + 1]]);
+            let Some((&(r0, _), &y0)) = ent.first().zip(val.first()) else {
+                uc.fill([0.0; 4]);
+                continue;
+            };
+            scale(uc, y0, &w_rows[r0 * wl..(r0 + 1) * wl]);
+            for (&(r, _), &y) in ent[1..].iter().zip(&val[1..]) {
+                axpy(uc, y, &w_rows[r * wl..(r + 1) * wl]);
+            }
+        }
+        // Uᵀ by 4×4 blocks: rows 4i.. of U at lane l are rows 4l.. of Uᵀ at lane i.
+        for i in 0..wl {
+            let rows = &u[4 * i * wl..4 * (i + 1) * wl];
+            for l in 0..wl {
+                let b = [rows[l], rows[wl + l], rows[2 * wl + l], rows[3 * wl + l]];
+                for (k, t) in ut[4 * l * wl..].chunks_exact_mut(wl).take(4).enumerate() {
+                    t[i] = [b[0][k], b[1][k], b[2][k], b[3][k]];
+                }
             }
         }
         for c in 0..nz {
-            let (b, e) = (ptr[c], ptr[c + 1]);
-            let dst = &mut acc[c * nz + c..(c + 1) * nz];
-            for (&(r, _), &y) in ent[b..e].iter().zip(&val[b..e]) {
-                for (oi, ti) in dst.iter_mut().zip(&ut[r * nz + c..(r + 1) * nz]) {
-                    *oi += y * ti;
-                }
+            let l0 = c / 4;
+            let dst = &mut acc[c * wl + l0..(c + 1) * wl];
+            for (&(r, _), &y) in ent[ptr[c]..ptr[c + 1]].iter().zip(&val[ptr[c]..ptr[c + 1]]) {
+                axpy(dst, y, &ut[r * wl + l0..(r + 1) * wl]);
             }
         }
     }
