@@ -44,9 +44,8 @@ impl RowPattern {
     }
 }
 
-/// dst += a · src, lane by lane.
 #[inline(always)]
-pub(super) fn axpy(dst: &mut [Lane], a: f64, src: &[Lane]) {
+fn axpy(dst: &mut [Lane], a: f64, src: &[Lane]) {
     for (d, s) in dst.iter_mut().zip(src) {
         let (x, mut y) = (*s, *d);
         for k in 0..4 {
@@ -56,9 +55,8 @@ pub(super) fn axpy(dst: &mut [Lane], a: f64, src: &[Lane]) {
     }
 }
 
-/// dst = a · src, lane by lane.
 #[inline(always)]
-pub(super) fn scale(dst: &mut [Lane], a: f64, src: &[Lane]) {
+fn scale(dst: &mut [Lane], a: f64, src: &[Lane]) {
     for (d, s) in dst.iter_mut().zip(src) {
         let x = *s;
         *d = [a * x[0], a * x[1], a * x[2], a * x[3]];

@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::first_order::StageRecord;
-use super::propagate::{Lane, axpy, lanes, scale};
+use super::propagate::{Lane, lanes};
 use super::{Rk4, Rk4Workspace, rk4};
 use crate::model::Dynamics;
 use nalgebra::DMatrix;
@@ -110,8 +110,8 @@ struct Adjoint<W> {
     curved: bool,
     kbar: Vec<Vec<f64>>,
     w: DMatrix<f64>,
-    /// Scratch of [`StageProduct`] in rows of `lanes(nx, nu)` lanes: W's rows,
-    /// U = Yᵀ W by rows (padded to whole lanes of rows) and Uᵀ.
+    /// Scratch of [`StageProduct`] in rows of [`product_stride`] lanes: W's
+    /// rows, U = Yᵀ W by rows (padded to four rows per lane of columns) and Uᵀ.
     w_rows: Vec<Lane>,
     u_rows: Vec<Lane>,
     ut_rows: Vec<Lane>,
@@ -209,6 +209,7 @@ impl Rk4 {
                 ptr
             })
             .collect();
+        let ps = product_stride(nz);
         let structure = Arc::new(TapeStructure {
             nx,
             nu,
@@ -226,10 +227,10 @@ impl Rk4 {
                 curved: curved_var.iter().any(|&v| v),
                 kbar: vec![vec![0.0; nx]; m],
                 w: DMatrix::zeros(nz, nz),
-                w_rows: vec![[0.0; 4]; nz * wl],
-                u_rows: vec![[0.0; 4]; wl4 * wl],
-                ut_rows: vec![[0.0; 4]; wl4 * wl],
-                acc: vec![[0.0; 4]; nz * wl],
+                w_rows: vec![[0.0; 4]; nz * ps],
+                u_rows: vec![[0.0; 4]; 4 * ps * ps],
+                ut_rows: vec![[0.0; 4]; 4 * ps * ps],
+                acc: vec![[0.0; 4]; nz * ps],
                 xbar: vec![0.0; nx],
                 ybar: vec![0.0; nx],
             },
@@ -402,10 +403,10 @@ impl Rk4 {
             .run(ws.first.simd);
         }
         let (acc, o) = (ws.acc.as_flattened(), out.as_mut_slice());
-        let wl4 = 4 * lanes(nx, nu);
+        let stride = 4 * product_stride(nz);
         for c in 0..nz {
             for r in c..nz {
-                let v = acc[c * wl4 + r];
+                let v = acc[c * stride + r];
                 o[c * nz + r] += v;
                 if r != c {
                     o[r * nz + c] += v;
@@ -416,13 +417,35 @@ impl Rk4 {
     }
 }
 
+/// Lanes per block of a row in [`StageProduct`]: the products run block by
+/// block with a block's accumulators in registers.
+const BLOCK: usize = 6;
+
+/// A row block of [`StageProduct`].
+type Block = [Lane; BLOCK];
+
+/// Lanes per row of [`StageProduct`]'s scratch for nz = nx + nu columns:
+/// whole blocks.
+fn product_stride(nz: usize) -> usize {
+    nz.div_ceil(4).div_ceil(BLOCK).max(1) * BLOCK
+}
+
+/// Block `b` of the row starting at `row` in rows of lanes.
+#[inline(always)]
+fn block(rows: &[Lane], row: usize, b: usize) -> &Block {
+    let start = row + b * BLOCK;
+    rows[start..start + BLOCK]
+        .try_into()
+        .expect("a block is BLOCK lanes")
+}
+
 /// acc += Yᵀ W Y for one stage (its lower triangle exact; W column-major
-/// nz×nz, the rest in rows of whole lanes), over the structural non-zeros
-/// (`ent`, `val`, column starts `ptr`) of Y and the lanes of W's rows that
-/// hold its structural non-zeros.
+/// nz×nz, the rest in rows of [`product_stride`] lanes), over the structural
+/// non-zeros (`ent`, `val`, column starts `ptr`) of Y.
 struct StageProduct<'a> {
     nz: usize,
     w: &'a [f64],
+    /// The lanes [lo, hi) of W's structural non-zeros, row by row.
     w_lanes: &'a [(usize, usize)],
     /// Scratch: W's rows, U = Yᵀ W row by row, and Uᵀ.
     w_rows: &'a mut [Lane],
@@ -451,25 +474,17 @@ impl StageProduct<'_> {
         self.body();
     }
 
-    /// W's rows into whole lanes (W symmetric: its contiguous columns; only the
-    /// lanes of its structural non-zeros, the others stay zero); U = Yᵀ W
-    /// row by row (row c = Σ_{(r,c)∈Y} y W[r, :]), its transpose, then acc[c/4.., c] += y · Uᵀ[r, c/4..]
-    /// (= (Yᵀ W Y)[.., c]) per non-zero (r, c) of Y: every product is a
-    /// lane-wise update. Per entry of the lower triangle the operations and
-    /// their order are those of the dense product (no fused multiply-adds are
-    /// emitted), so the values are those of the plain build.
+    /// W's rows into lanes (W symmetric: its contiguous columns; only the
+    /// lanes of its structural non-zeros, the others stay zero); U = Yᵀ W row
+    /// by row (row c = Σ_{(r,c)∈Y} y W[r, :]), its transpose by 4×4 blocks,
+    /// then column c of acc += y · Uᵀ[r, :] (= (Yᵀ W Y)[:, c]) per non-zero
+    /// (r, c) of Y, from the block holding row c on. Every product runs over
+    /// a fixed block of lanes held in registers. Per entry of the lower
+    /// triangle the operations and their order are those of the dense product
+    /// (no fused multiply-adds are emitted), so the values are those of the
+    /// plain build.
     #[inline(always)]
     fn body(self) {
-        // A constant row width lets the compiler unroll every lane loop.
-        match self.nz.div_ceil(4) {
-            6 => self.kernel(6),
-            wl => self.kernel(wl),
-        }
-    }
-
-    /// `body` with `wl` = ⌈nz/4⌉ lanes per row.
-    #[inline(always)]
-    fn kernel(self, wl: usize) {
         let Self {
             nz,
             w,
@@ -482,9 +497,11 @@ impl StageProduct<'_> {
             ent,
             val,
         } = self;
+        let s = product_stride(nz);
+        let nb = s / BLOCK;
         for (r, &(lo, hi)) in w_lanes.iter().enumerate() {
             let col = &w[r * nz..(r + 1) * nz];
-            let dst = &mut w_rows[r * wl..(r + 1) * wl];
+            let dst = &mut w_rows[r * s..(r + 1) * s];
             for l in lo..hi {
                 dst[l] = match col.get(4 * l..4 * l + 4) {
                     Some(&[a, b, c, d]) => [a, b, c, d],
@@ -492,32 +509,54 @@ impl StageProduct<'_> {
                 };
             }
         }
-        for (c, uc) in u.chunks_exact_mut(wl).take(nz).enumerate() {
+        for c in 0..nz {
             let (ent, val) = (&ent[ptr[c]..ptr[c + 1]], &val[ptr[c]..ptr[c + 1]]);
-            let Some((&(r0, _), &y0)) = ent.first().zip(val.first()) else {
-                uc.fill([0.0; 4]);
-                continue;
-            };
-            scale(uc, y0, &w_rows[r0 * wl..(r0 + 1) * wl]);
-            for (&(r, _), &y) in ent[1..].iter().zip(&val[1..]) {
-                axpy(uc, y, &w_rows[r * wl..(r + 1) * wl]);
+            for b in 0..nb {
+                let mut a: Block = [[0.0; 4]; BLOCK];
+                if let Some((&(r0, _), &y0)) = ent.first().zip(val.first()) {
+                    let x = block(w_rows, r0 * s, b);
+                    for l in 0..BLOCK {
+                        a[l] = x[l].map(|v| y0 * v);
+                    }
+                    for (&(r, _), &y) in ent[1..].iter().zip(&val[1..]) {
+                        let x = block(w_rows, r * s, b);
+                        for l in 0..BLOCK {
+                            for k in 0..4 {
+                                a[l][k] += y * x[l][k];
+                            }
+                        }
+                    }
+                }
+                u[c * s + b * BLOCK..c * s + (b + 1) * BLOCK].copy_from_slice(&a);
             }
         }
         // Uᵀ by 4×4 blocks: rows 4i.. of U at lane l are rows 4l.. of Uᵀ at lane i.
-        for i in 0..wl {
-            let rows = &u[4 * i * wl..4 * (i + 1) * wl];
-            for l in 0..wl {
-                let b = [rows[l], rows[wl + l], rows[2 * wl + l], rows[3 * wl + l]];
-                for (k, t) in ut[4 * l * wl..].chunks_exact_mut(wl).take(4).enumerate() {
+        for i in 0..s {
+            let rows = &u[4 * i * s..4 * (i + 1) * s];
+            for l in 0..s {
+                let b = [rows[l], rows[s + l], rows[2 * s + l], rows[3 * s + l]];
+                for (k, t) in ut[4 * l * s..4 * (l + 1) * s].chunks_exact_mut(s).enumerate() {
                     t[i] = [b[0][k], b[1][k], b[2][k], b[3][k]];
                 }
             }
         }
         for c in 0..nz {
-            let l0 = c / 4;
-            let dst = &mut acc[c * wl + l0..(c + 1) * wl];
-            for (&(r, _), &y) in ent[ptr[c]..ptr[c + 1]].iter().zip(&val[ptr[c]..ptr[c + 1]]) {
-                axpy(dst, y, &ut[r * wl + l0..(r + 1) * wl]);
+            let (ent, val) = (&ent[ptr[c]..ptr[c + 1]], &val[ptr[c]..ptr[c + 1]]);
+            if ent.is_empty() {
+                continue;
+            }
+            for b in c / (4 * BLOCK)..nb {
+                let dst = &mut acc[c * s + b * BLOCK..c * s + (b + 1) * BLOCK];
+                let mut a: Block = (*dst).try_into().expect("a block is BLOCK lanes");
+                for (&(r, _), &y) in ent.iter().zip(val) {
+                    let x = block(ut, r * s, b);
+                    for l in 0..BLOCK {
+                        for k in 0..4 {
+                            a[l][k] += y * x[l][k];
+                        }
+                    }
+                }
+                dst.copy_from_slice(&a);
             }
         }
     }
