@@ -535,7 +535,10 @@ impl StageProduct<'_> {
             let rows = &u[4 * i * s..4 * (i + 1) * s];
             for l in 0..s {
                 let b = [rows[l], rows[s + l], rows[2 * s + l], rows[3 * s + l]];
-                for (k, t) in ut[4 * l * s..4 * (l + 1) * s].chunks_exact_mut(s).enumerate() {
+                for (k, t) in ut[4 * l * s..4 * (l + 1) * s]
+                    .chunks_exact_mut(s)
+                    .enumerate()
+                {
                     t[i] = [b[0][k], b[1][k], b[2][k], b[3][k]];
                 }
             }
