@@ -68,6 +68,7 @@ pub mod kinematics;
 pub mod model;
 pub mod ocp;
 pub mod shaping;
+mod simd;
 pub mod solver;
 
 pub use error::{Error, Result};

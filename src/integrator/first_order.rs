@@ -1,7 +1,7 @@
 //! Exact first-order sensitivities ∂F/∂x, ∂F/∂u of the RK4 step and their
 //! structural non-zeros (the recursion of the module docs).
 
-use super::propagate::{Lane, RowPattern, Stage, finish_substep, lanes, simd_available};
+use super::propagate::{Lane, RowPattern, Stage, finish_substep, lanes};
 use super::{Rk4, rk4};
 use crate::model::{Dynamics, JacobianPattern};
 use nalgebra::DMatrix;
@@ -82,7 +82,7 @@ impl Rk4 {
             dk: vec![[0.0; 4]; nx * lanes(nx, nu)],
             a_pattern: RowPattern::new(nx, nx, &pattern.dfdx),
             b_pattern: RowPattern::new(nx, nu, &pattern.dfdu),
-            simd: simd_available(),
+            simd: crate::simd::available(),
         }
     }
 

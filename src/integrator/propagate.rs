@@ -112,7 +112,7 @@ impl Stage<'_> {
         #[cfg(target_arch = "x86_64")]
         if simd {
             // SAFETY: `simd` is only true when AVX2 and FMA were detected at
-            // run time (see `simd_available`).
+            // run time (see `crate::simd::available`).
             unsafe { self.run_avx2() };
             return;
         }
@@ -187,16 +187,4 @@ pub(super) fn finish_substep(s: &mut [Lane], f: f64, dacc: &[Lane], simd: bool) 
     }
     let _ = simd;
     axpy(s, f, dacc);
-}
-
-/// AVX2 and FMA detected on this CPU.
-pub(super) fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }

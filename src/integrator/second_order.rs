@@ -466,7 +466,7 @@ impl StageProduct<'_> {
                 p.body();
             }
             // SAFETY: `simd` is only true when AVX2 and FMA were detected at
-            // run time (`propagate::simd_available`).
+            // run time (`crate::simd::available`).
             unsafe { avx2(self) };
             return;
         }

@@ -7,7 +7,8 @@
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
 use super::chain::Chain;
-use super::{FrameDerivatives, FrameKinematics, JointType, with_avx2};
+use super::{FrameDerivatives, FrameKinematics, JointType};
+use crate::simd::with_avx2;
 
 #[inline(always)]
 fn col3(m: &Matrix3xX<f64>, j: usize) -> Vector3<f64> {

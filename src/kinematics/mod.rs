@@ -79,26 +79,6 @@ pub use orientation::{
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
-/// Run `f` compiled for AVX2 and FMA when the CPU has them, else as is.
-///
-/// The arithmetic is the same (Rust never contracts a·b + c into an FMA), so
-/// the results are bit-identical; the three-operand VEX forms and wider moves
-/// only need fewer instructions. `f`'s body is inlined into the AVX2 copy
-/// (one call site), and so are the `#[inline(always)]` functions it calls.
-#[inline(always)]
-pub(crate) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        #[target_feature(enable = "avx2,fma")]
-        fn avx2<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        // SAFETY: AVX2 and FMA were detected at run time just above.
-        return unsafe { avx2(f) };
-    }
-    f()
-}
-
 /// Kinematics of one frame at (q, q̇, q̈), all in LOCAL_WORLD_ALIGNED.
 ///
 /// Allocated once for a chain of `n` joints ([`FrameKinematics::new`]) and filled

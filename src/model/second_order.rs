@@ -450,7 +450,7 @@ impl PendulumHessian {
     ) -> Result<(), ModelError> {
         self.check(p)?;
         self.check_square(out)?;
-        crate::kinematics::with_avx2(
+        crate::simd::with_avx2(
             #[inline(always)]
             || {
                 self.prefix(p);

@@ -109,7 +109,7 @@ pub(crate) fn theta_ddot_gradient_at(
     theta: f64,
     theta_dot: f64,
 ) -> (f64, f64, f64) {
-    crate::kinematics::with_avx2(
+    crate::simd::with_avx2(
         #[inline(always)]
         || gradient_body(pendulum, ws, theta, theta_dot),
     )
