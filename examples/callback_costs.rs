@@ -4,12 +4,15 @@
 //! sensitivities of the setup model, h = 0.01 s, M = 2), `jac` (the T1 NLP's
 //! Jacobian), `hess` (one forward pass, then REPS Hessians at the same x) or
 //! `plan` (the whole T1 plan, Ipopt included), `execute` (the plan then its
-//! 1 kHz execution and limit check, as `benches/solve.rs`; `all`: Jacobian then Hessian,
-//! REPS times). Run it with REPS and with 0:
-//! the difference over REPS is the cost of one call.
+//! 1 kHz execution and limit check, as `benches/solve.rs`), `execution-only` (one
+//! plan, then REPS executions of its optimum on the setup plant: trajectory,
+//! limit check, simulation and residual vibration, as `benches/execution.rs`;
+//! a run with 0 is the plan alone) or `all` (Jacobian then Hessian, REPS times).
+//! Run it with REPS and with 0: the difference over REPS is the cost of one call.
 //!
 //! `cargo build --release --example callback_costs && valgrind --tool=callgrind
 //! target/release/examples/callback_costs hess 20`
+use beam_handling::execution::{Plant, SimulationOptions, execute};
 use beam_handling::integrator::Rk4;
 use beam_handling::kinematics::Chain;
 use beam_handling::model::{BeamAcceleration, BeamParams, Pendulum, SetupModel};
@@ -53,13 +56,29 @@ fn main() {
         return;
     }
     if what == "execute" {
-        let sim = beam_handling::execution::SimulationOptions::default();
+        let sim = SimulationOptions::default();
         for _ in 0..reps {
             let p =
                 beam_handling::execution::plan_and_execute(&planner, &task, PlanModel::Beam, &sim)
                     .unwrap();
             println!("execute it {}", p.0.stats.iterations);
         }
+        return;
+    }
+    if what == "execution-only" {
+        let optimum = planner.plan(&task, PlanModel::Beam).unwrap();
+        let plant = Plant::Setup(planner.setup_model().unwrap());
+        let (limits, sim) = (&planner.settings().limits, SimulationOptions::default());
+        let t0 = std::time::Instant::now();
+        let mut residual = 0.0;
+        for _ in 0..reps {
+            let e = execute(black_box(&optimum), &plant, limits, &sim).unwrap();
+            residual = e.residual.integral_abs;
+        }
+        println!(
+            "execution-only {:.3} ms residual {residual:.15e}",
+            t0.elapsed().as_secs_f64() * 1e3 / reps.max(1) as f64
+        );
         return;
     }
     if what == "plan" {
