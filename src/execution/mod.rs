@@ -18,6 +18,7 @@
 //! [`free_oscillation`] measures period and log decrement of a ring-down.
 
 mod oscillation;
+mod settle;
 mod simulate;
 mod trajectory;
 

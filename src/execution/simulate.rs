@@ -173,56 +173,73 @@ pub fn simulate<D: Dynamics>(
     let samples = motion_end + settle_samples as usize + 1;
     let rk4 = Rk4::new(options.dt, 1)?;
     let mut ws = rk4.workspace(model);
-    let mut states = DMatrix::zeros(samples, nx);
-    let mut inputs = DMatrix::zeros(samples, nu);
+    // The samples integrated with the whole model, row after row; reserved for
+    // all samples (untouched capacity costs nothing) so the loop never grows it.
+    let mut rows = Vec::with_capacity(samples * nx);
+    rows.extend_from_slice(x0);
     let mut x = x0.to_vec();
     let mut x_next = vec![0.0; nx];
     let mut u = vec![0.0; nu];
-    states
-        .row_mut(0)
-        .iter_mut()
-        .zip(&x)
-        .for_each(|(s, v)| *s = *v);
     // Once the arm is at rest after the motion, only the beam is integrated.
-    let mut frozen = None;
+    let mut resting = None;
     for k in 0..samples - 1 {
         if k < motion_end {
-            let row = controls.row(k / ratio);
-            u.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
+            if k % ratio == 0 {
+                let row = controls.row(k / ratio);
+                u.iter_mut().zip(row.iter()).for_each(|(a, b)| *a = *b);
+            }
         } else {
             u.fill(0.0);
-            if frozen.is_none() {
-                frozen = model.at_rest(&x, (samples - 1 - k) as f64 * options.dt, options.dt);
+            resting = model.at_rest(&x, (samples - 1 - k) as f64 * options.dt, options.dt);
+            if resting.is_some() {
+                break;
             }
         }
-        match &frozen {
-            Some(beam) => {
-                x_next.copy_from_slice(&x);
-                beam.step(&rk4, &mut x_next);
-            }
-            None => rk4.step(model, &mut ws, &x, &u, &mut x_next),
-        }
+        rk4.step(model, &mut ws, &x, &u, &mut x_next);
         if x_next.iter().any(|v| !v.is_finite()) {
             return Err(ModelError::Diverged {
                 time: (k + 1) as f64 * options.dt,
             });
         }
         std::mem::swap(&mut x, &mut x_next);
-        states
-            .row_mut(k + 1)
-            .iter_mut()
-            .zip(&x)
-            .for_each(|(s, v)| *s = *v);
-        inputs
-            .row_mut(k)
-            .iter_mut()
-            .zip(&u)
-            .for_each(|(s, v)| *s = *v);
+        rows.extend_from_slice(&x);
+    }
+    let full = rows.len() / nx;
+    // (θ, θ̇) of the samples after the arm came to rest (state x, sample full − 1).
+    let beam = match &resting {
+        Some(beam) => {
+            let series = super::settle::integrate(beam, &rk4, &x, samples - full).map_err(|k| {
+                ModelError::Diverged {
+                    time: (full + k) as f64 * options.dt,
+                }
+            })?;
+            Some((beam.theta_index(), beam.dtheta_index(), series))
+        }
+        None => None,
+    };
+    // Column-major assembly: the whole-model rows, then the resting samples
+    // (the beam's series, the arm entries held at x).
+    let mut states = Vec::with_capacity(samples * nx);
+    for (c, &held) in x.iter().enumerate() {
+        states.extend(rows.iter().skip(c).step_by(nx));
+        match &beam {
+            Some((it, _, (theta, _))) if c == *it => states.extend_from_slice(theta),
+            Some((_, id, (_, theta_dot))) if c == *id => states.extend_from_slice(theta_dot),
+            _ => states.resize(samples * (c + 1), held),
+        }
+    }
+    // Row k < motion_end holds the control of interval k / ratio; the rest is zero.
+    let mut inputs = Vec::with_capacity(samples * nu);
+    for j in 0..nu {
+        for i in 0..controls.nrows() {
+            inputs.resize(inputs.len() + ratio, controls[(i, j)]);
+        }
+        inputs.resize(samples * (j + 1), 0.0);
     }
     Ok(Simulation {
         dt: options.dt,
-        states,
-        inputs,
+        states: DMatrix::from_vec(samples, nx, states),
+        inputs: DMatrix::from_vec(samples, nu, inputs),
         motion_end,
     })
 }
@@ -280,17 +297,22 @@ pub fn residual_about(
             index: 0,
         });
     }
-    let theta = simulation.states.column(theta_index);
-    let dev: Vec<f64> = theta
+    let rows = simulation.states.nrows();
+    let theta = &simulation.states.as_slice()[theta_index * rows..(theta_index + 1) * rows];
+    let mut dev = theta[simulation.motion_end..]
         .iter()
-        .skip(simulation.motion_end)
-        .map(|t| (t - theta_eq).abs())
-        .collect();
-    let integral_abs = dev.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum::<f64>() * simulation.dt;
-    let peak_abs = dev.iter().copied().fold(0.0, f64::max);
+        .map(|t| (t - theta_eq).abs());
+    // Trapezoids summed in sample order.
+    let first = dev.next().unwrap_or(0.0);
+    let (mut sum, mut peak, mut prev) = (0.0, first.max(0.0), first);
+    for d in dev {
+        sum += 0.5 * (prev + d);
+        peak = f64::max(peak, d);
+        prev = d;
+    }
     Ok(Residual {
         theta_eq,
-        integral_abs,
-        peak_abs,
+        integral_abs: sum * simulation.dt,
+        peak_abs: peak,
     })
 }

@@ -69,6 +69,26 @@ impl RestingBeam {
         x[self.theta] = beam[0];
         x[self.dtheta] = beam[1];
     }
+
+    /// Index of θ in the plant state.
+    pub fn theta_index(&self) -> usize {
+        self.theta
+    }
+
+    /// Index of θ̇ in the plant state.
+    pub fn dtheta_index(&self) -> usize {
+        self.dtheta
+    }
+
+    /// The pendulum of the beam.
+    pub fn pendulum(&self) -> &Pendulum {
+        &self.pendulum
+    }
+
+    /// R_b(q_s): the axes of the resting frame {b} in base coordinates.
+    pub fn rotation(&self) -> &nalgebra::Matrix3<f64> {
+        &self.motion.rotation
+    }
 }
 
 impl RemainingMotion {
