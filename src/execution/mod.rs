@@ -187,9 +187,9 @@ fn run<P: BeamPlant>(
     let dq = crate::model::StateLayout::beam(n).dq();
     let trajectory = JointTrajectory::new(
         simulation.dt,
-        simulation.states.view((0, 0), (end + 1, n)).into_owned(),
-        simulation.states.view((0, dq), (end + 1, n)).into_owned(),
-        simulation.inputs.view((0, 0), (end + 1, n)).into_owned(),
+        leading_block(&simulation.states, end + 1, 0, n),
+        leading_block(&simulation.states, end + 1, dq, n),
+        leading_block(&simulation.inputs, end + 1, 0, n),
     )?;
     let (limit_usage, limit_violation) = trajectory.limit_report(limits)?;
     let theta_tf = simulation.states[(end, plant.theta_index())];
@@ -201,4 +201,14 @@ fn run<P: BeamPlant>(
         theta_tf,
         residual,
     })
+}
+
+/// Rows 0..rows of columns first..first + cols of `m`, copied column by column
+/// (contiguous runs of the column-major storage).
+fn leading_block(m: &DMatrix<f64>, rows: usize, first: usize, cols: usize) -> DMatrix<f64> {
+    let mut data = Vec::with_capacity(rows * cols);
+    for column in m.as_slice().chunks_exact(m.nrows()).skip(first).take(cols) {
+        data.extend_from_slice(&column[..rows]);
+    }
+    DMatrix::from_vec(rows, cols, data)
 }

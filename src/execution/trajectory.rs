@@ -239,16 +239,14 @@ impl JointTrajectory {
                 )));
             }
         }
+        // Column-major storage: the first non-finite entry in memory order is
+        // the first in joint-then-sample order.
         for m in [&self.position, &self.velocity, &self.acceleration] {
-            for j in 0..shape.1 {
-                for k in 0..shape.0 {
-                    if !m[(k, j)].is_finite() {
-                        return Err(TrajectoryError::NonFinite {
-                            sample: k,
-                            joint: j,
-                        });
-                    }
-                }
+            if let Some(i) = m.as_slice().iter().position(|v| !v.is_finite()) {
+                return Err(TrajectoryError::NonFinite {
+                    sample: i % shape.0,
+                    joint: i / shape.0,
+                });
             }
         }
         Ok(())

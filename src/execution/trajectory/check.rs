@@ -147,6 +147,11 @@ pub(crate) fn validate_limits(limits: &Limits, n: usize) -> Result<(), Trajector
     Ok(())
 }
 
+/// Column `j` of a column-major matrix, as a slice.
+fn column(m: &nalgebra::DMatrix<f64>, j: usize) -> &[f64] {
+    &m.as_slice()[j * m.nrows()..(j + 1) * m.nrows()]
+}
+
 impl JointTrajectory {
     /// Check every sample against `limits`; the first error names joint, time and excess.
     ///
@@ -216,42 +221,60 @@ impl JointTrajectory {
             jerk: vec![0.0; n],
         };
         let mut worst = Worst::new();
+        let dt = self.dt;
         for j in 0..n {
             let (lo, hi) = (limits.position_lower[j], limits.position_upper[j]);
             let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-            for k in 0..self.len() {
-                let q = self.position[(k, j)];
+            let (above, below) = (hi + slack(hi), lo - slack(lo));
+            for (k, &q) in column(&self.position, j).iter().enumerate() {
                 usage.position[j] = usage.position[j].max((q - mid).abs() / half);
-                if q > hi + slack(hi) {
+                if q > above {
                     worst.record(LimitKind::Position, j, self.time(k), q, hi, q - hi, half);
-                } else if q < lo - slack(lo) {
+                } else if q < below {
                     worst.record(LimitKind::Position, j, self.time(k), q, lo, lo - q, half);
                 }
             }
-            let rates = [
-                (LimitKind::Velocity, limits.velocity[j]),
-                (LimitKind::Acceleration, limits.acceleration[j]),
-                (LimitKind::Jerk, limits.jerk[j]),
-            ];
-            for (kind, lim) in rates {
-                let (samples, slot) = match kind {
-                    LimitKind::Velocity => (self.len(), &mut usage.velocity[j]),
-                    LimitKind::Acceleration => (self.len(), &mut usage.acceleration[j]),
-                    _ => (self.len() + 1, &mut usage.jerk[j]),
-                };
-                for k in 0..samples {
-                    let x = match kind {
-                        LimitKind::Velocity => self.velocity[(k, j)],
-                        LimitKind::Acceleration => self.acceleration[(k, j)],
-                        _ => self.jerk(k, j),
+            // |x_k| within lim, in sample order: x = s_k, or for the jerk
+            // x = (s_k − s_{k−1})/dt for k = 0..=N with s_{−1} = s_N = 0 (as
+            // [`JointTrajectory::jerk`]).
+            let mut rate = |kind: LimitKind, lim: f64, slot: &mut f64, s: &[f64]| {
+                let bound = lim + slack(lim);
+                let jerk = kind == LimitKind::Jerk;
+                for k in 0..s.len() + usize::from(jerk) {
+                    let x = if jerk {
+                        let cur = if k < s.len() { s[k] } else { 0.0 };
+                        let prev = if k > 0 { s[k - 1] } else { 0.0 };
+                        (cur - prev) / dt
+                    } else {
+                        s[k]
                     };
                     *slot = slot.max(x.abs() / lim);
-                    if x.abs() > lim + slack(lim) {
-                        let bound = lim.copysign(x);
-                        worst.record(kind, j, self.time(k), x, bound, x.abs() - lim, lim);
+                    if x.abs() > bound {
+                        let signed = lim.copysign(x);
+                        worst.record(kind, j, self.time(k), x, signed, x.abs() - lim, lim);
                     }
                 }
-            }
+            };
+            let acceleration = column(&self.acceleration, j);
+            let velocity = column(&self.velocity, j);
+            rate(
+                LimitKind::Velocity,
+                limits.velocity[j],
+                &mut usage.velocity[j],
+                velocity,
+            );
+            rate(
+                LimitKind::Acceleration,
+                limits.acceleration[j],
+                &mut usage.acceleration[j],
+                acceleration,
+            );
+            rate(
+                LimitKind::Jerk,
+                limits.jerk[j],
+                &mut usage.jerk[j],
+                acceleration,
+            );
         }
         Ok((usage, worst))
     }
