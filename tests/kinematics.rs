@@ -4,7 +4,7 @@
 
 use approx::assert_abs_diff_eq;
 use beam_handling::kinematics::{
-    Chain, FrameDerivatives, FrameKinematics, JointType, KinematicsError, Limits,
+    Chain, FrameDerivatives, FrameKinematics, FrameState, JointType, KinematicsError, Limits,
     damped_least_squares, inverse_kinematics, orientation_error, orientation_error_jacobian,
 };
 use nalgebra::{Matrix3, Matrix3xX, Vector3, Vector6};
@@ -132,6 +132,7 @@ fn pinocchio_reference_all_cases_both_frames() {
             assert_abs_diff_eq!(pj.jacobian, out.jacobian, epsilon = 1e-15);
             assert_eq!(pj.linear_velocity, Vector3::zeros());
             assert!(pj.jacobian_dot.iter().all(|x| *x == 0.0));
+            assert_state_matches_forward(&chain.frame_state(&q, &dq, &ddq).unwrap(), &out);
         }
         for (k, e) in worst.iter().enumerate() {
             eprintln!("max abs error vs Pinocchio, {frame}, {}: {e:.3e}", names[k]);
@@ -487,6 +488,53 @@ fn synthetic_chain_pose_matches_independent_implementation() {
             epsilon = 1e-13
         );
     }
+}
+
+/// The J-free sweep (`Chain::frame_state`, velocities carried link to link)
+/// against `Chain::forward` (sums over the Jacobian columns): two derivations
+/// of the same quantities.
+fn assert_state_matches_forward(s: &FrameState, k: &FrameKinematics) {
+    assert_abs_diff_eq!(s.position, k.position, epsilon = 1e-14);
+    assert_abs_diff_eq!(s.rotation, k.rotation, epsilon = 1e-14);
+    assert_abs_diff_eq!(s.linear_velocity, k.linear_velocity, epsilon = 1e-13);
+    assert_abs_diff_eq!(s.angular_velocity, k.angular_velocity, epsilon = 1e-13);
+    assert_abs_diff_eq!(
+        s.linear_acceleration,
+        k.linear_acceleration,
+        epsilon = 1e-12
+    );
+    assert_abs_diff_eq!(
+        s.angular_acceleration,
+        k.angular_acceleration,
+        epsilon = 1e-12
+    );
+    assert_abs_diff_eq!(
+        s.spatial_linear_acceleration(),
+        k.spatial_linear_acceleration(),
+        epsilon = 1e-12
+    );
+}
+
+#[test]
+fn frame_state_matches_forward_with_prismatic_joints_and_checks_lengths() {
+    let chain = Chain::from_urdf_str(&test_chain_urdf(), "base", "tool").unwrap();
+    let mut rng = Rng(5);
+    for _ in 0..20 {
+        let (q, dq, ddq) = rng.state(5);
+        let k = kin(&chain, &q, &dq, &ddq);
+        assert_state_matches_forward(&chain.frame_state(&q, &dq, &ddq).unwrap(), &k);
+    }
+    let (q, dq, ddq) = rng.state(5);
+    assert!(matches!(
+        chain.frame_state(&q[..4], &dq, &ddq),
+        Err(KinematicsError::WrongLength { .. })
+    ));
+    let mut bad = dq.clone();
+    bad[2] = f64::NAN;
+    assert!(matches!(
+        chain.frame_state(&q, &bad, &ddq),
+        Err(KinematicsError::NonFiniteInput { .. })
+    ));
 }
 
 #[test]

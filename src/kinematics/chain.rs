@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{FrameDerivatives, FrameKinematics, KinematicsError, Limits};
+use super::{FrameDerivatives, FrameKinematics, FrameState, KinematicsError, Limits};
 
 /// Type of a movable joint of a [`Chain`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -137,6 +137,19 @@ impl Chain {
         self.check_kinematics(out)?;
         self.forward_unchecked(q, dq, ddq, out, None);
         Ok(())
+    }
+
+    /// Pose, twist and classical acceleration of the frame at (q, q̇, q̈), as
+    /// [`Chain::forward`] fills them but without J, J̇ or the joint axes: one
+    /// base → tip sweep, no workspace. Lengths are checked; no allocation.
+    pub fn frame_state(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+    ) -> Result<FrameState, KinematicsError> {
+        self.check_state(q, dq, ddq)?;
+        Ok(self.frame_state_unchecked(q, dq, ddq))
     }
 
     /// As [`Chain::forward`], and also the first derivatives into `der`

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
 use super::chain::Chain;
-use super::{FrameDerivatives, FrameKinematics, JointType};
+use super::{FrameDerivatives, FrameKinematics, FrameState, JointType};
 use crate::simd::with_avx2;
 
 #[inline(always)]
@@ -152,6 +152,71 @@ impl Chain {
         out.angular_velocity = omega;
         out.linear_acceleration = sd_gt;
         out.angular_acceleration = omega_dot;
+    }
+
+    /// Pose, twist and acceleration by one base → tip sweep (module docs,
+    /// "Motion only"). Sizes are checked by the caller.
+    pub(super) fn frame_state_unchecked(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> FrameState {
+        with_avx2(
+            #[inline(always)]
+            || self.frame_state_body(q, dq, ddq),
+        )
+    }
+
+    #[inline(always)]
+    fn frame_state_body(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> FrameState {
+        let mut rot = Matrix3::<f64>::identity();
+        let mut pos = Vector3::<f64>::zeros();
+        let mut vel = Vector3::<f64>::zeros();
+        let mut acc = Vector3::<f64>::zeros();
+        let mut omega = Vector3::<f64>::zeros();
+        let mut omega_dot = Vector3::<f64>::zeros();
+        // Carry (pos, vel, acc) over an offset r fixed in the current link.
+        let shift = |pos: &mut Vector3<f64>,
+                     vel: &mut Vector3<f64>,
+                     acc: &mut Vector3<f64>,
+                     omega: &Vector3<f64>,
+                     omega_dot: &Vector3<f64>,
+                     r: Vector3<f64>| {
+            let w_r = omega.cross(&r);
+            *pos += r;
+            *vel += w_r;
+            *acc += omega_dot.cross(&r) + omega.cross(&w_r);
+        };
+        for (j, joint) in self.joints.iter().enumerate() {
+            let r = rot * joint.placement.trans;
+            shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
+            rot *= joint.placement.rot;
+            let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
+            match joint.kind {
+                JointType::Revolute => {
+                    let (s, c) = q[j].sin_cos();
+                    let c0: Vector3<f64> = rot.fixed_view::<3, 1>(0, 0).into_owned();
+                    let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
+                    rot.fixed_view_mut::<3, 1>(0, 0)
+                        .copy_from(&(c0 * c + c1 * s));
+                    rot.fixed_view_mut::<3, 1>(0, 1)
+                        .copy_from(&(c1 * c - c0 * s));
+                    omega_dot += omega.cross(&w) * dq[j] + w * ddq[j];
+                    omega += w * dq[j];
+                }
+                JointType::Prismatic => {
+                    shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, w * q[j]);
+                    vel += w * dq[j];
+                    acc += omega.cross(&w) * (2.0 * dq[j]) + w * ddq[j];
+                }
+            }
+        }
+        let r = rot * self.tip.trans;
+        shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
+        FrameState {
+            position: pos,
+            rotation: rot * self.tip.rot,
+            linear_velocity: vel,
+            angular_velocity: omega,
+            linear_acceleration: acc,
+            angular_acceleration: omega_dot,
+        }
     }
 
     /// Pose and J only; the rate quantities are set to zero.
