@@ -5,7 +5,10 @@
 //! Jacobian), `hess` (one forward pass, then REPS Hessians at the same x) or
 //! `plan` (the whole T1 plan, Ipopt included), `execute` (the plan then its
 //! 1 kHz execution and limit check, as `benches/solve.rs`; `all`: Jacobian then Hessian,
-//! REPS times). Run it with REPS and with 0:
+//! REPS times), `riccati` (the T1 plan at t_f = 0.44 s with the Riccati backend: build the
+//! transcription, its stagewise form and the interior point, solve; `riccati T3` the T3 plan at
+//! t_f = 0.81 s; it prints the status, iterations, callback counts per kind and the time
+//! split of `IpmSolution::timings`). Run it with REPS and with 0:
 //! the difference over REPS is the cost of one call.
 //!
 //! `cargo build --release --example callback_costs && valgrind --tool=callgrind
@@ -62,6 +65,10 @@ fn main() {
         }
         return;
     }
+    if what == "riccati" {
+        riccati(&planner, reps);
+        return;
+    }
     if what == "plan" {
         let t0 = std::time::Instant::now();
         let mut it = 0;
@@ -104,4 +111,33 @@ fn main() {
         jac.iter().sum::<f64>(),
         hess.iter().sum::<f64>()
     );
+}
+
+/// REPS Riccati plans of the task named by the third argument (T1 or T3).
+fn riccati(planner: &Planner, reps: usize) {
+    use beam_handling::solver::riccati::{IpmSolver, OcpStages};
+    let which = std::env::args().nth(3).unwrap_or("T1".into());
+    let task = match which.as_str() {
+        "T3" => PaperTask::T3.task(0.81),
+        _ => PaperTask::T1.task(0.44),
+    };
+    for _ in 0..reps {
+        let nlp = planner.build_beam(&task).unwrap();
+        let mut stages = OcpStages::new(planner, &task, &nlp).unwrap();
+        let options = planner.settings().riccati.options.clone();
+        let mut ipm = IpmSolver::new(&stages, options).unwrap();
+        let sol = ipm.solve(&mut stages).unwrap();
+        let t = &sol.timings;
+        println!(
+            "riccati {which} {:?} it {} obj {:.15e} {:?} total {:.2} ms: evaluation {:.2} kkt {:.2} line search {:.2}",
+            sol.status,
+            sol.iterations,
+            sol.objective,
+            sol.counts,
+            t.total * 1e3,
+            t.evaluation * 1e3,
+            t.kkt * 1e3,
+            t.line_search * 1e3
+        );
+    }
 }

@@ -95,7 +95,7 @@ fn solve_both<D: Dynamics + Clone>(
 /// Every case converged (solved or acceptable, as Ipopt's success) to
 /// Ipopt's optimum: objective within 1e-8 relative, states within 1e-6,
 /// controls within 1e-4;
-/// and the time split of every solve is consistent.
+/// and the time split and work counts of every solve are consistent.
 fn assert_same_optima(cases: &[Case]) {
     for c in cases {
         let t = c.riccati.timings;
@@ -106,6 +106,20 @@ fn assert_same_optima(cases: &[Case]) {
             c.name
         );
         assert!(t.evaluation > 0.0 && t.kkt > 0.0, "{}: {t:?}", c.name);
+        // First derivatives only at accepted iterates (and once more at an
+        // acceptable iterate restored after an unreliable step); a Hessian
+        // pass per derivative pass plus one per least-squares multiplier
+        // update, which a factorisation accompanies.
+        let n = c.riccati.counts;
+        assert!(
+            n.derivatives <= c.riccati.iterations + 2
+                && n.hessians >= n.derivatives
+                && n.hessians - n.derivatives <= n.factorisations
+                && n.values > c.riccati.iterations,
+            "{}: {n:?} after {} iterations",
+            c.name,
+            c.riccati.iterations
+        );
     }
     let bad: Vec<String> = cases
         .iter()

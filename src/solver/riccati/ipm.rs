@@ -218,6 +218,9 @@ pub struct IpmSolution {
     /// Where the solve's time went (not compared by `==`: two solves with
     /// the same iterates are equal whatever their timings).
     pub timings: IpmTimings,
+    /// How often the solve called each kind of callback and factorised
+    /// (not compared by `==`, as `timings`).
+    pub counts: IpmCounts,
 }
 
 impl PartialEq for IpmSolution {
@@ -254,6 +257,24 @@ pub struct IpmTimings {
     /// The line search besides its callbacks: step recovery,
     /// fraction-to-boundary, trial points and merit values, s.
     pub line_search: f64,
+}
+
+/// Work counts of a solve: passes over all stages of each callback kind
+/// (one pass = one call per stage) and of the KKT factorisation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct IpmCounts {
+    /// [`StagewiseProblem::evaluate`] passes: the start and every trial
+    /// point of the line search (an accepted trial point's values are kept).
+    pub values: usize,
+    /// [`StagewiseProblem::derivatives`] passes: once per accepted iterate.
+    pub derivatives: usize,
+    /// [`StagewiseProblem::hessian`] passes: once per accepted iterate, and
+    /// again at the same point when the least-squares multipliers replace
+    /// those of an inexact step.
+    pub hessians: usize,
+    /// Riccati factorisations (the inertia correction's retries and the
+    /// least-squares multiplier systems included).
+    pub factorisations: usize,
 }
 
 /// Per-stage state of the interior point.
@@ -398,6 +419,7 @@ pub struct IpmSolver {
     kkt: RiccatiKkt,
     regularised: usize,
     times: IpmTimings,
+    counts: IpmCounts,
 }
 
 impl IpmSolver {
@@ -476,6 +498,7 @@ impl IpmSolver {
             kkt: RiccatiKkt::new(&dims),
             regularised: 0,
             times: IpmTimings::default(),
+            counts: IpmCounts::default(),
             dims,
             st,
             qm,
@@ -551,6 +574,7 @@ impl IpmSolver {
 
     /// Values of every stage at z (or at the trial point zt).
     fn evaluate(&mut self, problem: &mut impl StagewiseProblem, trial: bool) -> bool {
+        self.counts.values += 1;
         for (k, s) in self.st.iter_mut().enumerate() {
             let (z, cost, next, g, c) = if trial {
                 (&s.zt, &mut s.cost_t, &mut s.next_t, &mut s.g_t, &mut s.c_t)
@@ -581,10 +605,8 @@ impl IpmSolver {
 
     /// First derivatives and the Lagrangian's Hessian at the current point.
     fn derivatives(&mut self, problem: &mut impl StagewiseProblem) -> bool {
-        let n = self.dims.len() - 1;
-        for k in 0..=n {
-            let (head, tail) = self.st.split_at_mut(k + 1);
-            let s = &mut head[k];
+        self.counts.derivatives += 1;
+        for (k, s) in self.st.iter_mut().enumerate() {
             let q = &mut self.qm[k];
             let out = StageDerivatives {
                 grad: s.grad.as_mut_slice(),
@@ -595,6 +617,26 @@ impl IpmSolver {
             if !problem.derivatives(k, s.z.as_slice(), out) {
                 return false;
             }
+            let bad = |v: &f64| !v.is_finite();
+            if s.grad.iter().any(bad)
+                || q.dynamics.iter().any(bad)
+                || q.eq.iter().any(bad)
+                || s.jg.iter().any(bad)
+            {
+                return false;
+            }
+        }
+        self.hessians(problem)
+    }
+
+    /// The Lagrangian's Hessian at the current point and multipliers (the
+    /// first derivatives there are already known).
+    fn hessians(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+        self.counts.hessians += 1;
+        let n = self.dims.len() - 1;
+        for k in 0..=n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            let s = &mut head[k];
             let lam_next: &[f64] = tail.first().map_or(&[], |t| t.lam.as_slice());
             let m = StageMultipliers {
                 objective: 1.0,
@@ -602,15 +644,8 @@ impl IpmSolver {
                 ineq: s.y.as_slice(),
                 eq: s.mu.as_slice(),
             };
-            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess) {
-                return false;
-            }
-            let bad = |v: &f64| !v.is_finite();
-            if s.grad.iter().any(bad)
-                || q.dynamics.iter().any(bad)
-                || q.eq.iter().any(bad)
-                || s.jg.iter().any(bad)
-                || s.hess.iter().any(bad)
+            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess)
+                || s.hess.iter().any(|v| !v.is_finite())
             {
                 return false;
             }
@@ -792,6 +827,7 @@ impl IpmSolver {
     fn factor(&mut self, delta_last: &mut f64) -> Result<f64, IpmStatus> {
         let mut delta = 0.0;
         loop {
+            self.counts.factorisations += 1;
             match self.kkt.factor(&self.qm, delta) {
                 Ok(()) => {
                     if delta > 0.0 {
@@ -832,6 +868,7 @@ impl IpmSolver {
         let mut mu = o.mu_init;
         self.regularised = 0;
         self.times = IpmTimings::default();
+        self.counts = IpmCounts::default();
         let t = Instant::now();
         let ok = self.initialise(problem);
         self.times.evaluation += t.elapsed().as_secs_f64();
@@ -1055,7 +1092,8 @@ impl IpmSolver {
     /// the KKT system with H = I, h = ∇f − z_L + z_U + Gᵀy and no primal
     /// residual, whose QP multipliers are that estimate. Kept only if it
     /// lowers the dual infeasibility; the Hessian then follows the new
-    /// multipliers. `false` if a callback fails.
+    /// multipliers (at the same point, so only the Hessian is re-evaluated).
+    /// `false` if a callback fails.
     fn lsq_multipliers(&mut self, problem: &mut impl StagewiseProblem) -> bool {
         let before = self.errors(0.0)[0];
         for (k, s) in self.st.iter_mut().enumerate() {
@@ -1071,6 +1109,7 @@ impl IpmSolver {
             s.mu_keep.copy_from(&s.mu);
         }
         self.qv.x0.fill(0.0);
+        self.counts.factorisations += 1;
         if self.kkt.factor(&self.qm, 0.0).is_err() {
             return true;
         }
@@ -1086,7 +1125,7 @@ impl IpmSolver {
             }
             return true;
         }
-        self.derivatives(problem)
+        self.hessians(problem)
     }
 
     /// Recover ds and the bound-multiplier steps from the QP solution;
@@ -1234,6 +1273,7 @@ impl IpmSolver {
                 total: total_seconds,
                 ..self.times
             },
+            counts: self.counts,
         }
     }
 }

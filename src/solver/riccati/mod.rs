@@ -84,7 +84,9 @@ mod ocp;
 mod problem;
 
 pub use flat::StagewiseNlp;
-pub use ipm::{IpmMuStrategy, IpmOptions, IpmSolution, IpmSolver, IpmStatus, IpmTimings};
+pub use ipm::{
+    IpmCounts, IpmMuStrategy, IpmOptions, IpmSolution, IpmSolver, IpmStatus, IpmTimings,
+};
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
 pub use ocp::{OcpStages, check_supported};
 
