@@ -106,13 +106,15 @@ fn assert_same_optima(cases: &[Case]) {
             c.name
         );
         assert!(t.evaluation > 0.0 && t.kkt > 0.0, "{}: {t:?}", c.name);
-        // First derivatives only at accepted iterates (and once more at an
-        // acceptable iterate restored after an unreliable step); a Hessian
+        // First derivatives only at accepted iterates: one pass per iterate
+        // 0..=iterations, and where an unreliable step is undone the rejected
+        // iterate (not counted in `iterations`) and the restored one again;
+        // a Hessian
         // pass per derivative pass plus one per least-squares multiplier
         // update, which a factorisation accompanies.
         let n = c.riccati.counts;
         assert!(
-            n.derivatives <= c.riccati.iterations + 2
+            n.derivatives <= c.riccati.iterations + 3
                 && n.hessians >= n.derivatives
                 && n.hessians - n.derivatives <= n.factorisations
                 && n.values > c.riccati.iterations,
