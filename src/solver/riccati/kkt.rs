@@ -441,7 +441,7 @@ impl RiccatiKkt {
             delta: 0.0,
             residual: KktVectors::zeros(dims),
             correction: KktPoint::zeros(dims),
-            refinement_steps: 3,
+            refinement_steps: 10,
         }
     }
 
@@ -504,7 +504,10 @@ impl RiccatiKkt {
     }
 
     /// Solve the factorised system for the vectors `v` into `sol`, with
-    /// iterative refinement; returns the final residual ‖K·sol + v‖_∞
+    /// iterative refinement (while a step cuts the residual by at least 10 %,
+    /// up to `refinement_steps`: with deferred rows the factorisation is of a
+    /// nearby matrix, so refinement converges linearly and may need several
+    /// slow steps); returns the final residual ‖K·sol + v‖_∞
     /// relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices.
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
@@ -528,7 +531,7 @@ impl RiccatiKkt {
                 sol.mu[k] += &self.correction.mu[k];
             }
             let new = residual(m, self.delta, v, sol, &mut self.residual) / scale;
-            let stalled = new >= 0.5 * res;
+            let stalled = new >= 0.9 * res;
             res = new;
             if stalled {
                 break;
