@@ -132,7 +132,12 @@ fn pinocchio_reference_all_cases_both_frames() {
             assert_abs_diff_eq!(pj.jacobian, out.jacobian, epsilon = 1e-15);
             assert_eq!(pj.linear_velocity, Vector3::zeros());
             assert!(pj.jacobian_dot.iter().all(|x| *x == 0.0));
-            assert_state_matches_forward(&chain.frame_state(&q, &dq, &ddq).unwrap(), &out);
+            assert_state_matches_jacobians(
+                &chain.frame_state(&q, &dq, &ddq).unwrap(),
+                &out,
+                &dq,
+                &ddq,
+            );
         }
         for (k, e) in worst.iter().enumerate() {
             eprintln!("max abs error vs Pinocchio, {frame}, {}: {e:.3e}", names[k]);
@@ -490,39 +495,53 @@ fn synthetic_chain_pose_matches_independent_implementation() {
     }
 }
 
-/// The J-free sweep (`Chain::frame_state`, velocities carried link to link)
-/// against `Chain::forward` (sums over the Jacobian columns): two derivations
-/// of the same quantities.
-fn assert_state_matches_forward(s: &FrameState, k: &FrameKinematics) {
+/// The sweep (`Chain::frame_state`, velocities carried link to link; also
+/// what `Chain::forward` reports) against the Jacobian's columns, an
+/// independent derivation: [ṗ; ω] = J q̇, [p̈; ω̇] = J q̈ + J̇ q̇.
+fn assert_state_matches_jacobians(s: &FrameState, k: &FrameKinematics, dq: &[f64], ddq: &[f64]) {
+    let (dq, ddq) = (
+        nalgebra::DVector::from_column_slice(dq),
+        nalgebra::DVector::from_column_slice(ddq),
+    );
+    let twist = &k.jacobian * &dq;
+    let accel = &k.jacobian * &ddq + &k.jacobian_dot * &dq;
+    let scale = 1.0 + accel.amax();
     assert_abs_diff_eq!(s.position, k.position, epsilon = 1e-14);
     assert_abs_diff_eq!(s.rotation, k.rotation, epsilon = 1e-14);
-    assert_abs_diff_eq!(s.linear_velocity, k.linear_velocity, epsilon = 1e-13);
-    assert_abs_diff_eq!(s.angular_velocity, k.angular_velocity, epsilon = 1e-13);
+    assert_abs_diff_eq!(
+        s.linear_velocity,
+        twist.fixed_rows::<3>(0).into_owned(),
+        epsilon = 1e-13
+    );
+    assert_abs_diff_eq!(
+        s.angular_velocity,
+        twist.fixed_rows::<3>(3).into_owned(),
+        epsilon = 1e-13
+    );
     assert_abs_diff_eq!(
         s.linear_acceleration,
-        k.linear_acceleration,
-        epsilon = 1e-12
+        accel.fixed_rows::<3>(0).into_owned(),
+        epsilon = 1e-14 * scale
     );
     assert_abs_diff_eq!(
         s.angular_acceleration,
-        k.angular_acceleration,
-        epsilon = 1e-12
+        accel.fixed_rows::<3>(3).into_owned(),
+        epsilon = 1e-14 * scale
     );
-    assert_abs_diff_eq!(
-        s.spatial_linear_acceleration(),
-        k.spatial_linear_acceleration(),
-        epsilon = 1e-12
-    );
+    // forward reports the sweep's values.
+    assert_eq!(s.linear_velocity, k.linear_velocity);
+    assert_eq!(s.linear_acceleration, k.linear_acceleration);
+    assert_eq!(s.angular_acceleration, k.angular_acceleration);
 }
 
 #[test]
-fn frame_state_matches_forward_with_prismatic_joints_and_checks_lengths() {
+fn frame_state_matches_the_jacobians_with_prismatic_joints_and_checks_lengths() {
     let chain = Chain::from_urdf_str(&test_chain_urdf(), "base", "tool").unwrap();
     let mut rng = Rng(5);
     for _ in 0..20 {
         let (q, dq, ddq) = rng.state(5);
         let k = kin(&chain, &q, &dq, &ddq);
-        assert_state_matches_forward(&chain.frame_state(&q, &dq, &ddq).unwrap(), &k);
+        assert_state_matches_jacobians(&chain.frame_state(&q, &dq, &ddq).unwrap(), &k, &dq, &ddq);
     }
     let (q, dq, ddq) = rng.state(5);
     assert!(matches!(

@@ -28,8 +28,8 @@ fn set6(m: &mut Matrix6xX<f64>, j: usize, lin: &Vector3<f64>, ang: &Vector3<f64>
 
 impl Chain {
     /// Base -> tip: joint axes z_j and origins o_j into `out`, the frame pose,
-    /// and (if `vel`) the frame's ω and ω̇, returned. Sizes are checked by the
-    /// caller.
+    /// and (if `VEL`) the frame's twist and acceleration, returned. Sizes are
+    /// checked by the caller.
     #[inline(always)]
     fn pose_pass<const VEL: bool>(
         &self,
@@ -37,15 +37,55 @@ impl Chain {
         dq: &[f64],
         ddq: &[f64],
         out: &mut FrameKinematics,
-    ) -> (Vector3<f64>, Vector3<f64>) {
+    ) -> FrameState {
+        let state = self.sweep::<VEL>(q, dq, ddq, |j, w, o| {
+            out.joint_axes.fixed_view_mut::<3, 1>(0, j).copy_from(w);
+            out.joint_origins.fixed_view_mut::<3, 1>(0, j).copy_from(o);
+        });
+        out.position = state.position;
+        out.rotation = state.rotation;
+        state
+    }
+
+    /// The base -> tip sweep of the module docs ("Motion only"): the pose and,
+    /// if `VEL`, ṗ, p̈, ω, ω̇ carried link to link (else left at zero);
+    /// `axis(j, z_j, o_j)` sees each joint's world axis and origin. Both
+    /// [`Chain::forward`] and [`Chain::frame_state`] take their pose, twist and
+    /// acceleration from here, so the two agree bit for bit.
+    #[inline(always)]
+    fn sweep<const VEL: bool>(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+        mut axis: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>),
+    ) -> FrameState {
         let mut rot = Matrix3::<f64>::identity();
         let mut pos = Vector3::<f64>::zeros();
+        let mut vel = Vector3::<f64>::zeros();
+        let mut acc = Vector3::<f64>::zeros();
         let mut omega = Vector3::<f64>::zeros();
         let mut omega_dot = Vector3::<f64>::zeros();
+        // Carry (pos, vel, acc) over an offset r fixed in the current link.
+        let shift = |pos: &mut Vector3<f64>,
+                     vel: &mut Vector3<f64>,
+                     acc: &mut Vector3<f64>,
+                     omega: &Vector3<f64>,
+                     omega_dot: &Vector3<f64>,
+                     r: Vector3<f64>| {
+            *pos += r;
+            if VEL {
+                let w_r = omega.cross(&r);
+                *vel += w_r;
+                *acc += omega_dot.cross(&r) + omega.cross(&w_r);
+            }
+        };
         for (j, joint) in self.joints.iter().enumerate() {
-            let o = pos + rot * joint.placement.trans;
+            let r = rot * joint.placement.trans;
+            shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
             rot *= joint.placement.rot;
             let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
+            axis(j, &w, &pos);
             match joint.kind {
                 JointType::Revolute => {
                     // rot ← rot · Rz(q_j)
@@ -56,21 +96,31 @@ impl Chain {
                         .copy_from(&(c0 * c + c1 * s));
                     rot.fixed_view_mut::<3, 1>(0, 1)
                         .copy_from(&(c1 * c - c0 * s));
-                    pos = o;
                     if VEL {
                         // ω̇ += J̇_ω,j q̇_j + J_ω,j q̈_j with J̇_ω,j = ω_{<j} × z_j.
                         omega_dot += omega.cross(&w) * dq[j] + w * ddq[j];
                         omega += w * dq[j];
                     }
                 }
-                JointType::Prismatic => pos = o + w * q[j],
+                JointType::Prismatic => {
+                    shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, w * q[j]);
+                    if VEL {
+                        vel += w * dq[j];
+                        acc += omega.cross(&w) * (2.0 * dq[j]) + w * ddq[j];
+                    }
+                }
             }
-            out.joint_axes.fixed_view_mut::<3, 1>(0, j).copy_from(&w);
-            out.joint_origins.fixed_view_mut::<3, 1>(0, j).copy_from(&o);
         }
-        out.position = pos + rot * self.tip.trans;
-        out.rotation = rot * self.tip.rot;
-        (omega, omega_dot)
+        let r = rot * self.tip.trans;
+        shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
+        FrameState {
+            position: pos,
+            rotation: rot * self.tip.rot,
+            linear_velocity: vel,
+            angular_velocity: omega,
+            linear_acceleration: acc,
+            angular_acceleration: omega_dot,
+        }
     }
 
     /// The full evaluation; `der` is filled if given. Sizes are checked by the
@@ -98,7 +148,8 @@ impl Chain {
         out: &mut FrameKinematics,
         mut der: Option<&mut FrameDerivatives>,
     ) {
-        let (omega, omega_dot) = self.pose_pass::<true>(q, dq, ddq, out);
+        let state = self.pose_pass::<true>(q, dq, ddq, out);
+        let (omega, omega_dot) = (state.angular_velocity, state.angular_acceleration);
         let p = out.position;
         // Suffix sums over joints k > j (then ≥ j): Ω = Σ J_ω,k q̇_k,
         // Ω̇ = Σ (J_ω,k q̈_k + J̇_ω,k q̇_k), S = Σ J_v,k q̇_k, Ṡ = Σ (J_v,k q̈_k + J̇_v,k q̇_k).
@@ -148,9 +199,11 @@ impl Chain {
             s_gt = s_ge;
             sd_gt = sd_ge;
         }
-        out.linear_velocity = s_gt;
+        // ṗ = S_{≥0} and p̈ = Ṡ_{≥0} in exact arithmetic; the sweep's values
+        // are reported so that `frame_state` agrees with this bit for bit.
+        out.linear_velocity = state.linear_velocity;
         out.angular_velocity = omega;
-        out.linear_acceleration = sd_gt;
+        out.linear_acceleration = state.linear_acceleration;
         out.angular_acceleration = omega_dot;
     }
 
@@ -165,58 +218,7 @@ impl Chain {
 
     #[inline(always)]
     fn frame_state_body(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> FrameState {
-        let mut rot = Matrix3::<f64>::identity();
-        let mut pos = Vector3::<f64>::zeros();
-        let mut vel = Vector3::<f64>::zeros();
-        let mut acc = Vector3::<f64>::zeros();
-        let mut omega = Vector3::<f64>::zeros();
-        let mut omega_dot = Vector3::<f64>::zeros();
-        // Carry (pos, vel, acc) over an offset r fixed in the current link.
-        let shift = |pos: &mut Vector3<f64>,
-                     vel: &mut Vector3<f64>,
-                     acc: &mut Vector3<f64>,
-                     omega: &Vector3<f64>,
-                     omega_dot: &Vector3<f64>,
-                     r: Vector3<f64>| {
-            let w_r = omega.cross(&r);
-            *pos += r;
-            *vel += w_r;
-            *acc += omega_dot.cross(&r) + omega.cross(&w_r);
-        };
-        for (j, joint) in self.joints.iter().enumerate() {
-            let r = rot * joint.placement.trans;
-            shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
-            rot *= joint.placement.rot;
-            let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
-            match joint.kind {
-                JointType::Revolute => {
-                    let (s, c) = q[j].sin_cos();
-                    let c0: Vector3<f64> = rot.fixed_view::<3, 1>(0, 0).into_owned();
-                    let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
-                    rot.fixed_view_mut::<3, 1>(0, 0)
-                        .copy_from(&(c0 * c + c1 * s));
-                    rot.fixed_view_mut::<3, 1>(0, 1)
-                        .copy_from(&(c1 * c - c0 * s));
-                    omega_dot += omega.cross(&w) * dq[j] + w * ddq[j];
-                    omega += w * dq[j];
-                }
-                JointType::Prismatic => {
-                    shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, w * q[j]);
-                    vel += w * dq[j];
-                    acc += omega.cross(&w) * (2.0 * dq[j]) + w * ddq[j];
-                }
-            }
-        }
-        let r = rot * self.tip.trans;
-        shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
-        FrameState {
-            position: pos,
-            rotation: rot * self.tip.rot,
-            linear_velocity: vel,
-            angular_velocity: omega,
-            linear_acceleration: acc,
-            angular_acceleration: omega_dot,
-        }
+        self.sweep::<true>(q, dq, ddq, |_, _, _| {})
     }
 
     /// Pose and J only; the rate quantities are set to zero.
