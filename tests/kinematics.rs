@@ -4,7 +4,7 @@
 
 use approx::assert_abs_diff_eq;
 use beam_handling::kinematics::{
-    Chain, FrameDerivatives, FrameKinematics, JointType, KinematicsError, Limits,
+    Chain, FrameDerivatives, FrameKinematics, FrameState, JointType, KinematicsError, Limits,
     damped_least_squares, inverse_kinematics, orientation_error, orientation_error_jacobian,
 };
 use nalgebra::{Matrix3, Matrix3xX, Vector3, Vector6};
@@ -132,7 +132,12 @@ fn pinocchio_reference_all_cases_both_frames() {
             assert_abs_diff_eq!(pj.jacobian, out.jacobian, epsilon = 1e-15);
             assert_eq!(pj.linear_velocity, Vector3::zeros());
             assert!(pj.jacobian_dot.iter().all(|x| *x == 0.0));
-            assert_motion_matches_jacobians(&chain, &out, &q, &dq, &ddq);
+            assert_state_matches_jacobians(
+                &chain.frame_state(&q, &dq, &ddq).unwrap(),
+                &out,
+                &dq,
+                &ddq,
+            );
         }
         for (k, e) in worst.iter().enumerate() {
             eprintln!("max abs error vs Pinocchio, {frame}, {}: {e:.3e}", names[k]);
@@ -490,29 +495,10 @@ fn synthetic_chain_pose_matches_independent_implementation() {
     }
 }
 
-/// `Chain::forward_motion` (velocities carried link to link, the values
-/// `Chain::forward` reports too) against the Jacobian's columns of
-/// `Chain::forward`, an independent derivation: [ṗ; ω] = J q̇,
-/// [p̈; ω̇] = J q̈ + J̇ q̇.
-fn assert_motion_matches_jacobians(
-    chain: &Chain,
-    k: &FrameKinematics,
-    q: &[f64],
-    dq: &[f64],
-    ddq: &[f64],
-) {
-    let mut s = FrameKinematics::new(chain.dof());
-    s.jacobian.fill(1.0);
-    s.jacobian_dot.fill(1.0);
-    chain.forward_motion(q, dq, ddq, &mut s).unwrap();
-    assert!(
-        s.jacobian
-            .iter()
-            .chain(s.jacobian_dot.iter())
-            .all(|x| *x == 0.0)
-    );
-    assert_eq!(s.joint_axes, k.joint_axes);
-    assert_eq!(s.joint_origins, k.joint_origins);
+/// The sweep (`Chain::frame_state`, velocities carried link to link; also
+/// what `Chain::forward` reports) against the Jacobian's columns, an
+/// independent derivation: [ṗ; ω] = J q̇, [p̈; ω̇] = J q̈ + J̇ q̇.
+fn assert_state_matches_jacobians(s: &FrameState, k: &FrameKinematics, dq: &[f64], ddq: &[f64]) {
     let (dq, ddq) = (
         nalgebra::DVector::from_column_slice(dq),
         nalgebra::DVector::from_column_slice(ddq),
@@ -542,34 +528,30 @@ fn assert_motion_matches_jacobians(
         accel.fixed_rows::<3>(3).into_owned(),
         epsilon = 1e-14 * scale
     );
-    // forward reports the same values.
-    assert_eq!(s.position, k.position);
-    assert_eq!(s.rotation, k.rotation);
-    assert_eq!(s.angular_velocity, k.angular_velocity);
+    // forward reports the sweep's values.
     assert_eq!(s.linear_velocity, k.linear_velocity);
     assert_eq!(s.linear_acceleration, k.linear_acceleration);
     assert_eq!(s.angular_acceleration, k.angular_acceleration);
 }
 
 #[test]
-fn forward_motion_matches_the_jacobians_with_prismatic_joints_and_checks_lengths() {
+fn frame_state_matches_the_jacobians_with_prismatic_joints_and_checks_lengths() {
     let chain = Chain::from_urdf_str(&test_chain_urdf(), "base", "tool").unwrap();
     let mut rng = Rng(5);
     for _ in 0..20 {
         let (q, dq, ddq) = rng.state(5);
         let k = kin(&chain, &q, &dq, &ddq);
-        assert_motion_matches_jacobians(&chain, &k, &q, &dq, &ddq);
+        assert_state_matches_jacobians(&chain.frame_state(&q, &dq, &ddq).unwrap(), &k, &dq, &ddq);
     }
     let (q, dq, ddq) = rng.state(5);
-    let mut out = FrameKinematics::new(5);
     assert!(matches!(
-        chain.forward_motion(&q[..4], &dq, &ddq, &mut out),
+        chain.frame_state(&q[..4], &dq, &ddq),
         Err(KinematicsError::WrongLength { .. })
     ));
     let mut bad = dq.clone();
     bad[2] = f64::NAN;
     assert!(matches!(
-        chain.forward_motion(&q, &bad, &ddq, &mut out),
+        chain.frame_state(&q, &bad, &ddq),
         Err(KinematicsError::NonFiniteInput { .. })
     ));
 }

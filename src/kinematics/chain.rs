@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{FrameDerivatives, FrameKinematics, KinematicsError, Limits};
+use super::{FrameDerivatives, FrameKinematics, FrameState, KinematicsError, Limits};
 
 /// Type of a movable joint of a [`Chain`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,21 +139,17 @@ impl Chain {
         Ok(())
     }
 
-    /// As [`Chain::forward`] for the pose, twist, classical acceleration and
-    /// joint axes (bit for bit the same values), without J or J̇, which are set
-    /// to zero: one base → tip sweep, for evaluations that need the motion
-    /// only. Lengths are checked; no allocation.
-    pub fn forward_motion(
+    /// Pose, twist and classical acceleration of the frame at (q, q̇, q̈), as
+    /// [`Chain::forward`] fills them but without J, J̇ or the joint axes: one
+    /// base → tip sweep, no workspace. Lengths are checked; no allocation.
+    pub fn frame_state(
         &self,
         q: &[f64],
         dq: &[f64],
         ddq: &[f64],
-        out: &mut FrameKinematics,
-    ) -> Result<(), KinematicsError> {
+    ) -> Result<FrameState, KinematicsError> {
         self.check_state(q, dq, ddq)?;
-        self.check_kinematics(out)?;
-        self.forward_motion_unchecked(q, dq, ddq, out);
-        Ok(())
+        Ok(self.frame_state_unchecked(q, dq, ddq))
     }
 
     /// As [`Chain::forward`], and also the first derivatives into `der`

@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
 use super::chain::Chain;
-use super::{FrameDerivatives, FrameKinematics, JointType};
+use super::{FrameDerivatives, FrameKinematics, FrameState, JointType};
 use crate::simd::with_avx2;
 
 #[inline(always)]
@@ -27,18 +27,39 @@ fn set6(m: &mut Matrix6xX<f64>, j: usize, lin: &Vector3<f64>, ang: &Vector3<f64>
 }
 
 impl Chain {
-    /// The base -> tip sweep of the module docs ("Motion only"): joint axes
-    /// z_j and origins o_j, the frame pose and, if `VEL`, ṗ, p̈, ω, ω̇ carried
-    /// link to link, into `out` (the rates untouched without `VEL`). Sizes
-    /// are checked by the caller.
+    /// Base -> tip: joint axes z_j and origins o_j into `out`, the frame pose,
+    /// and (if `VEL`) the frame's twist and acceleration, returned. Sizes are
+    /// checked by the caller.
+    #[inline(always)]
+    fn pose_pass<const VEL: bool>(
+        &self,
+        q: &[f64],
+        dq: &[f64],
+        ddq: &[f64],
+        out: &mut FrameKinematics,
+    ) -> FrameState {
+        let state = self.sweep::<VEL>(q, dq, ddq, |j, w, o| {
+            out.joint_axes.fixed_view_mut::<3, 1>(0, j).copy_from(w);
+            out.joint_origins.fixed_view_mut::<3, 1>(0, j).copy_from(o);
+        });
+        out.position = state.position;
+        out.rotation = state.rotation;
+        state
+    }
+
+    /// The base -> tip sweep of the module docs ("Motion only"): the pose and,
+    /// if `VEL`, ṗ, p̈, ω, ω̇ carried link to link (else left at zero);
+    /// `axis(j, z_j, o_j)` sees each joint's world axis and origin. Both
+    /// [`Chain::forward`] and [`Chain::frame_state`] take their pose, twist and
+    /// acceleration from here, so the two agree bit for bit.
     #[inline(always)]
     fn sweep<const VEL: bool>(
         &self,
         q: &[f64],
         dq: &[f64],
         ddq: &[f64],
-        out: &mut FrameKinematics,
-    ) {
+        mut axis: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>),
+    ) -> FrameState {
         let mut rot = Matrix3::<f64>::identity();
         let mut pos = Vector3::<f64>::zeros();
         let mut vel = Vector3::<f64>::zeros();
@@ -64,10 +85,7 @@ impl Chain {
             shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
             rot *= joint.placement.rot;
             let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
-            out.joint_axes.fixed_view_mut::<3, 1>(0, j).copy_from(&w);
-            out.joint_origins
-                .fixed_view_mut::<3, 1>(0, j)
-                .copy_from(&pos);
+            axis(j, &w, &pos);
             match joint.kind {
                 JointType::Revolute => {
                     // rot ← rot · Rz(q_j)
@@ -95,13 +113,13 @@ impl Chain {
         }
         let r = rot * self.tip.trans;
         shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
-        out.position = pos;
-        out.rotation = rot * self.tip.rot;
-        if VEL {
-            out.linear_velocity = vel;
-            out.angular_velocity = omega;
-            out.linear_acceleration = acc;
-            out.angular_acceleration = omega_dot;
+        FrameState {
+            position: pos,
+            rotation: rot * self.tip.rot,
+            linear_velocity: vel,
+            angular_velocity: omega,
+            linear_acceleration: acc,
+            angular_acceleration: omega_dot,
         }
     }
 
@@ -130,8 +148,8 @@ impl Chain {
         out: &mut FrameKinematics,
         mut der: Option<&mut FrameDerivatives>,
     ) {
-        self.sweep::<true>(q, dq, ddq, out);
-        let (omega, omega_dot) = (out.angular_velocity, out.angular_acceleration);
+        let state = self.pose_pass::<true>(q, dq, ddq, out);
+        let (omega, omega_dot) = (state.angular_velocity, state.angular_acceleration);
         let p = out.position;
         // Suffix sums over joints k > j (then ≥ j): Ω = Σ J_ω,k q̇_k,
         // Ω̇ = Σ (J_ω,k q̈_k + J̇_ω,k q̇_k), S = Σ J_v,k q̇_k, Ṡ = Σ (J_v,k q̈_k + J̇_v,k q̇_k).
@@ -182,26 +200,25 @@ impl Chain {
             sd_gt = sd_ge;
         }
         // ṗ = S_{≥0} and p̈ = Ṡ_{≥0} in exact arithmetic; the sweep's values
-        // stay, so that `forward_motion` agrees with this bit for bit.
+        // are reported so that `frame_state` agrees with this bit for bit.
+        out.linear_velocity = state.linear_velocity;
+        out.angular_velocity = omega;
+        out.linear_acceleration = state.linear_acceleration;
+        out.angular_acceleration = omega_dot;
     }
 
-    /// Pose, twist and acceleration by the base → tip sweep alone; J and J̇
-    /// set to zero. Sizes are checked by the caller.
-    pub(super) fn forward_motion_unchecked(
-        &self,
-        q: &[f64],
-        dq: &[f64],
-        ddq: &[f64],
-        out: &mut FrameKinematics,
-    ) {
+    /// Pose, twist and acceleration by one base → tip sweep (module docs,
+    /// "Motion only"). Sizes are checked by the caller.
+    pub(super) fn frame_state_unchecked(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> FrameState {
         with_avx2(
             #[inline(always)]
-            || {
-                self.sweep::<true>(q, dq, ddq, out);
-                out.jacobian.fill(0.0);
-                out.jacobian_dot.fill(0.0);
-            },
+            || self.frame_state_body(q, dq, ddq),
         )
+    }
+
+    #[inline(always)]
+    fn frame_state_body(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> FrameState {
+        self.sweep::<true>(q, dq, ddq, |_, _, _| {})
     }
 
     /// Pose and J only; the rate quantities are set to zero.
@@ -214,7 +231,7 @@ impl Chain {
 
     #[inline(always)]
     fn pose_jacobian_body(&self, q: &[f64], out: &mut FrameKinematics) {
-        self.sweep::<false>(q, &[], &[], out);
+        self.pose_pass::<false>(q, &[], &[], out);
         let p = out.position;
         for j in 0..self.joints.len() {
             let w = col3(&out.joint_axes, j);

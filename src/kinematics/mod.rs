@@ -26,8 +26,7 @@
 //!
 //! # Motion only
 //!
-//! The base → tip sweep ([`Chain::forward_motion`] stops after it; [`Chain::forward`]
-//! reports its ṗ and p̈ too, so the two agree bit for bit)
+//! When neither J nor J̇ is needed ([`Chain::frame_state`]), one base → tip
 //! sweep carries the velocity v and acceleration a of the current link's
 //! origin with ω and ω̇: over an offset r fixed in the link,
 //! v ← v + ω × r, a ← a + ω̇ × r + ω × (ω × r); a revolute joint then adds
@@ -90,6 +89,33 @@ pub use orientation::{
 };
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
+
+/// Pose, twist and classical acceleration of one frame at (q, q̇, q̈), without
+/// J or J̇: what [`Chain::frame_state`] returns (LOCAL_WORLD_ALIGNED, base
+/// frame coordinates, m, rad, s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameState {
+    /// Origin of the frame in the base frame, m.
+    pub position: Vector3<f64>,
+    /// Orientation R (columns: the frame's axes in base coordinates).
+    pub rotation: Matrix3<f64>,
+    /// Linear velocity ṗ of the frame origin, m/s.
+    pub linear_velocity: Vector3<f64>,
+    /// Angular velocity ω, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Classical linear acceleration p̈ of the frame origin, m/s².
+    pub linear_acceleration: Vector3<f64>,
+    /// Angular acceleration ω̇, rad/s².
+    pub angular_acceleration: Vector3<f64>,
+}
+
+impl FrameState {
+    /// The spatial linear acceleration p̈ − ω × ṗ, m/s², as
+    /// [`FrameKinematics::spatial_linear_acceleration`].
+    pub fn spatial_linear_acceleration(&self) -> Vector3<f64> {
+        self.linear_acceleration - self.angular_velocity.cross(&self.linear_velocity)
+    }
+}
 
 /// Kinematics of one frame at (q, q̇, q̈), all in LOCAL_WORLD_ALIGNED.
 ///

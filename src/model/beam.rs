@@ -138,6 +138,20 @@ impl FrameMotion {
             angular_acceleration: kin.angular_acceleration,
         }
     }
+
+    /// As [`FrameMotion::from_kinematics`], from the J-free
+    /// [`crate::kinematics::Chain::frame_state`].
+    pub fn from_state(state: &crate::kinematics::FrameState, variant: BeamAcceleration) -> Self {
+        FrameMotion {
+            rotation: state.rotation,
+            linear_acceleration: match variant {
+                BeamAcceleration::Classical => state.linear_acceleration,
+                BeamAcceleration::Spatial => state.spatial_linear_acceleration(),
+            },
+            angular_velocity: state.angular_velocity,
+            angular_acceleration: state.angular_acceleration,
+        }
+    }
 }
 
 /// Partial derivatives of θ̈ (eq. 6) with respect to each input.

@@ -126,19 +126,16 @@ impl Dynamics for LaggedSetup {
     fn eval(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
         let s = self.layout();
         self.fill_kinematic_rows(ws, x, u, xdot);
-        let ddq = std::mem::take(&mut ws.ddq);
         let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
         xdot[s.dtheta_index()] = theta_ddot_on_chain(
             &self.chain,
             &self.pendulum,
-            ws,
             q,
             dq,
-            &ddq,
+            &ws.ddq,
             x[s.theta_index()],
             x[s.dtheta_index()],
         );
-        ws.ddq = ddq;
     }
     fn eval_with_jacobians(
         &self,

@@ -145,15 +145,14 @@ impl Dynamics for ScenarioSetup {
             copy_hessian: DMatrix::zeros(3 * n + 2, 3 * n + 2),
         }
     }
-    fn eval(&self, ws: &mut ScenarioWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
+    fn eval(&self, _ws: &mut ScenarioWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
         let s = self.layout();
         s.kinematic_rows(x, u, xdot);
         let (q, dq) = (&x[s.q()], &x[s.dq_range()]);
-        let kin = &mut ws.setup.kinematics;
-        let ok = self.chain.forward_motion(q, dq, u, kin).is_ok();
+        let state = self.chain.frame_state(q, dq, u);
         for (j, p) in self.pendulums.iter().enumerate() {
-            xdot[s.dtheta_of(j)] = if ok {
-                let motion = FrameMotion::from_kinematics(kin, p.acceleration);
+            xdot[s.dtheta_of(j)] = if let Ok(state) = &state {
+                let motion = FrameMotion::from_state(state, p.acceleration);
                 p.theta_ddot(x[s.theta_of(j)], x[s.dtheta_of(j)], &motion)
             } else {
                 f64::NAN

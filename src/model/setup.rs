@@ -61,22 +61,19 @@ impl SetupWorkspace {
 pub(crate) fn theta_ddot_on_chain(
     chain: &Chain,
     pendulum: &Pendulum,
-    ws: &mut SetupWorkspace,
     q: &[f64],
     dq: &[f64],
     ddq: &[f64],
     theta: f64,
     theta_dot: f64,
 ) -> f64 {
-    // The motion only: J and J̇ are not needed for the value.
-    if chain
-        .forward_motion(q, dq, ddq, &mut ws.kinematics)
-        .is_err()
-    {
-        return f64::NAN;
+    match chain.frame_state(q, dq, ddq) {
+        Ok(state) => {
+            let motion = FrameMotion::from_state(&state, pendulum.acceleration);
+            pendulum.theta_ddot(theta, theta_dot, &motion)
+        }
+        Err(_) => f64::NAN,
     }
-    let motion = FrameMotion::from_kinematics(&ws.kinematics, pendulum.acceleration);
-    pendulum.theta_ddot(theta, theta_dot, &motion)
 }
 
 /// θ̈ and (∂θ̈/∂θ, ∂θ̈/∂θ̇); ∂θ̈/∂q, ∂/∂q̇, ∂/∂q̈ into `ws.grad_*` (NaN on a
@@ -283,10 +280,10 @@ impl Dynamics for SetupModel {
     fn new_workspace(&self) -> SetupWorkspace {
         SetupWorkspace::new(self.chain.dof())
     }
-    fn eval(&self, ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
+    fn eval(&self, _ws: &mut SetupWorkspace, x: &[f64], u: &[f64], xdot: &mut [f64]) {
         let (s, q, dq, theta, theta_dot) = split_state(self.layout(), x, u, xdot);
         let r = s.dtheta_index();
-        xdot[r] = theta_ddot_on_chain(&self.chain, &self.pendulum, ws, q, dq, u, theta, theta_dot);
+        xdot[r] = theta_ddot_on_chain(&self.chain, &self.pendulum, q, dq, u, theta, theta_dot);
     }
     fn eval_with_jacobians(
         &self,
