@@ -27,9 +27,9 @@ fn set6(m: &mut Matrix6xX<f64>, j: usize, lin: &Vector3<f64>, ang: &Vector3<f64>
 }
 
 impl Chain {
-    /// Base -> tip: joint axes z_j and origins o_j into `out`, the frame pose,
-    /// and (if `VEL`) the frame's twist and acceleration, returned. Sizes are
-    /// checked by the caller.
+    /// Base -> tip: joint axes z_j and origins o_j and the frame's motion into
+    /// `out` (the pose, and if `VEL` the twist and acceleration; zero rates
+    /// otherwise). Sizes are checked by the caller.
     #[inline(always)]
     fn pose_pass<const VEL: bool>(
         &self,
@@ -37,14 +37,11 @@ impl Chain {
         dq: &[f64],
         ddq: &[f64],
         out: &mut FrameKinematics,
-    ) -> FrameState {
-        let state = self.sweep::<VEL>(q, dq, ddq, |j, w, o| {
+    ) {
+        out.motion = self.sweep::<VEL>(q, dq, ddq, |j, w, o| {
             out.joint_axes.fixed_view_mut::<3, 1>(0, j).copy_from(w);
             out.joint_origins.fixed_view_mut::<3, 1>(0, j).copy_from(o);
         });
-        out.position = state.position;
-        out.rotation = state.rotation;
-        state
     }
 
     /// The base -> tip sweep of the module docs ("Motion only"): the pose and,
@@ -148,8 +145,8 @@ impl Chain {
         out: &mut FrameKinematics,
         mut der: Option<&mut FrameDerivatives>,
     ) {
-        let state = self.pose_pass::<true>(q, dq, ddq, out);
-        let (omega, omega_dot) = (state.angular_velocity, state.angular_acceleration);
+        self.pose_pass::<true>(q, dq, ddq, out);
+        let (omega, omega_dot) = (out.angular_velocity, out.angular_acceleration);
         let p = out.position;
         // Suffix sums over joints k > j (then ≥ j): Ω = Σ J_ω,k q̇_k,
         // Ω̇ = Σ (J_ω,k q̈_k + J̇_ω,k q̇_k), S = Σ J_v,k q̇_k, Ṡ = Σ (J_v,k q̈_k + J̇_v,k q̇_k).
@@ -200,11 +197,7 @@ impl Chain {
             sd_gt = sd_ge;
         }
         // ṗ = S_{≥0} and p̈ = Ṡ_{≥0} in exact arithmetic; the sweep's values
-        // are reported so that `frame_state` agrees with this bit for bit.
-        out.linear_velocity = state.linear_velocity;
-        out.angular_velocity = omega;
-        out.linear_acceleration = state.linear_acceleration;
-        out.angular_acceleration = omega_dot;
+        // stay in `out`, so that `frame_state` agrees with this bit for bit.
     }
 
     /// Pose, twist and acceleration by one base → tip sweep (module docs,
@@ -243,9 +236,5 @@ impl Chain {
             }
         }
         out.jacobian_dot.fill(0.0);
-        out.linear_velocity.fill(0.0);
-        out.angular_velocity.fill(0.0);
-        out.linear_acceleration.fill(0.0);
-        out.angular_acceleration.fill(0.0);
     }
 }

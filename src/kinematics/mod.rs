@@ -90,8 +90,8 @@ pub use orientation::{
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
-/// Pose, twist and classical acceleration of one frame at (q, q̇, q̈), without
-/// J or J̇: what [`Chain::frame_state`] returns (LOCAL_WORLD_ALIGNED, base
+/// Pose, twist and classical acceleration of one frame at (q, q̇, q̈): what
+/// [`Chain::frame_state`] returns and [`FrameKinematics::motion`] holds (LOCAL_WORLD_ALIGNED, base
 /// frame coordinates, m, rad, s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameState {
@@ -110,31 +110,35 @@ pub struct FrameState {
 }
 
 impl FrameState {
-    /// The spatial linear acceleration p̈ − ω × ṗ, m/s², as
-    /// [`FrameKinematics::spatial_linear_acceleration`].
+    /// The base frame's own pose (p = 0, R = I), at rest.
+    pub fn at_rest_at_base() -> Self {
+        Self {
+            position: Vector3::zeros(),
+            rotation: Matrix3::identity(),
+            linear_velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+            linear_acceleration: Vector3::zeros(),
+            angular_acceleration: Vector3::zeros(),
+        }
+    }
+
+    /// The spatial linear acceleration p̈ − ω×ṗ (Pinocchio's `getFrameAcceleration`
+    /// in LOCAL_WORLD_ALIGNED), m/s².
     pub fn spatial_linear_acceleration(&self) -> Vector3<f64> {
         self.linear_acceleration - self.angular_velocity.cross(&self.linear_velocity)
     }
 }
 
-/// Kinematics of one frame at (q, q̇, q̈), all in LOCAL_WORLD_ALIGNED.
+/// Kinematics of one frame at (q, q̇, q̈), all in LOCAL_WORLD_ALIGNED: its
+/// motion ([`FrameState`]: pose, twist, acceleration, reachable as fields of
+/// this struct through `Deref`) with J, J̇ and the joint axes.
 ///
 /// Allocated once for a chain of `n` joints ([`FrameKinematics::new`]) and filled
 /// in place by [`Chain::forward`] without further allocation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameKinematics {
-    /// Origin of the frame in the base frame, m.
-    pub position: Vector3<f64>,
-    /// Orientation R (columns: the frame's axes in base coordinates).
-    pub rotation: Matrix3<f64>,
-    /// Linear velocity ṗ of the frame origin, m/s.
-    pub linear_velocity: Vector3<f64>,
-    /// Angular velocity ω, rad/s.
-    pub angular_velocity: Vector3<f64>,
-    /// Classical linear acceleration p̈ of the frame origin, m/s².
-    pub linear_acceleration: Vector3<f64>,
-    /// Angular acceleration ω̇, rad/s².
-    pub angular_acceleration: Vector3<f64>,
+    /// Pose, twist and classical acceleration of the frame.
+    pub motion: FrameState,
     /// Frame Jacobian J(q), 6×n: [ṗ; ω] = J q̇.
     pub jacobian: Matrix6xX<f64>,
     /// Its time derivative J̇(q, q̇), 6×n: [p̈; ω̇] = J q̈ + J̇ q̇.
@@ -150,23 +154,25 @@ impl FrameKinematics {
     /// Zeroed storage for a chain of `n` joints.
     pub fn new(n: usize) -> Self {
         Self {
-            position: Vector3::zeros(),
-            rotation: Matrix3::identity(),
-            linear_velocity: Vector3::zeros(),
-            angular_velocity: Vector3::zeros(),
-            linear_acceleration: Vector3::zeros(),
-            angular_acceleration: Vector3::zeros(),
+            motion: FrameState::at_rest_at_base(),
             jacobian: Matrix6xX::zeros(n),
             jacobian_dot: Matrix6xX::zeros(n),
             joint_axes: Matrix3xX::zeros(n),
             joint_origins: Matrix3xX::zeros(n),
         }
     }
+}
 
-    /// The spatial linear acceleration p̈ − ω×ṗ (Pinocchio's `getFrameAcceleration`
-    /// in LOCAL_WORLD_ALIGNED), m/s².
-    pub fn spatial_linear_acceleration(&self) -> Vector3<f64> {
-        self.linear_acceleration - self.angular_velocity.cross(&self.linear_velocity)
+impl std::ops::Deref for FrameKinematics {
+    type Target = FrameState;
+    fn deref(&self) -> &FrameState {
+        &self.motion
+    }
+}
+
+impl std::ops::DerefMut for FrameKinematics {
+    fn deref_mut(&mut self) -> &mut FrameState {
+        &mut self.motion
     }
 }
 

@@ -128,19 +128,11 @@ impl FrameMotion {
         kin: &crate::kinematics::FrameKinematics,
         variant: BeamAcceleration,
     ) -> Self {
-        FrameMotion {
-            rotation: kin.rotation,
-            linear_acceleration: match variant {
-                BeamAcceleration::Classical => kin.linear_acceleration,
-                BeamAcceleration::Spatial => kin.spatial_linear_acceleration(),
-            },
-            angular_velocity: kin.angular_velocity,
-            angular_acceleration: kin.angular_acceleration,
-        }
+        Self::from_state(&kin.motion, variant)
     }
 
-    /// As [`FrameMotion::from_kinematics`], from the J-free
-    /// [`crate::kinematics::Chain::frame_state`].
+    /// The motion of {b} from its pose, twist and acceleration (as
+    /// [`crate::kinematics::Chain::frame_state`] returns them).
     pub fn from_state(state: &crate::kinematics::FrameState, variant: BeamAcceleration) -> Self {
         FrameMotion {
             rotation: state.rotation,
