@@ -9,7 +9,7 @@
 use super::first_order::StageRecord;
 use super::propagate::{Lane, lanes};
 use super::{Rk4, Rk4Workspace, rk4};
-use crate::model::Dynamics;
+use crate::model::{DoubleIntegrator, Dynamics};
 use nalgebra::DMatrix;
 use std::sync::Arc;
 
@@ -36,6 +36,103 @@ struct TapeStructure {
     /// its structural non-zeros ([`Dynamics::hessian_pattern`]), (0, 0) for
     /// a zero row; the products with W skip the other lanes.
     w_lanes: Vec<(usize, usize)>,
+    /// The model's double integrator, if it declares one that its Jacobian
+    /// pattern confirms: then `y_entries` holds only the rows of the other
+    /// curved variables and the contraction runs by blocks ([`ArmProduct`]).
+    arm: Option<ArmBlocks>,
+}
+
+/// The block structure of Y_j for a model's double integrator
+/// ([`Dynamics::double_integrator`]): with the groups P (positions), V
+/// (velocities) and U (their inputs) of z, the stage values are exactly
+/// p_j = p + α_j v + β_j u, v_j = v + γ_j u, u_j = u, i.e. Y_j restricted to
+/// the groups is T_j ⊗ I_n with T_j = [[1, α_j, β_j], [0, 1, γ_j], [0, 0, 1]].
+#[derive(Debug)]
+struct ArmBlocks {
+    n: usize,
+    /// Index in z of the first entry of P, V and U (increasing).
+    start: [usize; 3],
+    /// Per stage j: (α_j, β_j, γ_j).
+    coef: Vec<[f64; 3]>,
+    /// W's block between groups a and b may be non-zero (from the pattern).
+    w_block: [[bool; 3]; 3],
+    /// The curved variables of z outside the groups (their rows of Y_j are
+    /// the tape's).
+    others: Vec<usize>,
+    /// Per stage and entry of `y_entries`: its place o·nz + c in the dense
+    /// rows of the other variables.
+    y_dense: Vec<Vec<usize>>,
+}
+
+impl ArmBlocks {
+    /// The groups if `arm` agrees with the Jacobian pattern (rows P depend on
+    /// V alone, one to one, rows V on U alone), else `None`.
+    fn new(
+        arm: DoubleIntegrator,
+        nx: usize,
+        nu: usize,
+        jac: &crate::model::JacobianPattern,
+        curved_var: &[bool],
+        hessian_pattern: &[(usize, usize)],
+    ) -> Option<Self> {
+        let DoubleIntegrator {
+            n,
+            position: p,
+            velocity: v,
+            input,
+        } = arm;
+        let fits = n > 0 && p + n <= v && v + n <= nx && input + n <= nu;
+        if !fits {
+            return None;
+        }
+        let in_p = |r: usize| (p..p + n).contains(&r);
+        let in_v = |r: usize| (v..v + n).contains(&r);
+        let mut seen = vec![false; 2 * n];
+        for &(r, c) in &jac.dfdx {
+            if in_v(r) || (in_p(r) && c != v + r - p) {
+                return None;
+            }
+            if in_p(r) {
+                seen[r - p] = true;
+            }
+        }
+        for &(r, c) in &jac.dfdu {
+            if in_p(r) || (in_v(r) && c != input + r - v) {
+                return None;
+            }
+            if in_v(r) {
+                seen[n + r - v] = true;
+            }
+        }
+        if seen.iter().any(|s| !s) {
+            return None;
+        }
+        let start = [p, v, nx + input];
+        let group = |i: usize| (0..3).find(|&g| (start[g]..start[g] + n).contains(&i));
+        let mut w_block = [[false; 3]; 3];
+        for &(i, j) in hessian_pattern {
+            if let (Some(a), Some(b)) = (group(i), group(j)) {
+                w_block[a][b] = true;
+                w_block[b][a] = true;
+            }
+        }
+        let others = (0..nx + nu)
+            .filter(|&i| curved_var[i] && group(i).is_none())
+            .collect();
+        Some(Self {
+            n,
+            start,
+            coef: Vec::new(),
+            w_block,
+            others,
+            y_dense: Vec::new(),
+        })
+    }
+
+    /// Whether z's variable `i` is in one of the groups.
+    fn contains(&self, i: usize) -> bool {
+        self.start.iter().any(|&s| (s..s + self.n).contains(&i))
+    }
 }
 
 /// What the second-order adjoint needs of one forward pass at (x, u): the
@@ -117,6 +214,12 @@ struct Adjoint<W> {
     ut_rows: Vec<Lane>,
     /// Σ_j Y_jᵀ W_j Y_j by columns in lanes (the lower triangle is read).
     acc: Vec<Lane>,
+    /// The same sum by blocks ([`ArmProduct`]), nz×nz column-major, and its
+    /// scratch: the dense stage rows of Y of the other curved variables and
+    /// the vectors h_o of their rank-two terms.
+    dense: Vec<f64>,
+    yo: Vec<f64>,
+    ho: Vec<f64>,
     xbar: Vec<f64>,
     ybar: Vec<f64>,
 }
@@ -156,25 +259,45 @@ impl Rk4 {
             .collect();
         a_entries.sort_unstable();
         a_entries.dedup();
+        let hessian_pattern = model.hessian_pattern();
+        let mut arm = model
+            .double_integrator()
+            .and_then(|a| ArmBlocks::new(a, nx, nu, &jac, &curved_var, &hessian_pattern));
+        // With a double integrator only the other curved rows are taped.
+        let taped = |r: usize| curved_var[r] && arm.as_ref().is_none_or(|a| !a.contains(r));
         let mut y_entries = vec![Vec::new(); m];
         self.sensitivity_structure(nx, nu, &jac, |j, dx| {
             let e: &mut Vec<(usize, usize)> = &mut y_entries[j];
             for c in 0..nz {
                 e.extend(
                     (0..nx)
-                        .filter(|&r| curved_var[r] && dx[r * nz + c])
+                        .filter(|&r| taped(r) && dx[r * nz + c])
                         .map(|r| (r, c)),
                 );
                 // The u rows of Y are [0 | I].
-                if c >= nx && curved_var[c] {
+                if c >= nx && taped(c) {
                     e.push((c, c));
                 }
             }
         });
+        if let Some(a) = &mut arm {
+            a.coef = self.double_integrator_stages();
+            a.y_dense = y_entries
+                .iter()
+                .map(|e| {
+                    e.iter()
+                        .map(|&(r, c)| {
+                            let o = a.others.iter().position(|&i| i == r);
+                            o.expect("a taped row is another curved variable") * nz + c
+                        })
+                        .collect()
+                })
+                .collect();
+        }
         let wl = lanes(nx, nu);
         let wl4 = 4 * wl;
         let mut w_lanes = vec![(usize::MAX, 0); nz];
-        for (i, j) in model.hessian_pattern() {
+        for &(i, j) in &hessian_pattern {
             if i < nz && j < nz {
                 for (r, c) in [(i, j), (j, i)] {
                     let (lo, hi) = &mut w_lanes[r];
@@ -210,6 +333,7 @@ impl Rk4 {
             })
             .collect();
         let ps = product_stride(nz);
+        let (blocks, others) = (arm.is_some(), arm.as_ref().map_or(0, |a| a.others.len()));
         let structure = Arc::new(TapeStructure {
             nx,
             nu,
@@ -219,18 +343,23 @@ impl Rk4 {
             y_col_ptr,
             y_sources,
             w_lanes,
+            arm,
         });
+        let curved = curved_var.iter().any(|&v| v);
         Rk4HessianWorkspace {
             tape: Rk4Tape::new(structure),
             adjoint: Adjoint {
                 first: self.workspace(model),
-                curved: curved_var.iter().any(|&v| v),
+                curved,
                 kbar: vec![vec![0.0; nx]; m],
                 w: DMatrix::zeros(nz, nz),
                 w_rows: vec![[0.0; 4]; nz * ps],
                 u_rows: vec![[0.0; 4]; 4 * ps * ps],
                 ut_rows: vec![[0.0; 4]; 4 * ps * ps],
                 acc: vec![[0.0; 4]; nz * ps],
+                dense: vec![0.0; if blocks { nz * nz } else { 0 }],
+                yo: vec![0.0; others * nz],
+                ho: vec![0.0; others * nz],
                 xbar: vec![0.0; nx],
                 ybar: vec![0.0; nx],
             },
@@ -375,6 +504,9 @@ impl Rk4 {
                 }
             }
         }
+        if let Some(arm) = &st.arm {
+            return self.contract_blocks(model, ws, tape, arm, out);
+        }
         // Σ_j Y_jᵀ W_j Y_j, lower triangle.
         ws.acc.fill([0.0; 4]);
         for j in 0..4 * self.substeps {
@@ -402,18 +534,203 @@ impl Rk4 {
             }
             .run(ws.first.simd);
         }
-        let (acc, o) = (ws.acc.as_flattened(), out.as_mut_slice());
-        let stride = 4 * product_stride(nz);
-        for c in 0..nz {
-            for r in c..nz {
-                let v = acc[c * stride + r];
-                o[c * nz + r] += v;
-                if r != c {
-                    o[r * nz + c] += v;
+        add_lower(ws.acc.as_flattened(), 4 * product_stride(nz), out);
+        true
+    }
+
+    /// Σ_j Y_jᵀ W_j Y_j by the blocks of the model's double integrator
+    /// ([`ArmProduct`]), the adjoints k̄_j already in `ws`, added to `out`.
+    fn contract_blocks<D: Dynamics>(
+        &self,
+        model: &D,
+        ws: &mut Adjoint<D::Workspace>,
+        tape: &Rk4Tape,
+        arm: &ArmBlocks,
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        let nz = model.nx() + model.nu();
+        ws.dense.fill(0.0);
+        for j in 0..4 * self.substeps {
+            if !model.hessian_contraction(
+                &mut ws.first.model,
+                &tape.y[j],
+                &tape.u,
+                &ws.kbar[j],
+                &mut ws.w,
+            ) {
+                return false;
+            }
+            ws.yo.fill(0.0);
+            for (&o, &v) in arm.y_dense[j].iter().zip(&tape.y_values[j]) {
+                ws.yo[o] = v;
+            }
+            ArmProduct {
+                nz,
+                arm,
+                coef: arm.coef[j],
+                w: ws.w.as_slice(),
+                yo: &ws.yo,
+                ho: &mut ws.ho,
+                acc: &mut ws.dense,
+            }
+            .run(ws.first.simd);
+        }
+        add_lower(&ws.dense, nz, out);
+        true
+    }
+
+    /// (α_j, β_j, γ_j) of every stage j for a double integrator p' = v,
+    /// v' = u ([`ArmBlocks`]): the sensitivity recursion of
+    /// [`Rk4::propagate`] on its rows p = [1, α, β], v = [0, 1, γ] over
+    /// (p, v, u), with the same operations.
+    fn double_integrator_stages(&self) -> Vec<[f64; 3]> {
+        let delta = self.substep_length();
+        let mut s = [0.0; 3];
+        let mut out = Vec::with_capacity(4 * self.substeps);
+        for _ in 0..self.substeps {
+            let (mut x, mut acc) = (s, [0.0; 3]);
+            for i in 0..4 {
+                out.push(x);
+                // ∂k: the p row is X's v row [0, 1, γ], the v row is [0, 0, 1].
+                let dk = [1.0, x[2], 1.0];
+                for k in 0..3 {
+                    acc[k] = if i == 0 {
+                        dk[k]
+                    } else {
+                        acc[k] + rk4::WEIGHTS[i] * dk[k]
+                    };
+                }
+                if i < 3 {
+                    let c = rk4::NODES[i + 1] * delta;
+                    x = std::array::from_fn(|k| s[k] + c * dk[k]);
+                }
+            }
+            let f = delta / 6.0;
+            for k in 0..3 {
+                s[k] += f * acc[k];
+            }
+        }
+        out
+    }
+}
+
+/// `out` += the symmetric matrix whose lower triangle is that of `acc`
+/// (columns `stride` apart).
+fn add_lower(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
+    let nz = out.nrows();
+    let o = out.as_mut_slice();
+    for c in 0..nz {
+        for r in c..nz {
+            let v = acc[c * stride + r];
+            o[c * nz + r] += v;
+            if r != c {
+                o[r * nz + c] += v;
+            }
+        }
+    }
+}
+
+/// acc += Y_jᵀ W_j Y_j for one stage by the blocks of [`ArmBlocks`] (lower
+/// triangle exact, acc and W column-major nz×nz). With A the rows of the
+/// groups and O those of the other curved variables (Y_A = T ⊗ I_n):
+///
+/// Yᵀ W Y = Y_Aᵀ W_AA Y_A + Σ_o (y_o h_oᵀ + h_o y_oᵀ),
+/// h_o = Y_Aᵀ W[A, o] + ½ Σ_o' W[o', o] y_o',
+///
+/// y_o the stage row of Y of variable o; the first term by n×n blocks,
+/// (Y_Aᵀ W_AA Y_A)[G_c, G_d] = Σ_{a ≤ c, b ≤ d} T[a, c] T[b, d] W[G_a, G_b].
+struct ArmProduct<'a> {
+    nz: usize,
+    arm: &'a ArmBlocks,
+    coef: [f64; 3],
+    w: &'a [f64],
+    /// The rows y_o (others × nz).
+    yo: &'a [f64],
+    /// Scratch for the h_o (others × nz).
+    ho: &'a mut [f64],
+    acc: &'a mut [f64],
+}
+
+impl ArmProduct<'_> {
+    fn run(self, simd: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            #[target_feature(enable = "avx2,fma")]
+            fn avx2(p: ArmProduct<'_>) {
+                p.body();
+            }
+            // SAFETY: `simd` is only true when AVX2 and FMA were detected at
+            // run time (`crate::simd::available`).
+            unsafe { avx2(self) };
+            return;
+        }
+        let _ = simd;
+        self.body();
+    }
+
+    #[inline(always)]
+    fn body(self) {
+        let Self {
+            nz,
+            arm,
+            coef: [alpha, beta, gamma],
+            w,
+            yo,
+            ho,
+            acc,
+        } = self;
+        let (n, g) = (arm.n, arm.start);
+        let t = [[1.0, alpha, beta], [0.0, 1.0, gamma], [0.0, 0.0, 1.0]];
+        for c in 0..3 {
+            for d in 0..=c {
+                for a in 0..=c {
+                    for b in 0..=d {
+                        if !arm.w_block[a][b] {
+                            continue;
+                        }
+                        let f = t[a][c] * t[b][d];
+                        for k in 0..n {
+                            let dst = &mut acc[(g[d] + k) * nz + g[c]..][..n];
+                            let src = &w[(g[b] + k) * nz + g[a]..][..n];
+                            for (x, y) in dst.iter_mut().zip(src) {
+                                *x += f * y;
+                            }
+                        }
+                    }
                 }
             }
         }
-        true
+        let others = &arm.others;
+        for (o, &ro) in others.iter().enumerate() {
+            let h = &mut ho[o * nz..(o + 1) * nz];
+            h.fill(0.0);
+            let wcol = &w[ro * nz..(ro + 1) * nz];
+            for c in 0..3 {
+                for a in 0..=c {
+                    let f = t[a][c];
+                    let dst = &mut h[g[c]..g[c] + n];
+                    for (x, y) in dst.iter_mut().zip(&wcol[g[a]..g[a] + n]) {
+                        *x += f * y;
+                    }
+                }
+            }
+            for (o2, &ro2) in others.iter().enumerate() {
+                let f = 0.5 * wcol[ro2];
+                for (x, y) in h.iter_mut().zip(&yo[o2 * nz..(o2 + 1) * nz]) {
+                    *x += f * y;
+                }
+            }
+        }
+        for c in 0..nz {
+            let col = &mut acc[c * nz + c..(c + 1) * nz];
+            for o in 0..others.len() {
+                let (y, h) = (&yo[o * nz..(o + 1) * nz], &ho[o * nz..(o + 1) * nz]);
+                let (yc, hc) = (y[c], h[c]);
+                for ((x, yr), hr) in col.iter_mut().zip(&y[c..]).zip(&h[c..]) {
+                    *x += yr * hc + hr * yc;
+                }
+            }
+        }
     }
 }
 

@@ -98,6 +98,18 @@ pub trait Dynamics: Send + Sync {
         let nz = self.nx() + self.nu();
         (0..nz).flat_map(|i| (0..nz).map(move |j| (i, j))).collect()
     }
+    /// Rows of f that are an exact double integrator, declared once per
+    /// model (a model-specific structural hint): for i < n, ẋ[position + i] =
+    /// x[velocity + i] and ẋ[velocity + i] = u[input + i], with coefficient 1
+    /// and nothing else in those rows. The stage sensitivities of those rows
+    /// are then known scalars times identities, and the RK4 second-order
+    /// adjoint contracts ∇²f by n×n blocks instead of entry by entry
+    /// ([`crate::integrator::Rk4::step_hessian`]). It must agree with
+    /// [`Dynamics::jacobian_pattern`] (else it is ignored). The default
+    /// (`None`) is always correct.
+    fn double_integrator(&self) -> Option<DoubleIntegrator> {
+        None
+    }
     /// With u = 0 from the state `x` for `horizon` s more, simulated at the
     /// step `dt` (s): the beam alone, if the arm is at rest (its remaining
     /// motion within [`REST_TRAVEL`] and [`REST_VELOCITY_CHANGE`]), which the
@@ -108,6 +120,21 @@ pub trait Dynamics: Send + Sync {
         let _ = (x, horizon, dt);
         None
     }
+}
+
+/// Where a model's exact double integrator lives ([`Dynamics::double_integrator`]):
+/// positions x[position..position + n], velocities x[velocity..velocity + n]
+/// and their inputs u[input..input + n] (accelerations).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DoubleIntegrator {
+    /// Number of integrated coordinates n (the arm's joints).
+    pub n: usize,
+    /// Index of the first position in x.
+    pub position: usize,
+    /// Index of the first velocity in x.
+    pub velocity: usize,
+    /// Index of the first acceleration in u.
+    pub input: usize,
 }
 
 /// Structural non-zeros of a model's Jacobians, as (row, column) pairs.

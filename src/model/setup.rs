@@ -8,8 +8,8 @@
 //! ∂R_b/∂q_j = S(J_ω[:, j]) R_b ([`PendulumPartials::rotation_tangent`]).
 
 use super::{
-    BeamAcceleration, BeamPlant, Dynamics, FrameMotion, JacobianPattern, ModelError, Pendulum,
-    PendulumHessian, PendulumPartials, PendulumPoint, StateLayout,
+    BeamAcceleration, BeamPlant, DoubleIntegrator, Dynamics, FrameMotion, JacobianPattern,
+    ModelError, Pendulum, PendulumHessian, PendulumPartials, PendulumPoint, StateLayout,
 };
 use crate::kinematics::{Chain, FrameDerivatives, FrameKinematics};
 use nalgebra::{DMatrix, Matrix3, Vector3};
@@ -330,6 +330,16 @@ impl Dynamics for SetupModel {
             &self.pendulum,
             x,
         )
+    }
+    /// The arm: q̇ = dq/dt, u = dq̇/dt.
+    fn double_integrator(&self) -> Option<DoubleIntegrator> {
+        let s = self.layout();
+        Some(DoubleIntegrator {
+            n: s.n,
+            position: 0,
+            velocity: s.dq(),
+            input: 0,
+        })
     }
     /// Only the θ̈ row is curved ([`PendulumHessian::pattern`]; z of the
     /// pendulum is (x, u) of the setup).
