@@ -42,6 +42,10 @@ struct TapeStructure {
     arm: Option<ArmBlocks>,
 }
 
+/// The largest double integrator contracted by blocks ([`ArmProduct`] has
+/// fixed-size kernels up to it); a larger one takes the entry-wise product.
+const MAX_ARM: usize = 8;
+
 /// The block structure of Y_j for a model's double integrator
 /// ([`Dynamics::double_integrator`]): with the groups P (positions), V
 /// (velocities) and U (their inputs) of z, the stage values are exactly
@@ -60,7 +64,7 @@ struct ArmBlocks {
     /// the tape's).
     others: Vec<usize>,
     /// Per stage and entry of `y_entries`: its place o·nz + c in the dense
-    /// rows of the other variables.
+    /// rows of the other variables ([`padded`] apart).
     y_dense: Vec<Vec<usize>>,
 }
 
@@ -81,7 +85,7 @@ impl ArmBlocks {
             velocity: v,
             input,
         } = arm;
-        let fits = n > 0 && p + n <= v && v + n <= nx && input + n <= nu;
+        let fits = (1..=MAX_ARM).contains(&n) && p + n <= v && v + n <= nx && input + n <= nu;
         if !fits {
             return None;
         }
@@ -214,7 +218,8 @@ struct Adjoint<W> {
     ut_rows: Vec<Lane>,
     /// Σ_j Y_jᵀ W_j Y_j by columns in lanes (the lower triangle is read).
     acc: Vec<Lane>,
-    /// The same sum by blocks ([`ArmProduct`]), nz×nz column-major, and its
+    /// The same sum by blocks ([`ArmProduct`]), column-major with columns
+    /// [`padded`]`(nz)` apart, and its
     /// scratch: the dense stage rows of Y of the other curved variables and
     /// the vectors h_o of their rank-two terms.
     dense: Vec<f64>,
@@ -288,7 +293,7 @@ impl Rk4 {
                     e.iter()
                         .map(|&(r, c)| {
                             let o = a.others.iter().position(|&i| i == r);
-                            o.expect("a taped row is another curved variable") * nz + c
+                            o.expect("a taped row is another curved variable") * padded(nz) + c
                         })
                         .collect()
                 })
@@ -357,9 +362,9 @@ impl Rk4 {
                 u_rows: vec![[0.0; 4]; 4 * ps * ps],
                 ut_rows: vec![[0.0; 4]; 4 * ps * ps],
                 acc: vec![[0.0; 4]; nz * ps],
-                dense: vec![0.0; if blocks { nz * nz } else { 0 }],
-                yo: vec![0.0; others * nz],
-                ho: vec![0.0; others * nz],
+                dense: vec![0.0; if blocks { nz * padded(nz) } else { 0 }],
+                yo: vec![0.0; others * padded(nz)],
+                ho: vec![0.0; others * padded(nz)],
                 xbar: vec![0.0; nx],
                 ybar: vec![0.0; nx],
             },
@@ -575,7 +580,7 @@ impl Rk4 {
             }
             .run(ws.first.simd);
         }
-        add_lower(&ws.dense, nz, out);
+        add_lower(&ws.dense, padded(nz), out);
         true
     }
 
@@ -614,6 +619,12 @@ impl Rk4 {
     }
 }
 
+/// nz rounded up to whole lanes of four: the column stride of
+/// [`ArmProduct`]'s accumulator and rows.
+fn padded(nz: usize) -> usize {
+    nz.div_ceil(4) * 4
+}
+
 /// `out` += the symmetric matrix whose lower triangle is that of `acc`
 /// (columns `stride` apart).
 fn add_lower(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
@@ -631,7 +642,9 @@ fn add_lower(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
 }
 
 /// acc += Y_jᵀ W_j Y_j for one stage by the blocks of [`ArmBlocks`] (lower
-/// triangle exact, acc and W column-major nz×nz). With A the rows of the
+/// triangle exact; W column-major nz×nz, acc column-major and the rows
+/// y_o, h_o with [`padded`]`(nz)` entries per column or row, the padding
+/// zero). With A the rows of the
 /// groups and O those of the other curved variables (Y_A = T ⊗ I_n):
 ///
 /// Yᵀ W Y = Y_Aᵀ W_AA Y_A + Σ_o (y_o h_oᵀ + h_o y_oᵀ),
@@ -670,6 +683,22 @@ impl ArmProduct<'_> {
 
     #[inline(always)]
     fn body(self) {
+        match self.arm.n {
+            1 => self.body_n::<1>(),
+            2 => self.body_n::<2>(),
+            3 => self.body_n::<3>(),
+            4 => self.body_n::<4>(),
+            5 => self.body_n::<5>(),
+            6 => self.body_n::<6>(),
+            7 => self.body_n::<7>(),
+            8 => self.body_n::<8>(),
+            n => unreachable!("ArmBlocks admits n ≤ {MAX_ARM}, not {n}"),
+        }
+    }
+
+    /// The product for n = N (fixed-size columns of the blocks, unrolled).
+    #[inline(always)]
+    fn body_n<const N: usize>(self) {
         let Self {
             nz,
             arm,
@@ -679,55 +708,76 @@ impl ArmProduct<'_> {
             ho,
             acc,
         } = self;
-        let (n, g) = (arm.n, arm.start);
+        let (g, ld) = (arm.start, padded(nz));
         let t = [[1.0, alpha, beta], [0.0, 1.0, gamma], [0.0, 0.0, 1.0]];
+        let column = |m: &[f64], stride: usize, row: usize, col: usize| -> [f64; N] {
+            m[col * stride + row..col * stride + row + N]
+                .try_into()
+                .expect("a block column has N entries")
+        };
         for c in 0..3 {
             for d in 0..=c {
+                // The terms T[a, c] T[b, d] W[G_a, G_b] of block (c, d).
+                let mut terms = [(0.0, 0, 0); 9];
+                let mut count = 0;
                 for a in 0..=c {
                     for b in 0..=d {
-                        if !arm.w_block[a][b] {
-                            continue;
-                        }
-                        let f = t[a][c] * t[b][d];
-                        for k in 0..n {
-                            let dst = &mut acc[(g[d] + k) * nz + g[c]..][..n];
-                            let src = &w[(g[b] + k) * nz + g[a]..][..n];
-                            for (x, y) in dst.iter_mut().zip(src) {
-                                *x += f * y;
-                            }
+                        if arm.w_block[a][b] {
+                            terms[count] = (t[a][c] * t[b][d], g[a], g[b]);
+                            count += 1;
                         }
                     }
+                }
+                for k in 0..N {
+                    let mut s = column(acc, ld, g[c], g[d] + k);
+                    for &(f, ra, cb) in &terms[..count] {
+                        let x = column(w, nz, ra, cb + k);
+                        for i in 0..N {
+                            s[i] += f * x[i];
+                        }
+                    }
+                    let at = (g[d] + k) * ld + g[c];
+                    acc[at..at + N].copy_from_slice(&s);
                 }
             }
         }
         let others = &arm.others;
         for (o, &ro) in others.iter().enumerate() {
-            let h = &mut ho[o * nz..(o + 1) * nz];
+            let h = &mut ho[o * ld..(o + 1) * ld];
             h.fill(0.0);
-            let wcol = &w[ro * nz..(ro + 1) * nz];
             for c in 0..3 {
+                let mut s = [0.0; N];
                 for a in 0..=c {
-                    let f = t[a][c];
-                    let dst = &mut h[g[c]..g[c] + n];
-                    for (x, y) in dst.iter_mut().zip(&wcol[g[a]..g[a] + n]) {
-                        *x += f * y;
+                    let (f, x) = (t[a][c], column(w, nz, g[a], ro));
+                    for i in 0..N {
+                        s[i] += f * x[i];
                     }
                 }
+                h[g[c]..g[c] + N].copy_from_slice(&s);
             }
+            let wcol = &w[ro * nz..(ro + 1) * nz];
             for (o2, &ro2) in others.iter().enumerate() {
-                let f = 0.5 * wcol[ro2];
-                for (x, y) in h.iter_mut().zip(&yo[o2 * nz..(o2 + 1) * nz]) {
-                    *x += f * y;
+                let (f, y) = (0.5 * wcol[ro2], &yo[o2 * ld..(o2 + 1) * ld]);
+                for i in 0..ld {
+                    h[i] += f * y[i];
                 }
             }
         }
+        // By whole lanes from the one holding row c (the rows above c in it
+        // are upper-triangle entries, never read).
         for c in 0..nz {
-            let col = &mut acc[c * nz + c..(c + 1) * nz];
+            let l0 = c / 4 * 4;
+            let col = &mut acc[c * ld + l0..(c + 1) * ld];
             for o in 0..others.len() {
-                let (y, h) = (&yo[o * nz..(o + 1) * nz], &ho[o * nz..(o + 1) * nz]);
+                let (y, h) = (&yo[o * ld..(o + 1) * ld], &ho[o * ld..(o + 1) * ld]);
                 let (yc, hc) = (y[c], h[c]);
-                for ((x, yr), hr) in col.iter_mut().zip(&y[c..]).zip(&h[c..]) {
-                    *x += yr * hc + hr * yc;
+                let rows = col
+                    .chunks_exact_mut(4)
+                    .zip(y[l0..].chunks_exact(4).zip(h[l0..].chunks_exact(4)));
+                for (x, (y, h)) in rows {
+                    for q in 0..4 {
+                        x[q] += y[q] * hc + h[q] * yc;
+                    }
                 }
             }
         }
