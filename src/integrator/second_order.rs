@@ -765,19 +765,19 @@ impl ArmProduct<'_> {
         }
         // By whole lanes from the one holding row c (the rows above c in it
         // are upper-triangle entries, never read).
+        let lane = |m: &[f64], at: usize| -> [f64; 4] {
+            m[at..at + 4].try_into().expect("a lane has four entries")
+        };
         for c in 0..nz {
-            let l0 = c / 4 * 4;
-            let col = &mut acc[c * ld + l0..(c + 1) * ld];
             for o in 0..others.len() {
                 let (y, h) = (&yo[o * ld..(o + 1) * ld], &ho[o * ld..(o + 1) * ld]);
                 let (yc, hc) = (y[c], h[c]);
-                let rows = col
-                    .chunks_exact_mut(4)
-                    .zip(y[l0..].chunks_exact(4).zip(h[l0..].chunks_exact(4)));
-                for (x, (y, h)) in rows {
+                for r in (c / 4 * 4..ld).step_by(4) {
+                    let (yl, hl, mut x) = (lane(y, r), lane(h, r), lane(acc, c * ld + r));
                     for q in 0..4 {
-                        x[q] += y[q] * hc + h[q] * yc;
+                        x[q] += yl[q] * hc + hl[q] * yc;
                     }
+                    acc[c * ld + r..c * ld + r + 4].copy_from_slice(&x);
                 }
             }
         }

@@ -624,29 +624,43 @@ impl PendulumHessian {
         }
         set(ix.theta(), ix.theta(), self.theta_theta(f));
 
+        // Slices of length n, so that indexing by k, l, m < n needs no checks.
+        let (xi, y, sig, beta_xi) = (
+            &self.xi[..n],
+            &self.y[..n],
+            &self.sig[..n],
+            &self.beta_xi[..n],
+        );
+        let (kappa, eta, phi, rho_minus_beta) = (
+            &self.kappa[..n],
+            &self.eta[..n],
+            &self.phi[..n],
+            &self.rho_minus_beta[..n],
+        );
+
         for k in 0..n {
             // l = k: the bracket of q̇–q̇ and u_k–q_k vanish.
-            let val = self.kappa[k].dot(&self.xi[k]) + self.eta[k].dot(&self.y[k]);
+            let val = kappa[k].dot(&xi[k]) + eta[k].dot(&y[k]);
             set(ix.q(k), ix.q(k), val);
-            set(ix.dq(k), ix.dq(k), self.beta_xi[k].dot(&self.xi[k]));
+            set(ix.dq(k), ix.dq(k), beta_xi[k].dot(&xi[k]));
             set(ix.u(k), ix.q(k), 0.0);
             for l in k + 1..n {
                 // q–q.
-                let val = self.kappa[k].dot(&self.xi[l]) + self.eta[k].dot(&self.y[l]);
+                let val = kappa[k].dot(&xi[l]) + eta[k].dot(&y[l]);
                 set(ix.q(k), ix.q(l), val);
                 // q̇–q̇: ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l).
-                let c_kl = self.sig[k].dot(&self.xi[l]);
-                set(ix.dq(k), ix.dq(l), c_kl + self.beta_xi[l].dot(&self.xi[k]));
+                let c_kl = sig[k].dot(&xi[l]);
+                set(ix.dq(k), ix.dq(l), c_kl + beta_xi[l].dot(&xi[k]));
                 // u_k–q_l: ℓ([ξ_k, ξ_l]) for k < l.
                 set(ix.u(k), ix.q(l), c_kl);
             }
             // q̇_m–q_k.
             for m in 0..k {
-                let val = self.phi[m].dot(&self.xi[k]) + self.rho_minus_beta[k].dot(&self.xi[m]);
+                let val = phi[m].dot(&xi[k]) + rho_minus_beta[k].dot(&xi[m]);
                 set(ix.dq(m), ix.q(k), val);
             }
             for m in k..n {
-                set(ix.dq(m), ix.q(k), -self.eta[k].dot(&self.xi[m]));
+                set(ix.dq(m), ix.q(k), -eta[k].dot(&xi[m]));
             }
         }
     }
