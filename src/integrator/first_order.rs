@@ -1,7 +1,7 @@
 //! Exact first-order sensitivities ∂F/∂x, ∂F/∂u of the RK4 step and their
 //! structural non-zeros (the recursion of the module docs).
 
-use super::propagate::{Lane, RowPattern, Stage, finish_substep, lanes};
+use super::propagate::{Lane, Plan, RowPattern, Stage, finish_substep};
 use super::{Rk4, rk4};
 use crate::model::{Dynamics, JacobianPattern};
 use nalgebra::DMatrix;
@@ -23,15 +23,15 @@ pub struct Rk4Workspace<W> {
     /// ∂f/∂x, ∂f/∂u at the stage.
     a: DMatrix<f64>,
     b: DMatrix<f64>,
-    /// Row-major nx×(nx+nu) sensitivities in lanes (rows padded with zeros):
-    /// substep start, stage state (current and next), Σ 6b_i ∂k_i, ∂k_i.
+    /// Row-major nx×(nx+nu) sensitivities in lanes, columns in the plan's
+    /// storage order (rows padded with zeros): substep start, stage state
+    /// (current and next), Σ 6b_i ∂k_i; one row of ∂k_i.
     s: Vec<Lane>,
     ds: Vec<Lane>,
     ds_next: Vec<Lane>,
     dacc: Vec<Lane>,
     dk: Vec<Lane>,
-    a_pattern: RowPattern,
-    b_pattern: RowPattern,
+    plan: Plan,
     /// AVX2 + FMA available (detected once).
     pub(super) simd: bool,
 }
@@ -46,11 +46,17 @@ impl<W> Rk4Workspace<W> {
             self.nu
         );
     }
+
+    /// Where entry (r, c) of a stage's ∂X is in [`StageRecord::sensitivity`]
+    /// flattened.
+    pub(super) fn sensitivity_offset(&self, r: usize, c: usize) -> usize {
+        self.plan.offset(r, c)
+    }
 }
 
 /// What the forward pass hands to a recorder at every stage j = 4m + i:
-/// the stage state X_i, A_i = ∂f/∂x there, and ∂X_i as lanes
-/// (entry (r, c) at `[r * lanes + c / 4][c % 4]`).
+/// the stage state X_i, A_i = ∂f/∂x there, and ∂X_i as lanes (entry (r, c)
+/// of it flattened at [`Rk4Workspace::sensitivity_offset`]).
 pub(super) struct StageRecord<'a> {
     pub j: usize,
     pub state: &'a [f64],
@@ -64,7 +70,12 @@ impl Rk4 {
     pub fn workspace<D: Dynamics>(&self, model: &D) -> Rk4Workspace<D::Workspace> {
         let (nx, nu) = (model.nx(), model.nu());
         let pattern = model.jacobian_pattern();
-        let sens = vec![[0.0; 4]; nx * lanes(nx, nu)];
+        let (a, b) = (
+            RowPattern::new(nx, nx, &pattern.dfdx),
+            RowPattern::new(nx, nu, &pattern.dfdu),
+        );
+        let plan = Plan::new(nx, nu, &a, &b, &saturated_structure(nx, nu, &a, &b));
+        let sens = vec![[0.0; 4]; nx * plan.wl];
         Rk4Workspace {
             model: model.new_workspace(),
             nx,
@@ -79,9 +90,8 @@ impl Rk4 {
             ds: sens.clone(),
             ds_next: sens.clone(),
             dacc: sens,
-            dk: vec![[0.0; 4]; nx * lanes(nx, nu)],
-            a_pattern: RowPattern::new(nx, nx, &pattern.dfdx),
-            b_pattern: RowPattern::new(nx, nu, &pattern.dfdu),
+            dk: vec![[0.0; 4]; plan.wl],
+            plan,
             simd: crate::simd::available(),
         }
     }
@@ -129,8 +139,8 @@ impl Rk4 {
         self.propagate(model, ws, x, u, record);
         x_next.copy_from_slice(&ws.x);
         // Row-major S → column-major outputs.
-        let wl = lanes(nx, nu);
-        let entry = |r: usize, c: usize| ws.s[r * wl + c / 4][c % 4];
+        let (s, plan) = (ws.s.as_flattened(), &ws.plan);
+        let entry = |r: usize, c: usize| s[plan.offset(r, c)];
         for (c, col) in dfdx.as_mut_slice().chunks_exact_mut(nx).enumerate() {
             col.iter_mut()
                 .enumerate()
@@ -155,8 +165,6 @@ impl Rk4 {
     ) {
         let Rk4Workspace {
             model: mws,
-            nx,
-            nu,
             x: state,
             xs,
             k,
@@ -168,17 +176,14 @@ impl Rk4 {
             ds_next,
             dacc,
             dk,
-            a_pattern,
-            b_pattern,
+            plan,
             simd,
+            ..
         } = ws;
-        let (nx, wl, simd) = (*nx, lanes(*nx, *nu), *simd);
+        let (wl, simd) = (plan.wl, *simd);
         let delta = self.substep_length();
         state.copy_from_slice(x);
-        s.fill([0.0; 4]);
-        for i in 0..nx {
-            s[i * wl + i / 4][i % 4] = 1.0;
-        }
+        plan.set_identity(s);
         for substep in 0..self.substeps {
             rk4::substep(delta, state, xs, k, acc, |stage, xs, k| {
                 model.eval_with_jacobians(mws, xs, u, k, a, b);
@@ -191,9 +196,7 @@ impl Rk4 {
                     lanes: wl,
                 });
                 Stage {
-                    nx,
-                    a_pattern: &*a_pattern,
-                    b_pattern: &*b_pattern,
+                    plan: &*plan,
                     a_values: a.as_slice(),
                     b_values: b.as_slice(),
                     src,
@@ -213,7 +216,7 @@ impl Rk4 {
                 .run(simd);
                 std::mem::swap(ds, ds_next);
             });
-            finish_substep(s, delta / 6.0, dacc, simd);
+            finish_substep(plan, s, delta / 6.0, dacc, simd);
         }
     }
 
@@ -245,41 +248,89 @@ impl Rk4 {
         pattern: &JacobianPattern,
         mut stage: impl FnMut(usize, &[bool]),
     ) -> Vec<bool> {
-        let nz = nx + nu;
         let a = RowPattern::new(nx, nx, &pattern.dfdx);
         let b = RowPattern::new(nx, nu, &pattern.dfdu);
+        let mut s = Structure::new(nx, nu);
+        for m in 0..self.substeps {
+            s.substep(&a, &b, |i, dx| stage(4 * m + i, dx));
+        }
+        s.s
+    }
+}
+
+/// The structure of S after as many substeps as it takes to stop growing: it
+/// holds the pattern of every stage's ∂X, ∂k and Σ b_i ∂k_i for any M.
+fn saturated_structure(nx: usize, nu: usize, a: &RowPattern, b: &RowPattern) -> Vec<bool> {
+    let mut s = Structure::new(nx, nu);
+    loop {
+        let before = s.s.clone();
+        s.substep(a, b, |_, _| {});
+        if s.s == before {
+            return s.s;
+        }
+    }
+}
+
+/// The booleans of the recursion: S, ∂X, ∂k and Σ b_i ∂k_i, row-major
+/// nx×(nx+nu).
+struct Structure {
+    nx: usize,
+    nz: usize,
+    s: Vec<bool>,
+    dx: Vec<bool>,
+    dk: Vec<bool>,
+    dacc: Vec<bool>,
+}
+
+impl Structure {
+    /// S = [I | 0].
+    fn new(nx: usize, nu: usize) -> Self {
+        let nz = nx + nu;
         let mut s = vec![false; nx * nz];
         for i in 0..nx {
             s[i * nz + i] = true;
         }
-        let (mut dx, mut dk, mut dacc) = (s.clone(), vec![false; nx * nz], vec![false; nx * nz]);
-        for m in 0..self.substeps {
-            dx.copy_from_slice(&s);
-            dacc.fill(false);
-            for i in 0..4 {
-                stage(4 * m + i, &dx);
-                // ∂k = A ∂X + [0 | B]
-                dk.fill(false);
-                for r in 0..nx {
-                    for &col in a.row(r) {
-                        for c in 0..nz {
-                            dk[r * nz + c] |= dx[col * nz + c];
-                        }
-                    }
-                    for &col in b.row(r) {
-                        dk[r * nz + nx + col] = true;
+        let none = vec![false; nx * nz];
+        Self {
+            nx,
+            nz,
+            dx: s.clone(),
+            s,
+            dk: none.clone(),
+            dacc: none,
+        }
+    }
+
+    /// One substep, handing the pattern of ∂X_i to `stage(i, ∂X)`.
+    fn substep(&mut self, a: &RowPattern, b: &RowPattern, mut stage: impl FnMut(usize, &[bool])) {
+        let (nx, nz) = (self.nx, self.nz);
+        let Self {
+            s, dx, dk, dacc, ..
+        } = self;
+        dx.copy_from_slice(s);
+        dacc.fill(false);
+        for i in 0..4 {
+            stage(i, dx);
+            // ∂k = A ∂X + [0 | B]
+            dk.fill(false);
+            for r in 0..nx {
+                for &col in a.row(r) {
+                    for c in 0..nz {
+                        dk[r * nz + c] |= dx[col * nz + c];
                     }
                 }
-                // ∂X_{i+1} = S + c δ ∂k_i, Σ b_i ∂k_i
-                for e in 0..nx * nz {
-                    dx[e] = s[e] | dk[e];
-                    dacc[e] |= dk[e];
+                for &col in b.row(r) {
+                    dk[r * nz + nx + col] = true;
                 }
             }
+            // ∂X_{i+1} = S + c δ ∂k_i, Σ b_i ∂k_i
             for e in 0..nx * nz {
-                s[e] |= dacc[e];
+                dx[e] = s[e] | dk[e];
+                dacc[e] |= dk[e];
             }
         }
-        s
+        for e in 0..nx * nz {
+            s[e] |= dacc[e];
+        }
     }
 }

@@ -1,8 +1,20 @@
-//! One RK4 stage of the sensitivity propagation, on rows stored as 4-wide lanes.
+//! One RK4 stage of the sensitivity propagation, on rows stored as 4-wide lanes
+//! over the lanes each row can fill.
 //!
 //! Rows of the nx×(nx+nu) sensitivity matrices are padded to whole lanes of
 //! four f64 and every kernel copies a lane in, computes, and writes it out, so
 //! the loops vectorise without alias checks (AVX2 when available).
+//!
+//! # Storage
+//! The columns z = (x, u) are stored in the order of [`Plan::slot`]: stably
+//! sorted by the first row of S = ∂F/∂z in which they are structurally
+//! non-zero (the saturated structure recursion, valid for every number of
+//! substeps). For a model whose states drive one another in chains (q ← q̇ ← u)
+//! each row's non-zeros then sit in a few consecutive lanes, [lo, hi), and
+//! every kernel runs over those lanes only; the lanes outside are structurally
+//! zero in every buffer at every stage, so they are never written (they stay
+//! at the zeros of the allocation). The arithmetic per entry and its order are
+//! those of the dense propagation, so the values are the same.
 
 /// Four consecutive row entries.
 pub(super) type Lane = [f64; 4];
@@ -44,6 +56,199 @@ impl RowPattern {
     }
 }
 
+/// One structural non-zero A[r, c] of a row's ∂k_r = Σ_c A[r, c] ∂X_c + B_r.
+#[derive(Debug, Clone, Copy)]
+struct Term {
+    /// A[r, c] in A's column-major storage.
+    value: usize,
+    /// Where column c is stored in a row (∂X = [I | 0] at the first stage).
+    slot: usize,
+    /// First lane of row c of ∂X.
+    row: usize,
+    /// First lane of row c of ∂X that the product reads.
+    src: usize,
+    /// The lanes [lo, hi) of the product: row c's within row r's.
+    lo: usize,
+    hi: usize,
+}
+
+/// Row r of the propagation: its lanes and its terms.
+#[derive(Debug, Clone, Copy)]
+struct RowPlan {
+    /// The lanes [lo, hi) that hold row r's structural non-zeros.
+    lo: usize,
+    hi: usize,
+    /// `terms[t0..t1]`: the non-zeros of A's row r, by column.
+    t0: usize,
+    t1: usize,
+    /// `inputs[i0..i1]`: the non-zeros of B's row r, by column.
+    i0: usize,
+    i1: usize,
+}
+
+/// The propagation's storage order and per-row work, derived once from the
+/// model's declared Jacobian pattern.
+pub(super) struct Plan {
+    nx: usize,
+    /// Lanes per row.
+    pub wl: usize,
+    /// Storage position (within a row, in f64) of column c of z = (x, u).
+    pub slot: Vec<usize>,
+    rows: Vec<RowPlan>,
+    terms: Vec<Term>,
+    /// (B[r, j] in B's column-major storage, storage position of column nx + j).
+    inputs: Vec<(usize, usize)>,
+    /// The rows by how a stage treats them (every row in one list per stage).
+    scaled: Vec<ScaledRow>,
+    sparse: Vec<SparseRow>,
+    general: Vec<usize>,
+    /// The first stage of an interval (∂X = [I | 0]): every row sparse.
+    identity: Vec<SparseRow>,
+    /// Entries of the sparse rows: (from B, index in A or B, flattened position).
+    entries: Vec<(bool, usize, usize)>,
+    /// One row of zero lanes.
+    zeros: Vec<Lane>,
+}
+
+/// A row with one term of A and none of B: ∂k_r = A[r, c] ∂X_c.
+#[derive(Debug, Clone, Copy)]
+struct ScaledRow {
+    /// Its lanes [at, at + len) and row c's over the same columns, from `src`.
+    at: usize,
+    len: usize,
+    src: usize,
+    /// A[r, c] in A's column-major storage.
+    value: usize,
+}
+
+/// A row whose ∂k has the entries `entries[e0..e1]` only.
+#[derive(Debug, Clone, Copy)]
+struct SparseRow {
+    at: usize,
+    len: usize,
+    e0: usize,
+    e1: usize,
+}
+
+impl Plan {
+    /// The plan for nx states, nu inputs, the Jacobian pattern `a`, `b` and
+    /// the row-major nx×(nx+nu) structure `s` of S = ∂F/∂z that holds every
+    /// stage's ∂X, ∂k, Σ b_i ∂k_i (for any number of substeps).
+    pub fn new(nx: usize, nu: usize, a: &RowPattern, b: &RowPattern, s: &[bool]) -> Self {
+        let nz = nx + nu;
+        let wl = lanes(nx, nu);
+        let first_row = |c: usize| (0..nx).find(|&r| s[r * nz + c]).unwrap_or(nx);
+        let mut order: Vec<usize> = (0..nz).collect();
+        order.sort_by_key(|&c| first_row(c));
+        let mut slot = vec![0; nz];
+        for (p, &c) in order.iter().enumerate() {
+            slot[c] = p;
+        }
+        let hull: Vec<(usize, usize)> = (0..nx)
+            .map(|r| {
+                let mut slots = (0..nz).filter(|&c| s[r * nz + c]).map(|c| slot[c] / 4);
+                let first = slots.next();
+                let (lo, hi) = slots.fold(first.map_or((0, 0), |l| (l, l + 1)), |(lo, hi), l| {
+                    (lo.min(l), hi.max(l + 1))
+                });
+                (lo, hi)
+            })
+            .collect();
+        let (mut rows, mut terms, mut inputs) = (Vec::new(), Vec::new(), Vec::new());
+        for (r, &(lo, hi)) in hull.iter().enumerate() {
+            let t0 = terms.len();
+            for &c in a.row(r) {
+                let (clo, chi) = hull[c];
+                let (tlo, thi) = (lo.max(clo), hi.min(chi).max(lo.max(clo)));
+                terms.push(Term {
+                    value: c * nx + r,
+                    slot: slot[c],
+                    row: c * wl,
+                    src: c * wl + tlo,
+                    lo: tlo,
+                    hi: thi,
+                });
+            }
+            let i0 = inputs.len();
+            inputs.extend(b.row(r).iter().map(|&j| (j * nx + r, slot[nx + j])));
+            rows.push(RowPlan {
+                lo,
+                hi,
+                t0,
+                t1: terms.len(),
+                i0,
+                i1: inputs.len(),
+            });
+        }
+        let (mut scaled, mut sparse, mut general, mut identity, mut entries) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (r, row) in rows.iter().enumerate() {
+            let (at, len) = (r * wl + row.lo, row.hi - row.lo);
+            let (terms, inputs) = (&terms[row.t0..row.t1], &inputs[row.i0..row.i1]);
+            let flat = |p: usize| 4 * wl * r + p;
+            let e0 = entries.len();
+            entries.extend(terms.iter().map(|t| (false, t.value, flat(t.slot))));
+            entries.extend(inputs.iter().map(|&(v, p)| (true, v, flat(p))));
+            identity.push(SparseRow {
+                at,
+                len,
+                e0,
+                e1: entries.len(),
+            });
+            match (terms, inputs) {
+                ([], _) => {
+                    let e0 = entries.len();
+                    entries.extend(inputs.iter().map(|&(v, p)| (true, v, flat(p))));
+                    sparse.push(SparseRow {
+                        at,
+                        len,
+                        e0,
+                        e1: entries.len(),
+                    });
+                }
+                ([t], []) => scaled.push(ScaledRow {
+                    at,
+                    len,
+                    src: t.row + row.lo,
+                    value: t.value,
+                }),
+                _ => general.push(r),
+            }
+        }
+        Self {
+            nx,
+            wl,
+            slot,
+            rows,
+            terms,
+            inputs,
+            scaled,
+            sparse,
+            general,
+            identity,
+            entries,
+            zeros: vec![[0.0; 4]; wl],
+        }
+    }
+
+    /// Index of entry (r, c) of a sensitivity matrix in its flattened lanes.
+    pub fn offset(&self, r: usize, c: usize) -> usize {
+        4 * self.wl * r + self.slot[c]
+    }
+
+    /// S = [I | 0] into `s` (whose other entries are zero).
+    pub fn set_identity(&self, s: &mut [Lane]) {
+        for r in 0..self.nx {
+            let (lo, hi) = (self.rows[r].lo, self.rows[r].hi);
+            s[r * self.wl + lo..r * self.wl + hi].fill([0.0; 4]);
+        }
+        let flat = s.as_flattened_mut();
+        for r in 0..self.nx {
+            flat[self.offset(r, r)] = 1.0;
+        }
+    }
+}
+
 #[inline(always)]
 fn axpy(dst: &mut [Lane], a: f64, src: &[Lane]) {
     for (d, s) in dst.iter_mut().zip(src) {
@@ -55,40 +260,104 @@ fn axpy(dst: &mut [Lane], a: f64, src: &[Lane]) {
     }
 }
 
+/// The stage's weight b_i and next node c_{i+1} δ, and which updates it makes.
+#[derive(Clone, Copy)]
+struct Weights {
+    stage: usize,
+    b: f64,
+    c: f64,
+}
+
+/// One row's ∂X_{i+1} = S + c ∂k and Σ b_i ∂k_i from its ∂k lanes `k` (the
+/// lanes of the row; `scale` multiplies them first unless it is one).
 #[inline(always)]
-fn scale(dst: &mut [Lane], a: f64, src: &[Lane]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        let x = *s;
-        *d = [a * x[0], a * x[1], a * x[2], a * x[3]];
+fn sweep(w: Weights, scale: f64, k: &[Lane], s: &[Lane], next: &mut [Lane], acc: &mut [Lane]) {
+    let unit = scale == 1.0;
+    let scaled = |x: &Lane| if unit { *x } else { x.map(|v| scale * v) };
+    let (b, c) = (w.b, w.c);
+    let lanes = k.iter().zip(s).zip(next.iter_mut().zip(acc.iter_mut()));
+    match w.stage {
+        0 => lanes.for_each(|((x, s), (n, a))| {
+            let x = scaled(x);
+            *n = std::array::from_fn(|e| s[e] + c * x[e]);
+            *a = x;
+        }),
+        3 => lanes.for_each(|((x, _), (_, a))| {
+            let (x, y) = (scaled(x), *a);
+            *a = std::array::from_fn(|e| y[e] + b * x[e]);
+        }),
+        _ => lanes.for_each(|((x, s), (n, a))| {
+            let (x, y) = (scaled(x), *a);
+            *n = std::array::from_fn(|e| s[e] + c * x[e]);
+            *a = std::array::from_fn(|e| y[e] + b * x[e]);
+        }),
     }
 }
 
-/// out = s + c·d.
+/// One row whose ∂k has only the entries (flattened position, value) of
+/// `entries`: ∂X_{i+1} = S + c ∂k and Σ b_i ∂k_i over the row's lanes `lanes`
+/// with ∂k = 0 (from `zeros`), then entry by entry.
 #[inline(always)]
-fn lincomb(out: &mut [Lane], s: &[Lane], c: f64, d: &[Lane]) {
-    for (o, (s, d)) in out.iter_mut().zip(s.iter().zip(d)) {
-        let (x, y) = (*s, *d);
-        *o = [
-            x[0] + c * y[0],
-            x[1] + c * y[1],
-            x[2] + c * y[2],
-            x[3] + c * y[3],
-        ];
+fn sweep_sparse(
+    w: Weights,
+    lanes: std::ops::Range<usize>,
+    entries: impl Iterator<Item = (usize, f64)> + Clone,
+    zeros: &[Lane],
+    s: &[Lane],
+    next: &mut [Lane],
+    acc: &mut [Lane],
+) {
+    let k = &zeros[..lanes.len()];
+    sweep(
+        w,
+        1.0,
+        k,
+        &s[lanes.clone()],
+        &mut next[lanes.clone()],
+        &mut acc[lanes],
+    );
+    let (s, next, acc) = (
+        s.as_flattened(),
+        next.as_flattened_mut(),
+        acc.as_flattened_mut(),
+    );
+    for (p, v) in entries {
+        if w.stage < 3 {
+            next[p] = s[p] + w.c * v;
+        }
+        acc[p] = if w.stage == 0 { v } else { acc[p] + w.b * v };
     }
 }
 
+/// [`sweep_sparse`] for `rows`, their entries' values from A and B.
 #[inline(always)]
-fn add_at(row: &mut [Lane], col: usize, v: f64) {
-    row[col / 4][col % 4] += v;
+fn sparse_rows(
+    w: Weights,
+    plan: &Plan,
+    rows: &[SparseRow],
+    (a, b): (&[f64], &[f64]),
+    s: &[Lane],
+    next: &mut [Lane],
+    acc: &mut [Lane],
+) {
+    for row in rows {
+        let entries = plan.entries[row.e0..row.e1]
+            .iter()
+            .map(|&(from_b, v, p)| (p, if from_b { b[v] } else { a[v] }));
+        let lanes = row.at..row.at + row.len;
+        sweep_sparse(w, lanes, entries, &plan.zeros, s, next, acc);
+    }
 }
 
-/// One stage: ∂k = A ∂X + [0 | B] row by row over the structural non-zeros
-/// (A, B column-major), then, in one sweep over all lanes, the next stage's
-/// ∂X = S + c_{i+1} δ ∂k and the weighted sum Σ b_i ∂k_i.
+/// One stage, row by row over each row's lanes: ∂k_r = A_r ∂X + [0 | B_r]
+/// over the structural non-zeros (A, B column-major), then the next stage's
+/// ∂X_r = S_r + c_{i+1} δ ∂k_r and the weighted sum Σ b_i ∂k_i. A row with
+/// one term of A and none of B (∂k_r a multiple of one row of ∂X), a row
+/// without terms of A and the first stage of an interval (∂X = [I | 0]: ∂k
+/// has the entries of A and B only) skip the one-row scratch; the rows are
+/// grouped by these kinds once ([`Plan`]).
 pub(super) struct Stage<'a> {
-    pub nx: usize,
-    pub a_pattern: &'a RowPattern,
-    pub b_pattern: &'a RowPattern,
+    pub plan: &'a Plan,
     pub a_values: &'a [f64],
     pub b_values: &'a [f64],
     /// ∂X of this stage.
@@ -97,7 +366,7 @@ pub(super) struct Stage<'a> {
     pub s: &'a [Lane],
     pub ds_next: &'a mut [Lane],
     pub dacc: &'a mut [Lane],
-    /// ∂k of this stage.
+    /// Scratch for ∂k_r (one row).
     pub dk: &'a mut [Lane],
     /// Stage index 0..4, its weight b_i, and c_{i+1} δ (unused at stage 3).
     pub stage: usize,
@@ -128,63 +397,96 @@ impl Stage<'_> {
 
     #[inline(always)]
     fn body(self) {
-        let nx = self.nx;
-        let wl = self.dk.len() / nx;
-        for (r, dk) in self.dk.chunks_exact_mut(wl).enumerate() {
-            let a_cols = self.a_pattern.row(r);
-            if self.identity {
-                dk.fill([0.0; 4]);
-                for &col in a_cols {
-                    dk[col / 4][col % 4] = self.a_values[col * nx + r];
-                }
-                for &col in self.b_pattern.row(r) {
-                    add_at(dk, nx + col, self.b_values[col * nx + r]);
-                }
-                continue;
-            }
-            if a_cols.is_empty() {
-                dk.fill([0.0; 4]);
-            }
-            for (i, &col) in a_cols.iter().enumerate() {
-                let a = self.a_values[col * nx + r];
-                let row = &self.src[col * wl..(col + 1) * wl];
-                if i == 0 {
-                    scale(dk, a, row);
-                } else if a != 0.0 {
-                    axpy(dk, a, row);
-                }
-            }
-            for &col in self.b_pattern.row(r) {
-                add_at(dk, nx + col, self.b_values[col * nx + r]);
-            }
+        let Self {
+            plan,
+            a_values,
+            b_values,
+            src,
+            s,
+            ds_next,
+            dacc,
+            dk,
+            stage,
+            b,
+            next_c: c,
+            identity,
+        } = self;
+        let w = Weights { stage, b, c };
+        let values = (a_values, b_values);
+        if identity {
+            sparse_rows(w, plan, &plan.identity, values, s, ds_next, dacc);
+            return;
         }
-        let (b, c) = (self.b, self.next_c);
-        match self.stage {
-            0 => {
-                lincomb(self.ds_next, self.s, c, self.dk);
-                self.dacc.copy_from_slice(self.dk);
+        sparse_rows(w, plan, &plan.sparse, values, s, ds_next, dacc);
+        for row in &plan.scaled {
+            let lanes = row.at..row.at + row.len;
+            let x = &src[row.src..row.src + row.len];
+            let (s, next, acc) = (
+                &s[lanes.clone()],
+                &mut ds_next[lanes.clone()],
+                &mut dacc[lanes],
+            );
+            sweep(w, a_values[row.value], x, s, next, acc);
+        }
+        let wl = plan.wl;
+        let dk = &mut dk[..wl];
+        for &r in &plan.general {
+            let row = &plan.rows[r];
+            let (lo, hi) = (row.lo, row.hi);
+            let lanes = r * wl + lo..r * wl + hi;
+            let (s, next, acc) = (
+                &s[lanes.clone()],
+                &mut ds_next[lanes.clone()],
+                &mut dacc[lanes],
+            );
+            // The first term over the row's lanes (as the dense product's
+            // first scale), the others over their lanes unless zero.
+            let terms = &plan.terms[row.t0..row.t1];
+            if let Some(t) = terms.first() {
+                let a = a_values[t.value];
+                let x = &src[t.row + lo..t.row + hi];
+                dk[lo..hi]
+                    .iter_mut()
+                    .zip(x)
+                    .for_each(|(d, x)| *d = x.map(|v| a * v));
+            } else {
+                dk[lo..hi].copy_from_slice(&plan.zeros[lo..hi]);
             }
-            3 => axpy(self.dacc, b, self.dk),
-            _ => {
-                lincomb(self.ds_next, self.s, c, self.dk);
-                axpy(self.dacc, b, self.dk);
+            for t in terms.iter().skip(1) {
+                let a = a_values[t.value];
+                if a != 0.0 {
+                    axpy(&mut dk[t.lo..t.hi], a, &src[t.src..t.src + (t.hi - t.lo)]);
+                }
             }
+            let flat = dk.as_flattened_mut();
+            for &(v, p) in &plan.inputs[row.i0..row.i1] {
+                flat[p] += b_values[v];
+            }
+            sweep(w, 1.0, &dk[lo..hi], s, next, acc);
         }
     }
 }
 
-/// S += f · Σ b_i ∂k_i at the end of a substep.
-pub(super) fn finish_substep(s: &mut [Lane], f: f64, dacc: &[Lane], simd: bool) {
+/// S += f · Σ b_i ∂k_i at the end of a substep, over each row's lanes.
+pub(super) fn finish_substep(plan: &Plan, s: &mut [Lane], f: f64, dacc: &[Lane], simd: bool) {
+    #[inline(always)]
+    fn body(plan: &Plan, s: &mut [Lane], f: f64, dacc: &[Lane]) {
+        let wl = plan.wl;
+        for (r, row) in plan.rows.iter().enumerate() {
+            let lanes = r * wl + row.lo..r * wl + row.hi;
+            axpy(&mut s[lanes.clone()], f, &dacc[lanes]);
+        }
+    }
     #[cfg(target_arch = "x86_64")]
     if simd {
         #[target_feature(enable = "avx2,fma")]
-        fn avx2(s: &mut [Lane], f: f64, dacc: &[Lane]) {
-            axpy(s, f, dacc);
+        fn avx2(plan: &Plan, s: &mut [Lane], f: f64, dacc: &[Lane]) {
+            body(plan, s, f, dacc);
         }
         // SAFETY: as in `Stage::run`.
-        unsafe { avx2(s, f, dacc) };
+        unsafe { avx2(plan, s, f, dacc) };
         return;
     }
     let _ = simd;
-    axpy(s, f, dacc);
+    body(plan, s, f, dacc);
 }

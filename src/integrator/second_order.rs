@@ -171,8 +171,7 @@ impl Rk4 {
                 }
             }
         });
-        let wl = lanes(nx, nu);
-        let wl4 = 4 * wl;
+        let first = self.workspace(model);
         let mut w_lanes = vec![(usize::MAX, 0); nz];
         for (i, j) in model.hessian_pattern() {
             if i < nz && j < nz {
@@ -192,7 +191,7 @@ impl Rk4 {
             .iter()
             .map(|e| {
                 e.iter()
-                    .map(|&(r, c)| (r < nx).then_some(r * wl4 + c))
+                    .map(|&(r, c)| (r < nx).then(|| first.sensitivity_offset(r, c)))
                     .collect()
             })
             .collect();
@@ -223,7 +222,7 @@ impl Rk4 {
         Rk4HessianWorkspace {
             tape: Rk4Tape::new(structure),
             adjoint: Adjoint {
-                first: self.workspace(model),
+                first,
                 curved: curved_var.iter().any(|&v| v),
                 kbar: vec![vec![0.0; nx]; m],
                 w: DMatrix::zeros(nz, nz),
