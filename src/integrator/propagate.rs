@@ -272,8 +272,24 @@ struct Weights {
 /// lanes of the row; `scale` multiplies them first unless it is one).
 #[inline(always)]
 fn sweep(w: Weights, scale: f64, k: &[Lane], s: &[Lane], next: &mut [Lane], acc: &mut [Lane]) {
-    let unit = scale == 1.0;
-    let scaled = |x: &Lane| if unit { *x } else { x.map(|v| scale * v) };
+    // The scale test once per row, not per lane.
+    if scale == 1.0 {
+        sweep_scaled::<true>(w, scale, k, s, next, acc);
+    } else {
+        sweep_scaled::<false>(w, scale, k, s, next, acc);
+    }
+}
+
+#[inline(always)]
+fn sweep_scaled<const UNIT: bool>(
+    w: Weights,
+    scale: f64,
+    k: &[Lane],
+    s: &[Lane],
+    next: &mut [Lane],
+    acc: &mut [Lane],
+) {
+    let scaled = |x: &Lane| if UNIT { *x } else { x.map(|v| scale * v) };
     let (b, c) = (w.b, w.c);
     let lanes = k.iter().zip(s).zip(next.iter_mut().zip(acc.iter_mut()));
     match w.stage {
@@ -454,8 +470,19 @@ impl Stage<'_> {
             }
             for t in terms.iter().skip(1) {
                 let a = a_values[t.value];
-                if a != 0.0 {
-                    axpy(&mut dk[t.lo..t.hi], a, &src[t.src..t.src + (t.hi - t.lo)]);
+                if a == 0.0 {
+                    continue;
+                }
+                // Most products span one or two lanes: without a loop.
+                let lane = |d: &mut Lane, x: &Lane| *d = std::array::from_fn(|e| d[e] + a * x[e]);
+                match t.hi - t.lo {
+                    0 => {}
+                    1 => lane(&mut dk[t.lo], &src[t.src]),
+                    2 => {
+                        lane(&mut dk[t.lo], &src[t.src]);
+                        lane(&mut dk[t.lo + 1], &src[t.src + 1]);
+                    }
+                    n => axpy(&mut dk[t.lo..t.hi], a, &src[t.src..t.src + n]),
                 }
             }
             let flat = dk.as_flattened_mut();
