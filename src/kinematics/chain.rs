@@ -38,12 +38,83 @@ impl Placement {
     }
 }
 
+/// How a joint's placement rotation P acts on the running rotation (R ← R P),
+/// told once from P's entries: exactly the identity, exactly a rotation about
+/// x (P e_x = e_x: only R's y and z columns mix), or any. The special forms
+/// leave out the products with P's exact zeros and ones, so they give the
+/// values of the full product.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Turn {
+    Identity,
+    /// P = [1 0 0; 0 c −s; 0 s c].
+    AboutX {
+        c: f64,
+        s: f64,
+    },
+    General,
+}
+
+impl Turn {
+    fn of(rot: &Matrix3<f64>) -> Self {
+        let (c, s) = (rot[(1, 1)], rot[(2, 1)]);
+        let about_x = rot[(0, 0)] == 1.0
+            && [rot[(1, 0)], rot[(2, 0)], rot[(0, 1)], rot[(0, 2)]] == [0.0; 4]
+            && rot[(2, 2)] == c
+            && rot[(1, 2)] == -s;
+        match (about_x, c == 1.0 && s == 0.0) {
+            (true, true) => Turn::Identity,
+            (true, false) => Turn::AboutX { c, s },
+            _ => Turn::General,
+        }
+    }
+}
+
+/// A joint's placement offset t as the sweep applies it (r = R t), told
+/// once from t's entries: exactly zero (skipped), along one axis of the
+/// running frame (r = t_k R e_k: the other two products are with exact
+/// zeros), or any.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Offset {
+    Zero,
+    Along { axis: usize, length: f64 },
+    General,
+}
+
+impl Offset {
+    fn of(t: &Vector3<f64>) -> Self {
+        let mut nonzero = (0..3).filter(|&k| t[k] != 0.0);
+        match (nonzero.next(), nonzero.next()) {
+            (None, _) => Offset::Zero,
+            (Some(axis), None) => Offset::Along {
+                axis,
+                length: t[axis],
+            },
+            _ => Offset::General,
+        }
+    }
+}
+
 /// One movable joint: its placement in the previous joint's (axis-aligned)
 /// frame; the joint moves about / along the local z axis of that placement.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct JointData {
     pub(super) kind: JointType,
     pub(super) placement: Placement,
+    /// The form of `placement.rot`.
+    pub(super) turn: Turn,
+    /// The form of `placement.trans`.
+    pub(super) offset: Offset,
+}
+
+impl JointData {
+    pub(super) fn new(kind: JointType, placement: Placement) -> Self {
+        Self {
+            kind,
+            turn: Turn::of(&placement.rot),
+            offset: Offset::of(&placement.trans),
+            placement,
+        }
+    }
 }
 
 /// A serial kinematic chain from a base link to a frame, loaded from a URDF.
@@ -142,6 +213,7 @@ impl Chain {
     /// Pose, twist and classical acceleration of the frame at (q, q̇, q̈), as
     /// [`Chain::forward`] fills them but without J, J̇ or the joint axes: one
     /// base → tip sweep, no workspace. Lengths are checked; no allocation.
+    #[inline]
     pub fn frame_state(
         &self,
         q: &[f64],
@@ -181,8 +253,12 @@ impl Chain {
         Ok(())
     }
 
+    #[inline]
     fn check_state(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> Result<(), KinematicsError> {
         let n = self.dof();
+        if q.len() == n && dq.len() == n && ddq.len() == n && all_finite([q, dq, ddq]) {
+            return Ok(());
+        }
         check_vector("q", q, n)?;
         check_vector("dq", dq, n)?;
         check_vector("ddq", ddq, n)
@@ -232,6 +308,20 @@ impl Chain {
         }
         Ok(())
     }
+}
+
+/// All entries finite: x·0 is 0 for a finite x and NaN otherwise, so one
+/// pass without branches (the search in [`check_vector`] only names the bad
+/// entry).
+#[inline(always)]
+pub(crate) fn all_finite<const N: usize>(vectors: [&[f64]; N]) -> bool {
+    let mut zero = 0.0;
+    for v in vectors {
+        for x in v {
+            zero += x * 0.0;
+        }
+    }
+    zero == 0.0
 }
 
 /// Length and finiteness of a joint-space argument (cheap: n comparisons).

@@ -6,7 +6,8 @@
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
-use super::chain::Chain;
+use super::chain::{Chain, Offset, Turn};
+use super::trig::sin_cos4;
 use super::{FrameDerivatives, FrameKinematics, FrameState, JointType};
 use crate::simd::with_avx2;
 
@@ -77,16 +78,44 @@ impl Chain {
                 *acc += omega_dot.cross(&r) + omega.cross(&w_r);
             }
         };
+        // sin and cos of q four joints at a time (one pass of vector lanes).
+        let (mut sines, mut cosines) = ([0.0; 4], [0.0; 4]);
         for (j, joint) in self.joints.iter().enumerate() {
-            let r = rot * joint.placement.trans;
-            shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
-            rot *= joint.placement.rot;
+            if j % 4 == 0 {
+                let mut angles = [0.0; 4];
+                for (a, q) in angles.iter_mut().zip(&q[j..]) {
+                    *a = *q;
+                }
+                (sines, cosines) = sin_cos4(angles);
+            }
+            let r = match joint.offset {
+                Offset::Zero => None,
+                Offset::Along { axis, length } => {
+                    Some(rot.fixed_view::<3, 1>(0, axis).into_owned() * length)
+                }
+                Offset::General => Some(rot * joint.placement.trans),
+            };
+            if let Some(r) = r {
+                shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
+            }
+            match joint.turn {
+                Turn::Identity => {}
+                Turn::AboutX { c, s } => {
+                    let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
+                    let c2: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
+                    rot.fixed_view_mut::<3, 1>(0, 1)
+                        .copy_from(&(c1 * c + c2 * s));
+                    rot.fixed_view_mut::<3, 1>(0, 2)
+                        .copy_from(&(c2 * c - c1 * s));
+                }
+                Turn::General => rot *= joint.placement.rot,
+            }
             let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
             axis(j, &w, &pos);
             match joint.kind {
                 JointType::Revolute => {
                     // rot ← rot · Rz(q_j)
-                    let (s, c) = q[j].sin_cos();
+                    let (s, c) = (sines[j % 4], cosines[j % 4]);
                     let c0: Vector3<f64> = rot.fixed_view::<3, 1>(0, 0).into_owned();
                     let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
                     rot.fixed_view_mut::<3, 1>(0, 0)

@@ -68,7 +68,7 @@ pub(super) fn chain_from_urdf(
             rot: q_align.transpose(),
             trans: Vector3::zeros(),
         };
-        joints.push(JointData { kind, placement });
+        joints.push(JointData::new(kind, placement));
         names.push(joint.name.clone());
         push_limits(
             joint,

@@ -78,7 +78,9 @@ mod inverse;
 mod limits;
 mod load;
 mod orientation;
+mod trig;
 
+pub(crate) use chain::all_finite;
 pub use chain::{Chain, JointType};
 pub use dls::damped_least_squares;
 pub use error::KinematicsError;
@@ -87,6 +89,7 @@ pub use limits::Limits;
 pub use orientation::{
     orientation_error, orientation_error_jacobian, orientation_error_rate_matrix,
 };
+pub(crate) use trig::sin_cos;
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
