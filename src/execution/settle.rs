@@ -13,7 +13,9 @@
 //!
 //! and for |δ| ≤ [`SMALL_ANGLE`] sin δ and cos δ are their Taylor polynomials of
 //! degree 9 and 8, whose remainders (≤ δ¹¹/11! and δ¹⁰/10!) lie below the
-//! round-off of the sums; larger |δ| use `sin_cos` of θ. The step is the same
+//! round-off of the sums (for |δ| ≤ [`TINY_ANGLE`], where a beam rings down,
+//! degree 3 and 4 with remainders ≤ δ⁵/5! and δ⁶/6! do); larger |δ| use
+//! sin and cos of θ itself. The step is the same
 //! RK4 step ([`Rk4::step_ode`]) of the same ODE as the model's, so θ differs
 //! from [`crate::model::RestingBeam::step`] by round-off only.
 
@@ -23,9 +25,20 @@ use crate::model::{GRAVITY, RestingBeam};
 /// Largest |θ − θ_r| (rad) for which sin and cos come from the polynomials.
 const SMALL_ANGLE: f64 = 1.0 / 16.0;
 
+/// Largest |θ − θ_r| (rad) for the shorter polynomials: δ⁴/5! is below half
+/// an ulp of 1 there.
+const TINY_ANGLE: f64 = 1.0 / 4096.0;
+
 /// sin δ and cos δ for |δ| ≤ [`SMALL_ANGLE`] (Taylor polynomials, Horner form).
+#[inline(always)]
 fn sin_cos_small(d: f64) -> (f64, f64) {
     let d2 = d * d;
+    if d.abs() <= TINY_ANGLE {
+        return (
+            d * (1.0 + d2 * (-1.0 / 6.0)),
+            1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0)),
+        );
+    }
     let s = d
         * (1.0
             + d2 * (-1.0 / 6.0
@@ -80,26 +93,26 @@ impl FixedFramePendulum {
             let (s, c) = sin_cos_small(d);
             self.a * c - self.b * s
         } else {
-            let (s, c) = theta.sin_cos();
+            let (s, c) = crate::kinematics::sin_cos(theta);
             self.gy * c - self.gx * s
         };
         self.damping * theta_dot + self.stiffness * theta + gravity
     }
 }
 
-/// (θ, θ̇) at `samples` further samples after the plant state `x` (where the
-/// arm came to rest), one RK4 step of `rk4` each. `Err(k)`: sample k of them
-/// is non-finite (the beam diverged).
+/// (θ, θ̇) into `theta` and `theta_dot` (one sample each, as many as `theta`
+/// has) after the plant state `x` (where the arm came to rest), one RK4 step
+/// of `rk4` each. `Err(k)`: sample k of them is non-finite (the beam diverged).
 pub(super) fn integrate(
     beam: &RestingBeam,
     rk4: &Rk4,
     x: &[f64],
-    samples: usize,
-) -> Result<(Vec<f64>, Vec<f64>), usize> {
-    let (mut theta, mut theta_dot) = (Vec::with_capacity(samples), Vec::with_capacity(samples));
+    theta: &mut [f64],
+    theta_dot: &mut [f64],
+) -> Result<(), usize> {
     let mut s = [x[beam.theta_index()], x[beam.dtheta_index()]];
     let pendulum = FixedFramePendulum::new(beam, s[0]);
-    for k in 0..samples {
+    for (k, (theta, theta_dot)) in theta.iter_mut().zip(theta_dot).enumerate() {
         rk4.step_ode(&mut s, |_, s, d| {
             d[0] = s[1];
             d[1] = pendulum.theta_ddot(s[0], s[1]);
@@ -107,10 +120,9 @@ pub(super) fn integrate(
         if !(s[0].is_finite() && s[1].is_finite()) {
             return Err(k);
         }
-        theta.push(s[0]);
-        theta_dot.push(s[1]);
+        (*theta, *theta_dot) = (s[0], s[1]);
     }
-    Ok((theta, theta_dot))
+    Ok(())
 }
 
 #[cfg(test)]
@@ -142,6 +154,17 @@ mod tests {
         }
     }
 
+    #[test]
+    fn tiny_angle_sin_cos_match_libm() {
+        for i in -1000..=1000 {
+            let d = TINY_ANGLE * i as f64 / 1000.0;
+            let (s, c) = sin_cos_small(d);
+            let (s0, c0) = d.sin_cos();
+            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {d}");
+            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {d}");
+        }
+    }
+
     /// The fixed-frame pendulum against the model's resting-beam step over
     /// 5 s, for a ring-down within the polynomials' range and for a swing far
     /// beyond it (both branches of θ̈).
@@ -154,7 +177,8 @@ mod tests {
             let mut general = x.clone();
             general[it] += offset;
             general[id] = rate;
-            let (theta, theta_dot) = integrate(&beam, &rk4, &general, 5000).unwrap();
+            let (mut theta, mut theta_dot) = (vec![0.0; 5000], vec![0.0; 5000]);
+            integrate(&beam, &rk4, &general, &mut theta, &mut theta_dot).unwrap();
             let mut worst = 0.0_f64;
             for k in 0..5000 {
                 beam.step(&rk4, &mut general);
@@ -171,6 +195,8 @@ mod tests {
         let (_, beam, mut x) = resting_beam();
         x[beam.dtheta_index()] = f64::MAX;
         let rk4 = Rk4::new(1e-3, 1).unwrap();
-        assert_eq!(integrate(&beam, &rk4, &x, 10).unwrap_err(), 0);
+        let (mut theta, mut theta_dot) = ([0.0; 10], [0.0; 10]);
+        let diverged = integrate(&beam, &rk4, &x, &mut theta, &mut theta_dot);
+        assert_eq!(diverged.unwrap_err(), 0);
     }
 }

@@ -205,28 +205,28 @@ pub fn simulate<D: Dynamics>(
         rows.extend_from_slice(&x);
     }
     let full = rows.len() / nx;
-    // (θ, θ̇) of the samples after the arm came to rest (state x, sample full − 1).
-    let beam = match &resting {
-        Some(beam) => {
-            let series = super::settle::integrate(beam, &rk4, &x, samples - full).map_err(|k| {
-                ModelError::Diverged {
-                    time: (full + k) as f64 * options.dt,
-                }
-            })?;
-            Some((beam.theta_index(), beam.dtheta_index(), series))
-        }
-        None => None,
-    };
-    // Column-major assembly: the whole-model rows, then the resting samples
-    // (the beam's series, the arm entries held at x).
+    // Column-major assembly: per column the whole-model rows, then the
+    // resting samples (the beam's series, integrated into its columns in
+    // place; the arm entries held at x).
     let mut states = Vec::with_capacity(samples * nx);
     for (c, &held) in x.iter().enumerate() {
-        states.extend(rows.iter().skip(c).step_by(nx));
-        match &beam {
-            Some((it, _, (theta, _))) if c == *it => states.extend_from_slice(theta),
-            Some((_, id, (_, theta_dot))) if c == *id => states.extend_from_slice(theta_dot),
-            _ => states.resize(samples * (c + 1), held),
-        }
+        states.extend(rows.chunks_exact(nx).map(|row| row[c]));
+        states.resize(samples * (c + 1), held);
+    }
+    if let Some(beam) = &resting {
+        let (it, id) = (beam.theta_index(), beam.dtheta_index());
+        let (first, second) = (it.min(id), it.max(id));
+        let (head, tail) = states.split_at_mut(second * samples);
+        let (a, b) = (
+            &mut head[first * samples + full..][..samples - full],
+            &mut tail[full..samples],
+        );
+        let (theta, theta_dot) = if it < id { (a, b) } else { (b, a) };
+        super::settle::integrate(beam, &rk4, &x, theta, theta_dot).map_err(|k| {
+            ModelError::Diverged {
+                time: (full + k) as f64 * options.dt,
+            }
+        })?;
     }
     // Row k < motion_end holds the control of interval k / ratio; the rest is zero.
     let mut inputs = Vec::with_capacity(samples * nu);

@@ -239,9 +239,13 @@ impl JointTrajectory {
                 )));
             }
         }
+        let matrices = [&self.position, &self.velocity, &self.acceleration];
+        if crate::kinematics::all_finite(matrices.map(|m| m.as_slice())) {
+            return Ok(());
+        }
         // Column-major storage: the first non-finite entry in memory order is
         // the first in joint-then-sample order.
-        for m in [&self.position, &self.velocity, &self.acceleration] {
+        for m in matrices {
             if let Some(i) = m.as_slice().iter().position(|v| !v.is_finite()) {
                 return Err(TrajectoryError::NonFinite {
                     sample: i % shape.0,

@@ -226,34 +226,47 @@ impl JointTrajectory {
             let (lo, hi) = (limits.position_lower[j], limits.position_upper[j]);
             let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
             let (above, below) = (hi + slack(hi), lo - slack(lo));
+            // Usage = max_k |x_k| / bound, divided once: rounding is monotone,
+            // so that is the largest of the per-sample quotients.
+            let mut far = 0.0_f64;
             for (k, &q) in column(&self.position, j).iter().enumerate() {
-                usage.position[j] = usage.position[j].max((q - mid).abs() / half);
+                let d = (q - mid).abs();
+                // Finite (validated): a plain comparison does for `max`.
+                far = if d > far { d } else { far };
                 if q > above {
                     worst.record(LimitKind::Position, j, self.time(k), q, hi, q - hi, half);
                 } else if q < below {
                     worst.record(LimitKind::Position, j, self.time(k), q, lo, lo - q, half);
                 }
             }
+            usage.position[j] = far / half;
             // |x_k| within lim, in sample order: x = s_k, or for the jerk
             // x = (s_k − s_{k−1})/dt for k = 0..=N with s_{−1} = s_N = 0 (as
             // [`JointTrajectory::jerk`]).
             let mut rate = |kind: LimitKind, lim: f64, slot: &mut f64, s: &[f64]| {
                 let bound = lim + slack(lim);
-                let jerk = kind == LimitKind::Jerk;
-                for k in 0..s.len() + usize::from(jerk) {
-                    let x = if jerk {
-                        let cur = if k < s.len() { s[k] } else { 0.0 };
-                        let prev = if k > 0 { s[k - 1] } else { 0.0 };
-                        (cur - prev) / dt
-                    } else {
-                        s[k]
-                    };
-                    *slot = slot.max(x.abs() / lim);
-                    if x.abs() > bound {
+                let mut peak = 0.0_f64;
+                let mut sample = |k: usize, x: f64| {
+                    let a = x.abs();
+                    peak = if a > peak { a } else { peak };
+                    if a > bound {
                         let signed = lim.copysign(x);
                         worst.record(kind, j, self.time(k), x, signed, x.abs() - lim, lim);
                     }
+                };
+                if kind == LimitKind::Jerk {
+                    let mut prev = 0.0;
+                    for (k, &cur) in s.iter().enumerate() {
+                        sample(k, (cur - prev) / dt);
+                        prev = cur;
+                    }
+                    sample(s.len(), (0.0 - prev) / dt);
+                } else {
+                    for (k, &x) in s.iter().enumerate() {
+                        sample(k, x);
+                    }
                 }
+                *slot = peak / lim;
             };
             let acceleration = column(&self.acceleration, j);
             let velocity = column(&self.velocity, j);
