@@ -15,7 +15,7 @@
 //! degree 9 and 8, whose remainders (≤ δ¹¹/11! and δ¹⁰/10!) lie below the
 //! round-off of the sums (for |δ| ≤ [`TINY_ANGLE`], where a beam rings down,
 //! degree 3 and 4 with remainders ≤ δ⁵/5! and δ⁶/6! do); larger |δ| use
-//! sin and cos of θ itself. The step is the same
+//! `sin_cos` of θ. The step is the same
 //! RK4 step ([`Rk4::step_ode`]) of the same ODE as the model's, so θ differs
 //! from [`crate::model::RestingBeam::step`] by round-off only.
 
@@ -93,7 +93,7 @@ impl FixedFramePendulum {
             let (s, c) = sin_cos_small(d);
             self.a * c - self.b * s
         } else {
-            let (s, c) = crate::kinematics::sin_cos(theta);
+            let (s, c) = theta.sin_cos();
             self.gy * c - self.gx * s
         };
         self.damping * theta_dot + self.stiffness * theta + gravity

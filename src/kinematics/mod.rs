@@ -89,7 +89,6 @@ pub use limits::Limits;
 pub use orientation::{
     orientation_error, orientation_error_jacobian, orientation_error_rate_matrix,
 };
-pub(crate) use trig::sin_cos;
 
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 

@@ -12,8 +12,8 @@
 //!
 //! The common case (one piece of π/2 suffices) has no branch, so four
 //! arguments share vector registers ([`sin_cos4`]); a lane that needs more
-//! is redone alone, by the same steps as [`sin_cos`], so both agree bit for
-//! bit. No fused multiply-add is used, so every build gives the same bits.
+//! is redone alone by the long path, whose first steps are the same, so a
+//! lane's bits do not depend on its neighbours. No fused multiply-add is used, so every build gives the same bits.
 
 /// 1.5·2⁵²: adding it rounds an |f64| < 2⁵¹ to an integer n, held in the
 /// low mantissa bits of the sum (1.5·2⁵² ≡ 0 mod 4, so they give n mod 4).
@@ -119,33 +119,32 @@ fn long_path(x: f64) -> (f64, f64) {
     let mut w = fn_ * PIO2_1T;
     let mut y0 = r - w;
     let ex = exponent(x);
-    if ex > exponent(y0) + 16 {
-        let t = r;
-        w = fn_ * PIO2_2;
-        r = t - w;
-        w = fn_ * PIO2_2T - ((t - r) - w);
-        y0 = r - w;
-        if ex > exponent(y0) + 49 {
-            let t = r;
-            w = fn_ * PIO2_3;
-            r = t - w;
-            w = fn_ * PIO2_3T - ((t - r) - w);
-            y0 = r - w;
+    // The next piece while y₀ has lost more than 16 (then 49) bits to x.
+    for (piece, tail, lost) in [(PIO2_2, PIO2_2T, 16), (PIO2_3, PIO2_3T, 49)] {
+        if ex <= exponent(y0) + lost {
+            break;
         }
+        let t = r;
+        w = fn_ * piece;
+        r = t - w;
+        w = fn_ * tail - ((t - r) - w);
+        y0 = r - w;
     }
     quadrant(y0, (r - y0) - w, t.to_bits())
 }
 
-/// (sin x, cos x) (module docs); agrees with libm to an ulp.
-#[inline(always)]
-pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
+/// (sin x, cos x) one at a time (module docs): the lane of [`sin_cos4`],
+/// the reference its tests hold the four lanes to.
+#[cfg(test)]
+fn sin_cos(x: f64) -> (f64, f64) {
     match lane(x) {
         (s, c, false) => (s, c),
         _ => long_path(x),
     }
 }
 
-/// [`sin_cos`] of four arguments (sines, cosines), the common case in one pass.
+/// (sin, cos) of four arguments (module docs; each agrees with libm to an
+/// ulp), the common case in one pass.
 #[inline(always)]
 pub(crate) fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     let (mut s, mut c, mut long) = ([0.0; 4], [0.0; 4], [false; 4]);

@@ -147,6 +147,16 @@ pub(crate) fn validate_limits(limits: &Limits, n: usize) -> Result<(), Trajector
     Ok(())
 }
 
+/// (min, max) of finite values (validated), in one pass of comparisons.
+fn extremes(values: &[f64]) -> (f64, f64) {
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &v in values {
+        low = if v < low { v } else { low };
+        high = if v > high { v } else { high };
+    }
+    (low, high)
+}
+
 /// Column `j` of a column-major matrix, as a slice.
 fn column(m: &nalgebra::DMatrix<f64>, j: usize) -> &[f64] {
     &m.as_slice()[j * m.nrows()..(j + 1) * m.nrows()]
@@ -227,46 +237,59 @@ impl JointTrajectory {
             let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
             let (above, below) = (hi + slack(hi), lo - slack(lo));
             // Usage = max_k |x_k| / bound, divided once: rounding is monotone,
-            // so that is the largest of the per-sample quotients.
-            let mut far = 0.0_f64;
-            for (k, &q) in column(&self.position, j).iter().enumerate() {
-                let d = (q - mid).abs();
-                // Finite (validated): a plain comparison does for `max`.
-                far = if d > far { d } else { far };
-                if q > above {
-                    worst.record(LimitKind::Position, j, self.time(k), q, hi, q - hi, half);
-                } else if q < below {
-                    worst.record(LimitKind::Position, j, self.time(k), q, lo, lo - q, half);
+            // so that is the largest of the per-sample quotients (and
+            // max_k |q_k − mid| = max(max q − mid, mid − min q)). The samples
+            // are searched for violations only if the extremes pass a bound.
+            let position = column(&self.position, j);
+            let (low, high) = extremes(position);
+            usage.position[j] = f64::max(high - mid, mid - low) / half;
+            if high > above || low < below {
+                for (k, &q) in position.iter().enumerate() {
+                    if q > above {
+                        worst.record(LimitKind::Position, j, self.time(k), q, hi, q - hi, half);
+                    } else if q < below {
+                        worst.record(LimitKind::Position, j, self.time(k), q, lo, lo - q, half);
+                    }
                 }
             }
-            usage.position[j] = far / half;
             // |x_k| within lim, in sample order: x = s_k, or for the jerk
             // x = (s_k − s_{k−1})/dt for k = 0..=N with s_{−1} = s_N = 0 (as
             // [`JointTrajectory::jerk`]).
             let mut rate = |kind: LimitKind, lim: f64, slot: &mut f64, s: &[f64]| {
                 let bound = lim + slack(lim);
-                let mut peak = 0.0_f64;
-                let mut sample = |k: usize, x: f64| {
-                    let a = x.abs();
-                    peak = if a > peak { a } else { peak };
-                    if a > bound {
-                        let signed = lim.copysign(x);
-                        worst.record(kind, j, self.time(k), x, signed, x.abs() - lim, lim);
+                let jerk = kind == LimitKind::Jerk;
+                // x_k, the value checked at sample k.
+                let value = |k: usize| {
+                    if jerk {
+                        let cur = if k < s.len() { s[k] } else { 0.0 };
+                        let prev = if k > 0 { s[k - 1] } else { 0.0 };
+                        (cur - prev) / dt
+                    } else {
+                        s[k]
                     }
                 };
-                if kind == LimitKind::Jerk {
+                let peak = if jerk {
+                    let mut peak = 0.0_f64;
                     let mut prev = 0.0;
-                    for (k, &cur) in s.iter().enumerate() {
-                        sample(k, (cur - prev) / dt);
+                    for &cur in s {
+                        peak = peak.max(((cur - prev) / dt).abs());
                         prev = cur;
                     }
-                    sample(s.len(), (0.0 - prev) / dt);
+                    peak.max(((0.0 - prev) / dt).abs())
                 } else {
-                    for (k, &x) in s.iter().enumerate() {
-                        sample(k, x);
+                    let (low, high) = extremes(s);
+                    f64::max(high, -low)
+                };
+                *slot = peak / lim;
+                if peak > bound {
+                    for k in 0..s.len() + usize::from(jerk) {
+                        let x = value(k);
+                        if x.abs() > bound {
+                            let signed = lim.copysign(x);
+                            worst.record(kind, j, self.time(k), x, signed, x.abs() - lim, lim);
+                        }
                     }
                 }
-                *slot = peak / lim;
             };
             let acceleration = column(&self.acceleration, j);
             let velocity = column(&self.velocity, j);
