@@ -78,7 +78,9 @@ mod inverse;
 mod limits;
 mod load;
 mod orientation;
+mod trig;
 
+pub(crate) use chain::all_finite;
 pub use chain::{Chain, JointType};
 pub use dls::damped_least_squares;
 pub use error::KinematicsError;
