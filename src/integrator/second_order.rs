@@ -525,7 +525,7 @@ impl Rk4 {
                 return false;
             }
             let (ptr, ent) = (&st.y_col_ptr[j], &st.y_entries[j]);
-            StageProduct {
+            let product = StageProduct {
                 nz,
                 w: ws.w.as_slice(),
                 w_lanes: &st.w_lanes,
@@ -536,8 +536,8 @@ impl Rk4 {
                 ptr,
                 ent,
                 val: &tape.y_values[j],
-            }
-            .run(ws.first.simd);
+            };
+            run(product, ws.first.simd);
         }
         add_lower(ws.acc.as_flattened(), 4 * product_stride(nz), out);
         true
@@ -569,7 +569,7 @@ impl Rk4 {
             for (&o, &v) in arm.y_dense[j].iter().zip(&tape.y_values[j]) {
                 ws.yo[o] = v;
             }
-            ArmProduct {
+            let product = ArmProduct {
                 nz,
                 arm,
                 coef: arm.coef[j],
@@ -577,8 +577,8 @@ impl Rk4 {
                 yo: &ws.yo,
                 ho: &mut ws.ho,
                 acc: &mut ws.dense,
-            }
-            .run(ws.first.simd);
+            };
+            run(product, ws.first.simd);
         }
         add_lower(&ws.dense, padded(nz), out);
         true
@@ -664,23 +664,7 @@ struct ArmProduct<'a> {
     acc: &'a mut [f64],
 }
 
-impl ArmProduct<'_> {
-    fn run(self, simd: bool) {
-        #[cfg(target_arch = "x86_64")]
-        if simd {
-            #[target_feature(enable = "avx2,fma")]
-            fn avx2(p: ArmProduct<'_>) {
-                p.body();
-            }
-            // SAFETY: `simd` is only true when AVX2 and FMA were detected at
-            // run time (`crate::simd::available`).
-            unsafe { avx2(self) };
-            return;
-        }
-        let _ = simd;
-        self.body();
-    }
-
+impl Kernel for ArmProduct<'_> {
     #[inline(always)]
     fn body(self) {
         match self.arm.n {
@@ -695,7 +679,9 @@ impl ArmProduct<'_> {
             n => unreachable!("ArmBlocks admits n ≤ {MAX_ARM}, not {n}"),
         }
     }
+}
 
+impl ArmProduct<'_> {
     /// The product for n = N (fixed-size columns of the blocks, unrolled).
     #[inline(always)]
     fn body_n<const N: usize>(self) {
@@ -784,6 +770,29 @@ impl ArmProduct<'_> {
     }
 }
 
+/// A stage product with an AVX2 + FMA build ([`run`]).
+trait Kernel: Sized {
+    fn body(self);
+}
+
+/// Run `kernel` compiled for AVX2 and FMA if `simd` (same operations, so the
+/// same values), else as is.
+fn run<K: Kernel>(kernel: K, simd: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2<K: Kernel>(kernel: K) {
+            kernel.body();
+        }
+        // SAFETY: `simd` is only true when AVX2 and FMA were detected at
+        // run time (`crate::simd::available`).
+        unsafe { avx2(kernel) };
+        return;
+    }
+    let _ = simd;
+    kernel.body();
+}
+
 /// Lanes per block of a row in [`StageProduct`]: the products run block by
 /// block with a block's accumulators in registers.
 const BLOCK: usize = 6;
@@ -824,23 +833,7 @@ struct StageProduct<'a> {
     val: &'a [f64],
 }
 
-impl StageProduct<'_> {
-    fn run(self, simd: bool) {
-        #[cfg(target_arch = "x86_64")]
-        if simd {
-            #[target_feature(enable = "avx2,fma")]
-            fn avx2(p: StageProduct<'_>) {
-                p.body();
-            }
-            // SAFETY: `simd` is only true when AVX2 and FMA were detected at
-            // run time (`crate::simd::available`).
-            unsafe { avx2(self) };
-            return;
-        }
-        let _ = simd;
-        self.body();
-    }
-
+impl Kernel for StageProduct<'_> {
     /// W's rows into lanes (W symmetric: its contiguous columns; only the
     /// lanes of its structural non-zeros, the others stay zero); U = Yᵀ W row
     /// by row (row c = Σ_{(r,c)∈Y} y W[r, :]), its transpose by 4×4 blocks,
