@@ -659,8 +659,8 @@ impl PendulumHessian {
                 let val = phi[m].dot(&xi[k]) + rho_minus_beta[k].dot(&xi[m]);
                 set(ix.dq(m), ix.q(k), val);
             }
-            for m in k..n {
-                set(ix.dq(m), ix.q(k), -eta[k].dot(&xi[m]));
+            for (m, xi_m) in xi.iter().enumerate().skip(k) {
+                set(ix.dq(m), ix.q(k), -eta[k].dot(xi_m));
             }
         }
     }
