@@ -13,7 +13,8 @@ use unhinted::Unhinted;
 use beam_handling::integrator::Rk4;
 use beam_handling::kinematics::Chain;
 use beam_handling::model::{
-    BeamAcceleration, BeamParams, Dynamics, Pendulum, RigidArm, ScenarioSetup, SetupModel,
+    BeamAcceleration, BeamParams, Dynamics, Pendulum, RigidArm, ScenarioSetup, SensitivitySetup,
+    SetupModel,
 };
 use nalgebra::DMatrix;
 
@@ -61,6 +62,14 @@ fn check_against_dense<M: Dynamics>(label: &str, model: &M, rk: Rk4, points: usi
     let dense = Unhinted(model);
     let mut ws = rk.hessian_workspace(model);
     let mut ws_dense = rk.hessian_workspace(&dense);
+    // A declared double integrator is accepted (the block contraction is
+    // what is compared), and the unhinted model takes the entry-wise path.
+    assert_eq!(
+        ws.contracts_by_blocks(),
+        model.double_integrator().is_some(),
+        "{label}: the declared double integrator was not accepted"
+    );
+    assert!(!ws_dense.contracts_by_blocks());
     for p in 0..points {
         let (x, u, lambda) = random_point(&mut rng, model);
         let (mut h, mut h_dense) = (DMatrix::zeros(nz, nz), DMatrix::zeros(nz, nz));
@@ -96,6 +105,19 @@ fn structured_step_hessian_equals_the_dense_adjoint_on_scenarios() {
     )
     .unwrap();
     check_against_dense("scenarios K=3", &model, Rk4::new(0.01, 2).unwrap(), 10);
+}
+
+#[test]
+fn structured_step_hessian_equals_the_dense_adjoint_on_the_sensitivity_model() {
+    for acc in [BeamAcceleration::Classical, BeamAcceleration::Spatial] {
+        let model = SensitivitySetup::new(chain(), pendulum(acc)).unwrap();
+        check_against_dense(
+            &format!("sensitivity {acc:?}"),
+            &model,
+            Rk4::new(0.01, 2).unwrap(),
+            10,
+        );
+    }
 }
 
 #[test]

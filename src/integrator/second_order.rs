@@ -240,6 +240,13 @@ impl<W> Rk4HessianWorkspace<W> {
     pub fn has_curvature(&self) -> bool {
         self.adjoint.curved
     }
+
+    /// True when the model's [`Dynamics::double_integrator`] was accepted
+    /// (it agrees with the Jacobian pattern), so ∇²f is contracted by n×n
+    /// blocks; false on the entry-wise path.
+    pub fn contracts_by_blocks(&self) -> bool {
+        self.tape.structure.arm.is_some()
+    }
 }
 
 impl Rk4 {

@@ -205,6 +205,10 @@ impl Dynamics for ScenarioSetup {
             dfdx[(r, r)] = d_theta_dot;
         }
     }
+    /// The arm, shared by every copy: q̇ = dq/dt, u = dq̇/dt.
+    fn double_integrator(&self) -> Option<super::DoubleIntegrator> {
+        Some(self.layout().double_integrator())
+    }
     fn jacobian_pattern(&self) -> JacobianPattern {
         let s = self.layout();
         let (n, dq0) = (s.n, s.dq());

@@ -289,6 +289,10 @@ impl Dynamics for SensitivitySetup {
             dfdx[(ids, ids)] = b;
         }
     }
+    /// The arm: q̇ = dq/dt, u = dq̇/dt (the sensitivities are not part of it).
+    fn double_integrator(&self) -> Option<super::DoubleIntegrator> {
+        Some(self.layout().double_integrator())
+    }
     fn jacobian_pattern(&self) -> JacobianPattern {
         let s = self.layout();
         let (n, dq0, nx) = (s.n, s.dq(), s.nx());

@@ -333,13 +333,7 @@ impl Dynamics for SetupModel {
     }
     /// The arm: q̇ = dq/dt, u = dq̇/dt.
     fn double_integrator(&self) -> Option<DoubleIntegrator> {
-        let s = self.layout();
-        Some(DoubleIntegrator {
-            n: s.n,
-            position: 0,
-            velocity: s.dq(),
-            input: 0,
-        })
+        Some(self.layout().double_integrator())
     }
     /// Only the θ̈ row is curved ([`PendulumHessian::pattern`]; z of the
     /// pendulum is (x, u) of the setup).

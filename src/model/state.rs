@@ -72,6 +72,17 @@ impl StateLayout {
         xdot[..dq0].copy_from_slice(&x[dq0..dq0 + self.n + self.beams]);
         xdot[self.dq_range()].copy_from_slice(u);
     }
+    /// The arm rows of every layout as an exact double integrator
+    /// ([`super::Dynamics::double_integrator`]): q at 0, q̇ at
+    /// [`StateLayout::dq`], driven by u = q̈ from input 0.
+    pub const fn double_integrator(&self) -> super::DoubleIntegrator {
+        super::DoubleIntegrator {
+            n: self.n,
+            position: 0,
+            velocity: self.dq(),
+            input: 0,
+        }
+    }
     /// Whether x carries at least one beam angle.
     pub const fn has_beam(&self) -> bool {
         self.beams > 0
