@@ -235,6 +235,7 @@ fn random_qp(rng: &mut Rng, sizes: &[(usize, usize, usize)]) -> RandomQp {
                 hess: rng.spd(dims[k].nz(), 0.1),
                 dynamics: rng.matrix(nxn, dims[k].nz()),
                 eq: rng.matrix(dims[k].ne, dims[k].nz()),
+                eq_reg: DVector::zeros(dims[k].ne),
             }
         })
         .collect();
@@ -300,6 +301,7 @@ fn dense_kkt(qp: &RandomQp) -> (DMatrix<f64>, DVector<f64>) {
                 put(&mut k_mat, mo[k] + r, zo[k] + c, m.eq[(r, c)]);
             }
             rhs[mo[k] + r] = -v.eq[r];
+            k_mat[(mo[k] + r, mo[k] + r)] = -m.eq_reg[r];
         }
         if k < n {
             for r in 0..d[k + 1].nx {
@@ -374,6 +376,48 @@ fn riccati_matches_a_dense_lu_on_random_stagewise_qps() {
         sizes[n].2 = (case % 4).min(sizes[n].0);
         let qp = random_qp(&mut rng, &sizes);
         assert_matches_dense(&qp);
+    }
+}
+
+#[test]
+fn riccati_refinement_recovers_small_dual_regularisation_of_stiff_rows() {
+    // Rows C z + e = R μ with small R (stiff barrier terms held as rows):
+    // the factorisation takes R as 0, the refinement must recover it.
+    let mut rng = Rng(0x5eed_1234);
+    for case in 0..6 {
+        let n = 4 + case % 3;
+        let sizes: Vec<(usize, usize, usize)> = (0..=n)
+            .map(|k| {
+                let nu = if k == n { 0 } else { 3 };
+                (4, nu, if k == n { 2 } else { 1 + k % 2 })
+            })
+            .collect();
+        let mut qp = random_qp(&mut rng, &sizes);
+        for m in &mut qp.m {
+            for i in 0..m.eq_reg.len() {
+                m.eq_reg[i] = 10f64.powi(-7 - (i as i32 + case as i32) % 4);
+            }
+        }
+        assert_matches_dense(&qp);
+    }
+    // R = ∞ removes a row: its multiplier is zero and the rest is the QP
+    // without it.
+    let mut qp = random_qp(&mut rng, &[(3, 2, 1), (3, 2, 2), (3, 0, 1)]);
+    qp.m[1].eq_reg[1] = f64::INFINITY;
+    let (f, sol, res) = riccati_solution(&qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "residual {res:e}");
+    assert_eq!(sol.mu[1][1], 0.0);
+    let mut reduced = random_qp(&mut rng, &[(3, 2, 1), (3, 2, 1), (3, 0, 1)]);
+    reduced.m = qp.m.clone();
+    reduced.m[1].eq = qp.m[1].eq.rows(0, 1).into_owned();
+    reduced.m[1].eq_reg = DVector::zeros(1);
+    reduced.v = qp.v.clone();
+    reduced.v.stages[1].eq = qp.v.stages[1].eq.rows(0, 1).into_owned();
+    let (f, without, _) = riccati_solution(&reduced);
+    f.unwrap();
+    for k in 0..3 {
+        assert!((&sol.z[k] - &without.z[k]).amax() <= 1e-10);
     }
 }
 

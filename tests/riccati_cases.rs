@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use beam_handling::model::{BeamAcceleration, Dynamics};
 use beam_handling::ocp::{OcpNlp, OcpSettings, PaperTask, PlanModel, Planner};
-use beam_handling::solver::riccati::{IpmOptions, IpmSolution, IpmSolver, OcpStages};
+use beam_handling::solver::riccati::{IpmOptions, IpmSolution, IpmSolver, IpmStatus, OcpStages};
 
 /// One case solved by both backends.
 struct Case {
@@ -147,6 +147,22 @@ fn assert_same_optima(cases: &[Case]) {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
+/// Every case but those named in `acceptable` ended Solved (tol met, not
+/// only the acceptable level).
+fn assert_solved(cases: &[Case], acceptable: &[&str]) {
+    let bad: Vec<String> = cases
+        .iter()
+        .filter(|c| c.riccati.status != IpmStatus::Solved && !acceptable.contains(&c.name.as_str()))
+        .map(|c| {
+            format!(
+                "{}: {:?} after {} iterations",
+                c.name, c.riccati.status, c.riccati.iterations
+            )
+        })
+        .collect();
+    assert!(bad.is_empty(), "not Solved: {}", bad.join("; "));
+}
+
 fn beam_cases(planner: &Planner, task: PaperTask, times: &[f64]) -> Vec<Case> {
     times
         .iter()
@@ -168,6 +184,7 @@ fn table_ii(task: PaperTask) {
     let planner = planner(OcpSettings::default());
     let cases = beam_cases(&planner, task, &task.travel_times());
     assert_same_optima(&cases);
+    assert_solved(&cases, &[]);
 }
 
 #[test]
@@ -204,6 +221,9 @@ fn aocps_at_the_shortest_times_reach_ipopts_optima() {
         })
         .collect();
     assert_same_optima(&cases);
+    // The T3 aOCP still ends at the acceptable level: near its optimum the
+    // line search blocks the full Newton step.
+    assert_solved(&cases, &["aOCP T3 0.81"]);
 }
 
 #[test]
@@ -212,4 +232,5 @@ fn spatial_beam_acceleration_reaches_ipopts_optima() {
     let mut cases = beam_cases(&planner, PaperTask::T1, &[0.44]);
     cases.extend(beam_cases(&planner, PaperTask::T2, &[0.46]));
     assert_same_optima(&cases);
+    assert_solved(&cases, &[]);
 }

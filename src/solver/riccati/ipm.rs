@@ -27,7 +27,11 @@
 //! Close to the solution some bound terms Σ = z/dist are huge, and the
 //! recursion's round-off can leave a KKT residual far above that of a
 //! sound solve (it can also report a wrong inertia that a larger δ_w does
-//! not cure). Such a step's multipliers λ, μ are then replaced at the new
+//! not cure). Such a step (one that needed δ_w > 0 or whose residual is far
+//! off) is solved again with the stiff terms (Σ above a threshold relative
+//! to the stage's curvature) as regularised equality rows ([module
+//! docs](super)), and kept unless it is worse. A step still inexact then has
+//! its multipliers λ, μ are then replaced at the new
 //! point by the least-squares estimate min_{λ,μ} ‖∇_z L‖ (the KKT system with
 //! H = I, as Ipopt's multiplier initialisation), when that lowers the dual
 //! infeasibility. A step from an acceptable iterate whose residual is far
@@ -306,6 +310,8 @@ struct Stage {
     c_t: DVector<f64>,
     grad: DVector<f64>,
     jg: DMatrix<f64>,
+    /// ∂c_k/∂z_k (ne × nz).
+    jc: DMatrix<f64>,
     hess: DMatrix<f64>,
     /// ∇φ_μ in z, Σ_s, ζ = ∇_s barrier, Σ_s(g − s) + ζ.
     bgrad: DVector<f64>,
@@ -332,6 +338,19 @@ struct Stage {
     snap_sl: DVector<f64>,
     snap_su: DVector<f64>,
 }
+
+/// Σ of a barrier term, relative to its stage's curvature scale
+/// max(1, max |∇²L_ii|), above which the term enters the Newton system as a
+/// regularised equality row rather than as Σ in the Hessian: the recursion
+/// would carry such a Σ (times the gains of the terminal rows) into P and
+/// lose the moderate curvatures to round-off.
+const STIFF_SIGMA: f64 = 1e6;
+
+/// The KKT solve's pivot deferral ([`RiccatiKkt::deferral`]): by default,
+/// and with stiff rows, whose unit rows met through the dynamics give
+/// pivots of order h or h² that are better eliminated than deferred.
+const DEFERRAL: f64 = 1e-3;
+const STIFF_DEFERRAL: f64 = 1e-4;
 
 /// Scaled KKT residual (of [`RiccatiKkt::solve`]) above which a Newton step
 /// counts as inexact: far above the round-off of a well-conditioned solve.
@@ -463,6 +482,7 @@ impl IpmSolver {
                     c_t: v(ne),
                     grad: v(nz),
                     jg: DMatrix::zeros(ng, nz),
+                    jc: DMatrix::zeros(ne, nz),
                     hess: DMatrix::zeros(nz, nz),
                     bgrad: v(nz),
                     sig_s: v(ng),
@@ -488,14 +508,31 @@ impl IpmSolver {
                 }
             })
             .collect();
+        // The QP's equality rows: c_k, then one row per inequality and per
+        // component of z_k for the stiff barrier terms (see `assemble`).
+        let qdims: Vec<StageDims> = dims
+            .iter()
+            .map(|d| StageDims {
+                ne: d.ne + d.ng + d.nz(),
+                ..*d
+            })
+            .collect();
         let qm = (0..=n)
-            .map(|k| StageMatrices::zeros(&dims[k], if k < n { dims[k + 1].nx } else { 0 }))
+            .map(|k| {
+                let d = &dims[k];
+                let mut m = StageMatrices::zeros(&qdims[k], if k < n { dims[k + 1].nx } else { 0 });
+                for i in 0..d.nz() {
+                    m.eq[(d.ne + d.ng + i, i)] = 1.0;
+                }
+                m.eq_reg.fill(f64::INFINITY);
+                m
+            })
             .collect();
         Ok(Self {
             options,
-            qv: KktVectors::zeros(&dims),
-            sol: KktPoint::zeros(&dims),
-            kkt: RiccatiKkt::new(&dims),
+            qv: KktVectors::zeros(&qdims),
+            sol: KktPoint::zeros(&qdims),
+            kkt: RiccatiKkt::new(&qdims),
             regularised: 0,
             times: IpmTimings::default(),
             counts: IpmCounts::default(),
@@ -612,7 +649,7 @@ impl IpmSolver {
                 grad: s.grad.as_mut_slice(),
                 dynamics: &mut q.dynamics,
                 ineq: &mut s.jg,
-                eq: &mut q.eq,
+                eq: &mut s.jc,
             };
             if !problem.derivatives(k, s.z.as_slice(), out) {
                 return false;
@@ -620,7 +657,7 @@ impl IpmSolver {
             let bad = |v: &f64| !v.is_finite();
             if s.grad.iter().any(bad)
                 || q.dynamics.iter().any(bad)
-                || q.eq.iter().any(bad)
+                || s.jc.iter().any(bad)
                 || s.jg.iter().any(bad)
             {
                 return false;
@@ -668,7 +705,7 @@ impl IpmSolver {
             s.tmp -= &s.zl;
             s.tmp += &s.zu;
             s.tmp.gemv_tr(1.0, &s.jg, &s.y, 1.0);
-            s.tmp.gemv_tr(1.0, &q.eq, &s.mu, 1.0);
+            s.tmp.gemv_tr(1.0, &s.jc, &s.mu, 1.0);
             if let Some(t) = tail.first() {
                 s.tmp.gemv_tr(1.0, &q.dynamics, &t.lam, 1.0);
                 for i in 0..t.d.nx {
@@ -759,31 +796,52 @@ impl IpmSolver {
         (phi, theta)
     }
 
-    /// The condensed QP at the current point for barrier parameter μ.
-    fn assemble(&mut self, mu: f64) {
+    /// The condensed QP at the current point for barrier parameter μ. A
+    /// barrier term whose Σ exceeds `stiff` × the stage's curvature scale
+    /// becomes a regularised equality row (R = 1/Σ) instead of a Σ term
+    /// in H (see the [module docs](super)); `stiff` = ∞ condenses all.
+    fn assemble(&mut self, mu: f64, stiff: f64) {
         let n = self.dims.len() - 1;
         for k in 0..=n {
             let (head, tail) = self.st.split_at_mut(k + 1);
             let s = &mut head[k];
             let (q, v) = (&mut self.qm[k], &mut self.qv.stages[k]);
+            let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
             q.hess.copy_from(&s.hess);
+            let scale = (0..nz).fold(1.0f64, |m, i| m.max(s.hess[(i, i)].abs()));
+            let limit = stiff * scale;
+            q.eq.rows_mut(0, ne).copy_from(&s.jc);
+            q.eq_reg.rows_mut(0, ne).fill(0.0);
+            q.eq_reg.rows_mut(ne, ng + nz).fill(f64::INFINITY);
+            v.eq.rows_mut(0, ne).copy_from(&s.c);
+            v.eq.rows_mut(ne, ng + nz).fill(0.0);
             s.bgrad.copy_from(&s.grad);
+            v.grad.copy_from(&s.grad);
             let first = if k == 0 { s.d.nx } else { 0 };
-            for i in first..s.d.nz() {
-                let mut sig = 0.0;
+            for i in first..nz {
+                let (mut sig, mut beta) = (0.0, 0.0);
                 if finite(s.lo[i]) {
                     let d = s.z[i] - s.lo[i];
                     sig += s.zl[i] / d;
-                    s.bgrad[i] -= mu / d;
+                    beta -= mu / d;
                 }
                 if finite(s.hi[i]) {
                     let d = s.hi[i] - s.z[i];
                     sig += s.zu[i] / d;
-                    s.bgrad[i] += mu / d;
+                    beta += mu / d;
                 }
-                q.hess[(i, i)] += sig;
+                s.bgrad[i] += beta;
+                if sig > limit {
+                    // ν = Σ dz_i + β: dz_i + β/Σ = ν/Σ.
+                    let r = ne + ng + i;
+                    q.eq_reg[r] = 1.0 / sig;
+                    v.eq[r] = beta / sig;
+                } else {
+                    q.hess[(i, i)] += sig;
+                    v.grad[i] += beta;
+                }
             }
-            for i in 0..s.d.ng {
+            for i in 0..ng {
                 let (mut sig, mut zeta) = (0.0, 0.0);
                 if finite(s.glo[i]) {
                     let d = s.s[i] - s.glo[i];
@@ -797,24 +855,29 @@ impl IpmSolver {
                 }
                 s.sig_s[i] = sig;
                 s.zeta[i] = zeta;
-                s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta;
-            }
-            // H += Gᵀ Σ_s G (row by row, no temporary matrix).
-            for r in 0..s.d.ng {
-                let sig = s.sig_s[r];
-                for a in 0..s.d.nz() {
-                    let ga = s.jg[(r, a)];
-                    if ga == 0.0 {
-                        continue;
-                    }
-                    for b in 0..s.d.nz() {
-                        q.hess[(a, b)] += sig * ga * s.jg[(r, b)];
+                let norm2 = s.jg.row(i).norm_squared();
+                if sig * norm2 > limit {
+                    // y⁺ = Σ_s(G dz + g − s) + ζ: G dz + g − s + ζ/Σ_s = y⁺/Σ_s.
+                    s.ws[i] = 0.0;
+                    let r = ne + i;
+                    q.eq.row_mut(r).copy_from(&s.jg.row(i));
+                    q.eq_reg[r] = 1.0 / sig;
+                    v.eq[r] = s.g[i] - s.s[i] + zeta / sig;
+                } else {
+                    s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta;
+                    // H += Σ_s G_iᵀG_i (no temporary matrix).
+                    for a in 0..nz {
+                        let ga = s.jg[(i, a)];
+                        if ga == 0.0 {
+                            continue;
+                        }
+                        for b in 0..nz {
+                            q.hess[(a, b)] += sig * ga * s.jg[(i, b)];
+                        }
                     }
                 }
             }
-            v.grad.copy_from(&s.bgrad);
             v.grad.gemv_tr(1.0, &s.jg, &s.ws, 1.0);
-            v.eq.copy_from(&s.c);
             if let Some(t) = tail.first() {
                 v.dynamics.copy_from(&s.next);
                 v.dynamics -= &t.z.rows(0, t.d.nx);
@@ -884,6 +947,7 @@ impl IpmSolver {
         let mut mu_max = f64::INFINITY;
         // E_0 of the acceptable iterate before an unreliable step.
         let mut probation: Option<f64> = None;
+
         for iter in 0..=o.max_iter {
             let t = Instant::now();
             let ok = self.derivatives(problem) && (!inexact || self.lsq_multipliers(problem));
@@ -985,13 +1049,50 @@ impl IpmSolver {
                 }
             }
             let t = Instant::now();
-            self.assemble(mu);
-            let factored = self.factor(&mut delta_last);
-            let kres = if factored.is_ok() {
+            self.assemble(mu, f64::INFINITY);
+            let mut delta_try = delta_last;
+            let mut factored = self.factor(&mut delta_try);
+            let mut kres = if factored.is_ok() {
                 self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
             } else {
                 0.0
             };
+            // A step that needed regularisation or came out inexact is
+            // solved again with the stiff barrier terms as rows (see the
+            // module docs): round-off in a P swollen by huge Σ is the
+            // usual cause near the solution.
+            if factored.is_err() || factored.is_ok_and(|d| d > 0.0) || kres > INEXACT_RESIDUAL {
+                let first = (factored, kres);
+                let mut delta_stiff = delta_last;
+                self.assemble(mu, STIFF_SIGMA);
+                self.kkt.deferral = STIFF_DEFERRAL;
+                factored = self.factor(&mut delta_stiff);
+                kres = if factored.is_ok() {
+                    self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
+                } else {
+                    0.0
+                };
+                self.kkt.deferral = DEFERRAL;
+                let worse = match (first.0, factored) {
+                    (Ok(_), Err(_)) => true,
+                    (Ok(d0), Ok(d1)) => d0 == 0.0 && d1 == 0.0 && kres > first.1,
+                    _ => false,
+                };
+                if worse {
+                    // Back to the condensed step.
+                    self.assemble(mu, f64::INFINITY);
+                    delta_try = delta_last;
+                    factored = self.factor(&mut delta_try);
+                    kres = if factored.is_ok() {
+                        self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
+                    } else {
+                        0.0
+                    };
+                } else {
+                    delta_try = delta_stiff;
+                }
+            }
+            delta_last = delta_try;
             self.times.kkt += t.elapsed().as_secs_f64();
             match factored {
                 Ok(delta) => self.regularised += usize::from(delta > 0.0),
@@ -1009,6 +1110,7 @@ impl IpmSolver {
             let tau = o.tau_min.max(1.0 - mu);
             let (alpha_max, alpha_dual, slope) = self.steps(mu, tau);
             let (phi0, theta0) = self.merit(mu, false);
+
             // Penalty for descent (Nocedal–Wright 18.36, ρ = 0.1).
             if theta0 > 0.0 {
                 let curv = self.curvature().max(0.0);
@@ -1105,6 +1207,10 @@ impl IpmSolver {
             v.grad.gemv_tr(1.0, &s.jg, &s.y, 1.0);
             v.dynamics.fill(0.0);
             v.eq.fill(0.0);
+            let ne = s.d.ne;
+            q.eq.rows_mut(0, ne).copy_from(&s.jc);
+            q.eq_reg.fill(f64::INFINITY);
+            q.eq_reg.rows_mut(0, ne).fill(0.0);
             s.lam_keep.copy_from(&s.lam);
             s.mu_keep.copy_from(&s.mu);
         }
@@ -1116,7 +1222,7 @@ impl IpmSolver {
         self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
         for (k, s) in self.st.iter_mut().enumerate() {
             s.lam.copy_from(&self.sol.lambda[k]);
-            s.mu.copy_from(&self.sol.mu[k]);
+            s.mu.copy_from(&self.sol.mu[k].rows(0, s.d.ne));
         }
         if self.errors(0.0)[0] >= before {
             for s in &mut self.st {
@@ -1141,8 +1247,15 @@ impl IpmSolver {
             s.ds.copy_from(&s.g);
             s.ds -= &s.s;
             s.ds.gemv(1.0, &s.jg, &s.dz, 1.0);
+            let (q, ne) = (&self.qm[k], s.d.ne);
             for i in 0..s.d.ng {
-                s.ynew[i] = s.sig_s[i] * s.ds[i] + s.zeta[i];
+                // A stiff row's multiplier is the QP's (better conditioned
+                // than Σ_s ds with huge Σ_s and tiny ds).
+                s.ynew[i] = if q.eq_reg[ne + i] < f64::INFINITY {
+                    self.sol.mu[k][ne + i]
+                } else {
+                    s.sig_s[i] * s.ds[i] + s.zeta[i]
+                };
             }
             slope += s.bgrad.dot(&s.dz) + s.zeta.dot(&s.ds);
             let bounds = |v: &DVector<f64>,
@@ -1194,8 +1307,16 @@ impl IpmSolver {
     fn curvature(&mut self) -> f64 {
         let mut c = 0.0;
         for (k, s) in self.st.iter_mut().enumerate() {
-            s.tmp.gemv(1.0, &self.qm[k].hess, &s.dz, 0.0);
+            let q = &self.qm[k];
+            s.tmp.gemv(1.0, &q.hess, &s.dz, 0.0);
             c += s.tmp.dot(&s.dz);
+            // The stiff terms Σ (row · dz)² held as rows.
+            for r in s.d.ne..q.eq_reg.len() {
+                if q.eq_reg[r] < f64::INFINITY {
+                    let t = q.eq.row(r).transpose().dot(&s.dz);
+                    c += t * t / q.eq_reg[r];
+                }
+            }
         }
         c
     }
@@ -1214,14 +1335,15 @@ impl IpmSolver {
     fn accept(&mut self, alpha: f64, alpha_dual: f64, mu: f64) {
         for (k, s) in self.st.iter_mut().enumerate() {
             s.swap_trial();
-            let blend = |a: &mut DVector<f64>, b: &DVector<f64>| {
+            // Over a's length: the QP's μ_k continues with the stiff rows.
+            let blend = |a: &mut DVector<f64>, b: &[f64]| {
                 for i in 0..a.len() {
                     a[i] += alpha * (b[i] - a[i]);
                 }
             };
-            blend(&mut s.lam, &self.sol.lambda[k]);
-            blend(&mut s.mu, &self.sol.mu[k]);
-            blend(&mut s.y, &s.ynew);
+            blend(&mut s.lam, self.sol.lambda[k].as_slice());
+            blend(&mut s.mu, self.sol.mu[k].as_slice());
+            blend(&mut s.y, s.ynew.as_slice());
             s.zl.axpy(alpha_dual, &s.dzl, 1.0);
             s.zu.axpy(alpha_dual, &s.dzu, 1.0);
             s.sl.axpy(alpha_dual, &s.dsl, 1.0);

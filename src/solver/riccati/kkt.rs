@@ -24,6 +24,13 @@ pub struct StageMatrices {
     pub dynamics: DMatrix<f64>,
     /// [C_k D_k] (ne_k × nz_k).
     pub eq: DMatrix<f64>,
+    /// R_k ≥ 0 (ne_k), the dual regularisation of the equality rows: row i
+    /// reads [C D]_i z + e_i = R_i μ_i. R_i = +∞ removes the row (μ_i = 0).
+    /// The factorisation takes every finite R_i as 0 and the iterative
+    /// refinement recovers it, which converges fast only while R_i is small
+    /// against the inverse curvature of the problem (a stiff barrier term
+    /// with Σ = 1/R_i, see the [module docs](super)).
+    pub eq_reg: DVector<f64>,
 }
 
 impl StageMatrices {
@@ -33,6 +40,7 @@ impl StageMatrices {
             hess: DMatrix::zeros(dims.nz(), dims.nz()),
             dynamics: DMatrix::zeros(nx_next, dims.nz()),
             eq: DMatrix::zeros(dims.ne, dims.nz()),
+            eq_reg: DVector::zeros(dims.ne),
         }
     }
 }
@@ -296,6 +304,9 @@ struct StageWork {
     nu: usize,
     ne: usize,
     el: Elimination,
+    /// The equality rows of the factorisation (finite R), in order.
+    hard: Vec<usize>,
+    ne_h: usize,
     /// Ĥ (nz × nz).
     hh: DMatrix<f64>,
     /// P_{k+1}[A B] (nx_{k+1} × nz).
@@ -347,6 +358,8 @@ impl StageWork {
                 pivcol: vec![0; r],
                 used: vec![false; nz],
             },
+            hard: vec![0; ne],
+            ne_h: 0,
             hh: DMatrix::zeros(nz, nz),
             pab: DMatrix::zeros(nx_next, nz),
             free: vec![0; nu],
@@ -427,6 +440,9 @@ pub struct RiccatiKkt {
     correction: KktPoint,
     /// Maximum iterative-refinement steps per solve.
     pub refinement_steps: usize,
+    /// u pivots below this fraction of a stage's first pivot are deferred
+    /// (default 1e-3; see the [module docs](super)).
+    pub deferral: f64,
 }
 
 impl RiccatiKkt {
@@ -442,6 +458,7 @@ impl RiccatiKkt {
             residual: KktVectors::zeros(dims),
             correction: KktPoint::zeros(dims),
             refinement_steps: 10,
+            deferral: 1e-3,
         }
     }
 
@@ -474,6 +491,16 @@ impl RiccatiKkt {
                     });
                 }
             }
+            if mk.eq_reg.len() != s.ne {
+                return Err(KktFailure::Shape {
+                    stage: k,
+                    what: "R",
+                    rows: mk.eq_reg.len(),
+                    cols: 1,
+                    expected_rows: s.ne,
+                    expected_cols: 1,
+                });
+            }
         }
         Ok(())
     }
@@ -491,7 +518,7 @@ impl RiccatiKkt {
         for k in (0..=n).rev() {
             let (head, tail) = self.stages.split_at_mut(k + 1);
             let s = &mut head[k];
-            if !factor_stage(s, tail.first(), &m[k], delta_w) {
+            if !factor_stage(s, tail.first(), &m[k], delta_w, self.deferral) {
                 return Err(KktFailure::WrongInertia { stage: k });
             }
         }
@@ -553,22 +580,31 @@ fn factor_stage(
     next: Option<&StageWork>,
     mk: &StageMatrices,
     delta_w: f64,
+    deferral: f64,
 ) -> bool {
     let (nx, nu, ne) = (s.nx, s.nu, s.ne);
     s.hh.copy_from(&mk.hess);
     for i in 0..nx + nu {
         s.hh[(i, i)] += delta_w;
     }
-    // Stacked rows [D C; Γ'B Γ'A].
+    // Stacked rows [D C; Γ'B Γ'A] over the rows of finite R.
     let m_next = next.map_or(0, |t| t.el.rows_x);
+    s.ne_h = 0;
+    for i in 0..ne {
+        if mk.eq_reg[i] < f64::INFINITY {
+            s.hard[s.ne_h] = i;
+            s.ne_h += 1;
+        }
+    }
+    let ne = s.ne_h;
     let el = &mut s.el;
     el.rows = ne + m_next;
-    for i in 0..ne {
+    for (r, &i) in s.hard[..ne].iter().enumerate() {
         for c in 0..nu {
-            el.w[(i, c)] = mk.eq[(i, nx + c)];
+            el.w[(r, c)] = mk.eq[(i, nx + c)];
         }
         for c in 0..nx {
-            el.w[(i, nu + c)] = mk.eq[(i, c)];
+            el.w[(r, nu + c)] = mk.eq[(i, c)];
         }
     }
     if let Some(t) = next {
@@ -580,11 +616,13 @@ fn factor_stage(
         el.w.view_mut((ne, nu), (m_next, nx))
             .gemm(1.0, &gamma, &mk.dynamics.columns(0, nx), 0.0);
     }
-    el.l.fill(0.0);
+    // No need to clear L: `eliminate` writes every multiplier that
+    // `apply_e` and `apply_et` read.
     el.used.fill(false);
     el.rank_u = 0;
     el.rows_x = 0;
-    el.rank_u = el.eliminate(0, 0..nu, 1e-3);
+    let el = &mut s.el;
+    el.rank_u = el.eliminate(0, 0..nu, deferral);
     el.rows_x = el.eliminate(el.rank_u, nu..nu + nx, 0.0);
     let mut f = 0;
     for c in 0..nu {
@@ -659,11 +697,13 @@ fn solve_once(
     for k in (0..=n).rev() {
         let (head, tail) = st.split_at_mut(k + 1);
         let s = &mut head[k];
-        let (nx, nu, ne) = (s.nx, s.nu, s.ne);
+        let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
         let vk = &v.stages[k];
         s.hvec.copy_from(&vk.grad);
         s.mvec.fill(0.0);
-        s.mvec.rows_mut(0, ne).copy_from(&vk.eq);
+        for (r, &i) in s.hard[..ne].iter().enumerate() {
+            s.mvec[r] = vk.eq[i];
+        }
         if let Some(t) = tail.first() {
             s.pb.copy_from(&t.pvec);
             s.pb.gemv(1.0, &t.p, &vk.dynamics, 1.0);
@@ -706,7 +746,7 @@ fn solve_once(
     for k in 0..=n {
         let (head, tail) = st.split_at_mut(k + 1);
         let s = &mut head[k];
-        let (nx, nu, ne) = (s.nx, s.nu, s.ne);
+        let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
         s.omega.fill(0.0);
         if nu > 0 {
             let z = &mut sol.z[k];
@@ -723,7 +763,10 @@ fn solve_once(
             s.omega[r + i] = s.nu_x[i];
         }
         s.el.apply_et(&mut s.omega);
-        sol.mu[k].copy_from(&s.omega.rows(0, ne));
+        sol.mu[k].fill(0.0);
+        for (r, &i) in s.hard[..ne].iter().enumerate() {
+            sol.mu[k][i] = s.omega[r];
+        }
         if let Some(t) = tail.first_mut() {
             let mn = t.el.rows_x;
             t.nu_x.rows_mut(0, mn).copy_from(&s.omega.rows(ne, mn));
@@ -772,6 +815,14 @@ pub fn residual(
         gx -= &sol.lambda[k];
         o.eq.copy_from(&vk.eq);
         o.eq.gemv(1.0, &mk.eq, &sol.z[k], 1.0);
+        for i in 0..o.eq.len() {
+            let r = mk.eq_reg[i];
+            o.eq[i] = if r < f64::INFINITY {
+                o.eq[i] - r * sol.mu[k][i]
+            } else {
+                0.0
+            };
+        }
         if k < n {
             o.grad.gemv_tr(1.0, &mk.dynamics, &sol.lambda[k + 1], 1.0);
             let nxn = sol.lambda[k + 1].len();

@@ -64,6 +64,21 @@
 //! recovered by the iterative refinement, which measures the residual of the
 //! exact system.
 //!
+//! ## Stiff barrier terms as rows
+//! Near the solution an active bound or inequality has Σ ≈ y²/μ, huge. In
+//! H such a Σ reaches P through the gains of the terminal rows (P grows by
+//! Σ·|K₀|²), and round-off in a P of that norm swamps its moderate
+//! curvatures, so that the reduced Hessians of earlier stages come out
+//! indefinite. Such a term can instead be a row: the multiplier step
+//! ν = Σ(g dz + r) + ζ reads g dz + r + ζ/Σ − ν/Σ = 0, an equality row
+//! with dual regularisation R = 1/Σ (rows C z + e = R μ, see
+//! [`StageMatrices::eq_reg`]). The factorisation takes R as 0, so the row
+//! is eliminated as an exact constraint and P stays moderate; the iterative
+//! refinement, which measures the residual with R, recovers the difference,
+//! converging fast as R is tiny. The interior point solves with Σ in H and
+//! switches to rows for Σ above a threshold only when that step needed
+//! regularisation or came out inexact.
+//!
 //! The KKT matrix has the inertia of a minimum (n primal positive, n_c
 //! negative eigenvalues) iff every H_v is positive definite and the
 //! constraints have full rank, which is how the recursion detects inertia
