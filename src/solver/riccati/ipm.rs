@@ -30,9 +30,8 @@
 //! not cure). Such a step (one that needed δ_w > 0 or whose residual is far
 //! off) is solved again with the stiff terms (Σ above a threshold relative
 //! to the stage's curvature) as regularised equality rows ([module
-//! docs](super)), and kept unless it is worse. A step still inexact then has
-//! its multipliers λ, μ are then replaced at the new
-//! point by the least-squares estimate min_{λ,μ} ‖∇_z L‖ (the KKT system with
+//! docs](super)), and kept unless it is worse. A step still inexact has
+//! its multipliers λ, μ replaced at the new point by the least-squares estimate min_{λ,μ} ‖∇_z L‖ (the KKT system with
 //! H = I, as Ipopt's multiplier initialisation), when that lowers the dual
 //! infeasibility. A step from an acceptable iterate whose residual is far
 //! off is kept only if it lowers E_0; otherwise the solve returns that
