@@ -1312,7 +1312,7 @@ impl IpmSolver {
             // The stiff terms Σ (row · dz)² held as rows.
             for r in s.d.ne..q.eq_reg.len() {
                 if q.eq_reg[r] < f64::INFINITY {
-                    let t = q.eq.row(r).transpose().dot(&s.dz);
+                    let t: f64 = (0..s.d.nz()).map(|c| q.eq[(r, c)] * s.dz[c]).sum();
                     c += t * t / q.eq_reg[r];
                 }
             }
