@@ -143,25 +143,18 @@ mod tests {
         (model, beam, x)
     }
 
+    /// Both branches of `sin_cos_small`: the long polynomials up to
+    /// SMALL_ANGLE and the short ones up to TINY_ANGLE.
     #[test]
-    fn small_angle_sin_cos_match_libm() {
-        for i in -1000..=1000 {
-            let d = SMALL_ANGLE * i as f64 / 1000.0;
-            let (s, c) = sin_cos_small(d);
-            let (s0, c0) = d.sin_cos();
-            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {d}");
-            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {d}");
-        }
-    }
-
-    #[test]
-    fn tiny_angle_sin_cos_match_libm() {
-        for i in -1000..=1000 {
-            let d = TINY_ANGLE * i as f64 / 1000.0;
-            let (s, c) = sin_cos_small(d);
-            let (s0, c0) = d.sin_cos();
-            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {d}");
-            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {d}");
+    fn small_and_tiny_angle_sin_cos_match_libm() {
+        for range in [SMALL_ANGLE, TINY_ANGLE] {
+            for i in -1000..=1000 {
+                let d = range * i as f64 / 1000.0;
+                let (s, c) = sin_cos_small(d);
+                let (s0, c0) = d.sin_cos();
+                assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {d}");
+                assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {d}");
+            }
         }
     }
 

@@ -229,6 +229,25 @@ struct Adjoint<W> {
     ybar: Vec<f64>,
 }
 
+impl<W> Adjoint<W> {
+    /// W_j = Σ_c k̄_{j,c} ∇²f_c at stage j of `tape` into `self.w`; false if the
+    /// model could not evaluate it (non-finite input).
+    fn stage_curvature<D: Dynamics<Workspace = W>>(
+        &mut self,
+        model: &D,
+        tape: &Rk4Tape,
+        j: usize,
+    ) -> bool {
+        model.hessian_contraction(
+            &mut self.first.model,
+            &tape.y[j],
+            &tape.u,
+            &self.kbar[j],
+            &mut self.w,
+        )
+    }
+}
+
 impl<W> Rk4HessianWorkspace<W> {
     /// A tape for [`Rk4::step_with_sensitivities_taped`] with this model and M.
     pub fn new_tape(&self) -> Rk4Tape {
@@ -521,13 +540,7 @@ impl Rk4 {
         // Σ_j Y_jᵀ W_j Y_j, lower triangle.
         ws.acc.fill([0.0; 4]);
         for j in 0..4 * self.substeps {
-            if !model.hessian_contraction(
-                &mut ws.first.model,
-                &tape.y[j],
-                &tape.u,
-                &ws.kbar[j],
-                &mut ws.w,
-            ) {
+            if !ws.stage_curvature(model, tape, j) {
                 return false;
             }
             let (ptr, ent) = (&st.y_col_ptr[j], &st.y_entries[j]);
@@ -562,13 +575,7 @@ impl Rk4 {
         let nz = model.nx() + model.nu();
         ws.dense.fill(0.0);
         for j in 0..4 * self.substeps {
-            if !model.hessian_contraction(
-                &mut ws.first.model,
-                &tape.y[j],
-                &tape.u,
-                &ws.kbar[j],
-                &mut ws.w,
-            ) {
+            if !ws.stage_curvature(model, tape, j) {
                 return false;
             }
             ws.yo.fill(0.0);
