@@ -2,8 +2,8 @@
 //! ([`super::SolverBackend::Riccati`]): the built transcription is put in
 //! stagewise form ([`OcpStages`], from the NLP's bounds, x_0 and start),
 //! solved by [`IpmSolver`], and its last iterate mapped back to the
-//! transcription's variables, where f and g are evaluated as after an Ipopt
-//! solve, so that the [`super::Optimum`] has the same shape whichever backend
+//! transcription's variables and rows, where f and g are evaluated as after
+//! an Ipopt solve, so that the [`super::Optimum`] has the same shape whichever backend
 //! made it. Nothing here takes the process-wide Ipopt lock.
 
 use super::nlp::OcpNlp;
@@ -15,8 +15,8 @@ use crate::solver::riccati::{IpmSolver, IpmStatus, OcpStages};
 use std::time::Instant;
 
 /// A finished Riccati solve: its last iterate as a transcription
-/// [`Solution`] (status the Ipopt equivalent, multipliers zero) and its own
-/// status.
+/// [`Solution`] (status the Ipopt equivalent, multipliers mapped to the
+/// transcription's rows with Ipopt's signs) and its own status.
 pub(super) struct RiccatiRun {
     pub solution: Solution,
     pub status: IpmStatus,
@@ -49,10 +49,11 @@ pub(super) fn solve_riccati<D: Dynamics + Clone>(
     let callbacks = ipm.timings.evaluation;
     let seconds = t.elapsed().as_secs_f64();
     let x = stages.nlp_variables(&ipm);
-    let solution = Solution::from_primal(
+    let solution = Solution::from_primal_dual(
         nlp,
         ipm.status.ipopt_equivalent(),
         x,
+        stages.nlp_multipliers(&ipm),
         ipm.iterations,
         seconds,
         callbacks,

@@ -159,10 +159,11 @@ pub struct Optimum {
     pub controls: DMatrix<f64>,
     /// How the solve went.
     pub stats: SolveStats,
-    /// The solver's raw solution (x in the NLP layout, multipliers): warm
-    /// start. From the Riccati backend ([`SolveStats::backend`]) the
-    /// multipliers are zero (not mapped back), so an Ipopt warm start from it
-    /// is a primal one.
+    /// The solver's raw solution (x in the NLP layout, multipliers with
+    /// Ipopt's signs): warm start. From the Riccati backend
+    /// ([`SolveStats::backend`]) the multipliers are its own, mapped to the
+    /// NLP's rows and variables, so an Ipopt warm start from it is a
+    /// primal-dual one.
     pub solution: Solution,
     /// The parameters of the sensitivities S_p = ∂θ/∂p the states carry after
     /// θ (as beam rows of [`Optimum::layout`]; empty unless planned with

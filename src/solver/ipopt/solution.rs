@@ -73,13 +73,18 @@ impl Solution {
 
     /// The solution of another solver at `x` in `nlp`'s layout, in this
     /// shape: f, g and both violations evaluated at `x` as after an Ipopt
-    /// solve, the multipliers zero (that solver's are not mapped), exact
-    /// Hessian, `seconds` of solve and `callback_seconds` of it in callbacks,
-    /// no lock wait.
-    pub(crate) fn from_primal<N: crate::solver::Nlp + ?Sized>(
+    /// solve, that solver's multipliers `(λ, z_L, z_U)` mapped to Ipopt's rows,
+    /// variables and signs, exact Hessian, `seconds` of solve and
+    /// `callback_seconds` of it in callbacks, no lock wait.
+    pub(crate) fn from_primal_dual<N: crate::solver::Nlp + ?Sized>(
         nlp: &mut N,
         status: SolveStatus,
         x: Vec<f64>,
+        (constraint_multipliers, lower_bound_multipliers, upper_bound_multipliers): (
+            Vec<f64>,
+            Vec<f64>,
+            Vec<f64>,
+        ),
         iterations: usize,
         seconds: f64,
         callback_seconds: f64,
@@ -100,9 +105,9 @@ impl Solution {
             status,
             bound_violation: max_violation(&x, &x_l, &x_u),
             x,
-            constraint_multipliers: vec![0.0; m],
-            lower_bound_multipliers: vec![0.0; n],
-            upper_bound_multipliers: vec![0.0; n],
+            constraint_multipliers,
+            lower_bound_multipliers,
+            upper_bound_multipliers,
             objective,
             constraint_values: g,
             constraint_violation,

@@ -218,6 +218,12 @@ pub struct IpmSolution {
     pub mu_eq: Vec<DVector<f64>>,
     /// y_k of the inequality rows (positive when the upper bound is active).
     pub y: Vec<DVector<f64>>,
+    /// Multipliers of the lower bounds of z_k (≥ 0; 0 where the bound is
+    /// infinite), entering ∇_z L with a minus sign.
+    pub bound_lower: Vec<DVector<f64>>,
+    /// Multipliers of the upper bounds of z_k (≥ 0; 0 where the bound is
+    /// infinite), entering ∇_z L with a plus sign.
+    pub bound_upper: Vec<DVector<f64>>,
     /// Where the solve's time went (not compared by `==`: two solves with
     /// the same iterates are equal whatever their timings).
     pub timings: IpmTimings,
@@ -240,6 +246,8 @@ impl PartialEq for IpmSolution {
             && self.lambda == other.lambda
             && self.mu_eq == other.mu_eq
             && self.y == other.y
+            && self.bound_lower == other.bound_lower
+            && self.bound_upper == other.bound_upper
     }
 }
 
@@ -1390,6 +1398,8 @@ impl IpmSolver {
             lambda: self.st.iter().map(|s| s.lam.clone()).collect(),
             mu_eq: self.st.iter().map(|s| s.mu.clone()).collect(),
             y: self.st.iter().map(|s| s.y.clone()).collect(),
+            bound_lower: self.st.iter().map(|s| s.zl.clone()).collect(),
+            bound_upper: self.st.iter().map(|s| s.zu.clone()).collect(),
             timings: IpmTimings {
                 total: total_seconds,
                 ..self.times

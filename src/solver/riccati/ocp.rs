@@ -185,6 +185,69 @@ impl<D: Dynamics> OcpStages<D> {
         x
     }
 
+    /// The multipliers of a solution of this problem in the transcription's
+    /// rows and variables, with Ipopt's signs (∇f + Jᵀλ − z_L + z_U = 0):
+    /// `(λ, z_L, z_U)`.
+    ///
+    /// - defect F(x_k, u_k) − x_{k+1}: the x part of λ_{k+1} (the part of
+    ///   w_{k+1} = u_k has no row of its own: its stationarity is that of
+    ///   u_k through the jerk row k + 1 and the cost ρ‖u_{k+1} − u_k‖²);
+    /// - jerk row u_k − u_{k−1}: y_k (the same row, u_k − w_k);
+    /// - terminal pose rows: their μ_N;
+    /// - a free bound: the stage's bound multiplier;
+    /// - a variable fixed by equal bounds (x_0 by x_0 = x̄_0 with multiplier
+    ///   −λ_0, the others by an equality row with μ): its signed multiplier
+    ///   m (∇ + m = 0) split as z_U = max(m, 0), z_L = max(−m, 0).
+    pub fn nlp_multipliers(&self, solution: &super::IpmSolution) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let l = &self.layout;
+        let (nx, nu, big_n) = (l.nx(), l.nu(), l.intervals);
+        let nv = self.lower.len();
+        let mut lambda = vec![0.0; l.num_constraints()];
+        let (mut zl, mut zu) = (vec![0.0; nv], vec![0.0; nv]);
+        // Position in the NLP's variables of component i of z_k (None for w_k).
+        let nlp_index = |k: usize, i: usize| match i {
+            i if i < nx => Some(l.x(k) + i),
+            i if i >= nx + nu && k < big_n => Some(l.u(k) + i - nx - nu),
+            _ => None,
+        };
+        let mut signed = |j: usize, m: f64| {
+            zu[j] = m.max(0.0);
+            zl[j] = (-m).max(0.0);
+        };
+        for i in 0..nx {
+            signed(l.x(0) + i, -solution.lambda[0][i]);
+        }
+        for (k, fixed) in self.fixed.iter().enumerate() {
+            for (e, &(i, _)) in fixed.iter().enumerate() {
+                if let Some(j) = nlp_index(k, i) {
+                    signed(j, solution.mu_eq[k][e]);
+                }
+            }
+        }
+        for k in 0..=big_n {
+            for i in 0..solution.z[k].len() {
+                if let Some(j) = nlp_index(k, i)
+                    && self.lower[j] < self.upper[j]
+                {
+                    zl[j] = solution.bound_lower[k][i];
+                    zu[j] = solution.bound_upper[k][i];
+                }
+            }
+        }
+        for k in 0..big_n {
+            let r = l.defect_row(k);
+            lambda[r..r + nx].copy_from_slice(&solution.lambda[k + 1].as_slice()[..nx]);
+            if k >= 1 {
+                let r = l.jerk_row(k);
+                lambda[r..r + nu].copy_from_slice(solution.y[k].as_slice());
+            }
+        }
+        let r = l.terminal_row();
+        let pose = &solution.mu_eq[big_n].as_slice()[self.fixed[big_n].len()..];
+        lambda[r..r + pose.len()].copy_from_slice(pose);
+        (lambda, zl, zu)
+    }
+
     /// The transcription's layout.
     pub fn layout(&self) -> &Layout {
         &self.layout
