@@ -6,13 +6,13 @@ use beam_handling::Error;
 use beam_handling::evaluation::{
     CompareOptions, Comparison, EntryKind, EvaluationError, Feasibility, Mismatch, Planned,
     Progress, ShapingSpace, SweepOptions, compare, design_frequency, minimum_travel_time,
-    shape_plan, sweep, travel_time_grid, try_plan,
+    minimum_travel_times, shape_plan, sweep, travel_time_grid, try_plan,
 };
 use beam_handling::execution::{Motion, Plant, residual_of};
 use beam_handling::execution::{SimulationOptions, simulate};
 use beam_handling::kinematics::FrameKinematics;
 use beam_handling::model::BeamAcceleration;
-use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, TimeGrid};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, SolverBackend, TimeGrid};
 use beam_handling::shaping::{CartesianOptions, ShaperKind};
 use beam_handling::solver::ipopt::HessianApproximation;
 use nalgebra::Vector3;
@@ -357,6 +357,46 @@ fn mismatched_plants() {
         max_relative = 0.02
     );
     assert!((v(Mismatch::NaturalFrequency(0.9)) - nominal).abs() > 0.05 * nominal);
+}
+
+/// Searches side by side (in parallel on the re-entrant Riccati backend) give
+/// what each gives alone, in the order asked; a bad bracket fails only its own.
+#[test]
+fn side_by_side_bisections_equal_the_searches_alone() {
+    // Without the fallback and with few iterations, the infeasible N end soon.
+    let mut settings = OcpSettings::default()
+        .with_solver(SolverBackend::Riccati)
+        .with_fallback(false);
+    settings.riccati.options.max_iter = 40;
+    let planner = Planner::panda(settings).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let searches = [
+        (PlanModel::Beam, 39, 40),
+        (PlanModel::Beam, 38, 40),
+        (PlanModel::Beam, 10, 10),
+    ];
+    let together = minimum_travel_times(&planner, &task, &searches);
+    assert_eq!(together.len(), 3);
+    for (&(model, lo, hi), got) in searches.iter().zip(&together) {
+        match (minimum_travel_time(&planner, &task, model, lo, hi), got) {
+            (Ok(alone), Ok(got)) => {
+                assert_eq!(got.model, model);
+                assert_eq!(got.intervals, alone.intervals);
+                assert_eq!(got.evaluations, alone.evaluations);
+                assert_eq!(
+                    got.plan.optimum.stats.objective.to_bits(),
+                    alone.plan.optimum.stats.objective.to_bits()
+                );
+            }
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+            (a, b) => panic!(
+                "{model:?} [{lo}, {hi}]: alone {:?}, together {:?}",
+                a.is_ok(),
+                b.is_ok()
+            ),
+        }
+    }
+    assert!(together[0].is_ok() && together[1].is_ok() && together[2].is_err());
 }
 
 #[test]

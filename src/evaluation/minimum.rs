@@ -6,6 +6,9 @@ use crate::execution::SimulationOptions;
 use crate::ocp::{PlanModel, Planner, Task, TimeGrid};
 use std::time::Instant;
 
+#[cfg(feature = "parallel")]
+use rayon::prelude::*;
+
 /// The result of [`minimum_travel_time`].
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct MinimumTravelTime {
@@ -78,6 +81,21 @@ pub fn minimum_travel_time(
         evaluations: b.evaluations,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// [`minimum_travel_time`] for each `(model, lower, upper)` of `searches`,
+/// side by side (on rayon's pool with the `parallel` feature: with a
+/// re-entrant backend, [`crate::ocp::SolverBackend::Riccati`], they run at
+/// the same time). One result per search, in order, each equal to what
+/// [`minimum_travel_time`] gives alone.
+pub fn minimum_travel_times(
+    planner: &Planner,
+    task: &Task,
+    searches: &[(PlanModel, usize, usize)],
+) -> Vec<crate::Result<MinimumTravelTime>> {
+    super::par::jobs(searches)
+        .map(|&(model, lower, upper)| minimum_travel_time(planner, task, model, lower, upper))
+        .collect()
 }
 
 /// The outcome of [`bisect`]: the smallest passing N with its value (or why

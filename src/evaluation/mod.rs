@@ -37,6 +37,9 @@
 //! [`minimum_robust_time`]: the shortest t_f whose motion (by any
 //! [`MotionMethod`]) leaves at most X % over a plant ω_n band
 //! ([`BandCriterion`]), by the same bisection as [`minimum_travel_time`].
+//! [`minimum_robust_times`] and [`minimum_travel_times`] run several such
+//! searches side by side (in parallel with the `parallel` feature and a
+//! re-entrant backend).
 //!
 //! # Travel times
 //! Every t_f goes through [`crate::ocp::TimeGrid`] (a whole number ≥ 3 of h):
@@ -71,7 +74,7 @@ pub use baseline::{ShapedMotion, ShapingSpace, design_frequency, shape_plan};
 pub use compare::{CompareOptions, CompareTimings, Comparison, Entry, EntryKind, compare};
 pub use error::EvaluationError;
 pub use insensitivity::{Insensitivity, InsensitivityCurve, insensitivity, ratio_grid};
-pub use minimum::{MinimumTravelTime, minimum_travel_time, model_name};
+pub use minimum::{MinimumTravelTime, minimum_travel_time, minimum_travel_times, model_name};
 pub use mismatch::{DEFAULT_LAGS, Mismatch};
 pub use outcome::{Executable, Feasibility, Infeasibility, Planned, execute_all, plants, try_plan};
 #[cfg(feature = "plot")]
@@ -82,6 +85,7 @@ pub use plot::{
 pub use progress::Progress;
 pub use robustness::{
     BandCriterion, BandResult, MethodCurves, MethodMotion, MinimumRobustTime, MotionMethod,
-    aocp_reference, judge_method, method_insensitivity, minimum_robust_time, plan_method,
+    aocp_reference, judge_method, method_insensitivity, minimum_robust_time, minimum_robust_times,
+    plan_method,
 };
 pub use sweep::{Sweep, SweepOptions, SweepOutcome, SweepPoint, sweep, travel_time_grid};

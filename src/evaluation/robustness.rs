@@ -343,6 +343,26 @@ pub fn minimum_robust_time(
     })
 }
 
+/// [`minimum_robust_time`] for each of `methods`, the searches side by side
+/// (on rayon's pool with the `parallel` feature: with a re-entrant backend,
+/// [`crate::ocp::SolverBackend::Riccati`], they run at the same time; Ipopt's
+/// solves take its process-wide lock in turn). One result per method, in
+/// the order of `methods`, each equal to what [`minimum_robust_time`] gives
+/// alone (every search is a bisection of its own).
+pub fn minimum_robust_times(
+    planner: &Planner,
+    task: &Task,
+    methods: &[MotionMethod],
+    criterion: &BandCriterion,
+    space: ShapingSpace,
+    lower: usize,
+    upper: usize,
+) -> Vec<crate::Result<MinimumRobustTime>> {
+    super::par::jobs(methods)
+        .map(|&m| minimum_robust_time(planner, task, m, criterion, space, lower, upper))
+        .collect()
+}
+
 /// V_ref of the percentages: the residual (rad·s) the aOCP of `task` on
 /// `grid` (the task's shortest travel time) leaves on the nominal beam.
 ///

@@ -5,7 +5,7 @@
 use crate::args::{RobustFlags, SolverFlags, SpaceArg, TaskArg};
 use crate::error::CliResult;
 use beam_handling::evaluation::{
-    BandCriterion, MotionMethod, ShapingSpace, aocp_reference, minimum_robust_time,
+    BandCriterion, MotionMethod, ShapingSpace, aocp_reference, minimum_robust_times,
 };
 use beam_handling::ocp::{OcpSettings, PaperTask, Planner, TimeGrid};
 use clap::Args;
@@ -85,8 +85,11 @@ pub fn run(a: &MinimumTimeArgs) -> CliResult {
         1.0 + a.band,
         a.points
     );
-    for method in methods {
-        match minimum_robust_time(&planner, &task, method, &criterion, space, lower, upper) {
+    // The methods' searches run side by side (in parallel on the Riccati
+    // backend); their lines are printed in the order asked.
+    let results = minimum_robust_times(&planner, &task, &methods, &criterion, space, lower, upper);
+    for (method, result) in methods.into_iter().zip(results) {
+        match result {
             Ok(m) => {
                 let below = match &m.below {
                     None => "not tried (N = 3)".to_string(),

@@ -11,7 +11,7 @@ use crate::args::{HessianArg, MismatchArg, SolverFlags, SpaceArg, TaskArg};
 use crate::error::CliResult;
 use crate::progress;
 use beam_handling::evaluation::{
-    ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_time, model_name, plot_tradeoff,
+    ShapingSpace, Sweep, SweepOptions, SweepPoint, minimum_travel_times, model_name, plot_tradeoff,
     sweep, travel_time_grid,
 };
 use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, SolverBackend};
@@ -114,36 +114,46 @@ pub fn run(a: &SweepArgs) -> CliResult {
     );
 
     println!("\nshortest feasible t_f (bisection on N, h = {h} s):");
-    for model in [PlanModel::Beam, PlanModel::RigidArm] {
-        match bracket(&parallel, model) {
-            None => println!(
+    // Both models' bisections run side by side (in parallel on the Riccati
+    // backend); their lines are printed in order.
+    let models = [PlanModel::Beam, PlanModel::RigidArm];
+    let searches: Vec<_> = models
+        .iter()
+        .filter_map(|&m| bracket(&parallel, m).map(|(lo, hi)| (m, lo, hi)))
+        .collect();
+    let spin = progress::spinner(format!(
+        "shortest feasible t_f: bisection on N for {}",
+        searches
+            .iter()
+            .map(|&(m, lo, hi)| format!("the {} in [{lo}, {hi}]", model_name(m)))
+            .collect::<Vec<_>>()
+            .join(" and ")
+    ));
+    let mut found = minimum_travel_times(&planner, &task, &searches).into_iter();
+    spin.finish_and_clear();
+    for model in models {
+        if !searches.iter().any(|&(m, ..)| m == model) {
+            println!(
                 "  {:<4}: no feasible point on the grid (or at its first point only with N = 3); widen --from/--to",
                 model_name(model)
-            ),
-            Some((lo, hi)) => {
-                let spin = progress::spinner(format!(
-                    "shortest feasible t_f of the {}: bisection on N in [{lo}, {hi}]",
-                    model_name(model)
-                ));
-                let m = minimum_travel_time(&planner, &task, model, lo, hi);
-                spin.finish_and_clear();
-                let m = m?;
-                println!(
-                    "  {:<4}: t_f = {:.2} s (N = {}; N − 1 {}), {} solves in {:.2} s: {:?}",
-                    model_name(model),
-                    m.travel_time,
-                    m.intervals,
-                    if m.infeasible_below.is_some() {
-                        "infeasible"
-                    } else {
-                        "not tried: N = 3"
-                    },
-                    m.evaluations.len(),
-                    m.seconds,
-                    m.evaluations
-                );
-            }
+            );
+            continue;
         }
+        let m = found.next().expect("one result per search")?;
+        println!(
+            "  {:<4}: t_f = {:.2} s (N = {}; N − 1 {}), {} solves in {:.2} s: {:?}",
+            model_name(model),
+            m.travel_time,
+            m.intervals,
+            if m.infeasible_below.is_some() {
+                "infeasible"
+            } else {
+                "not tried: N = 3"
+            },
+            m.evaluations.len(),
+            m.seconds,
+            m.evaluations
+        );
     }
 
     println!(
