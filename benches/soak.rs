@@ -4,10 +4,11 @@
 //! steady state means no leak per solve (Ipopt problem, callbacks'
 //! workspaces, solutions). Target: ≤ 5 MB growth over 500 plans.
 //!
-//! `cargo bench --bench soak` (release); `SOAK_PLANS=n` changes the count.
+//! `cargo bench --bench soak` (release); `SOAK_PLANS=n` changes the count,
+//! `SOAK_SOLVER=riccati` plans with the Riccati backend (without fallback).
 //! Exits with status 1 if the growth exceeds the target.
 
-use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, SolverBackend};
 use std::time::Instant;
 
 /// Allowed RSS growth after the warm-up, bytes.
@@ -33,7 +34,15 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(500);
-    let planner = Planner::panda(OcpSettings::default()).expect("default settings");
+    let settings = match std::env::var("SOAK_SOLVER").as_deref() {
+        Ok("riccati") => OcpSettings::default()
+            .with_solver(SolverBackend::Riccati)
+            .with_fallback(false),
+        Ok("ipopt") | Err(_) => OcpSettings::default(),
+        Ok(other) => panic!("SOAK_SOLVER={other}: use ipopt or riccati"),
+    };
+    let solver = settings.solver;
+    let planner = Planner::panda(settings).expect("default settings");
     let task = PaperTask::T1.task(0.44);
     let mb = |b: f64| b / (1024.0 * 1024.0);
     let start = Instant::now();
@@ -46,6 +55,7 @@ fn main() {
             PlanModel::RigidArm
         };
         let optimum = planner.plan(&task, model).expect("T1 at 0.44 s plans");
+        assert_eq!(optimum.stats.backend, solver, "plan {i}: another backend");
         // Every plan of the same NLP must land on the same optimum.
         let o = &mut objective[i % 2];
         if o.is_nan() {
@@ -74,7 +84,7 @@ fn main() {
     let end = rss_bytes();
     let growth = end - baseline;
     println!(
-        "soak: {plans} plans (OCP/aOCP alternating, T1 0.44 s) in {:.1} s; RSS after {WARM_UP} \
+        "soak: {plans} plans (OCP/aOCP alternating, T1 0.44 s, {solver}) in {:.1} s; RSS after {WARM_UP} \
          plans {:.2} MB, at the end {:.2} MB, peak {:.2} MB: growth {:+.2} MB (target ≤ {:.0} MB)",
         start.elapsed().as_secs_f64(),
         mb(baseline),
