@@ -11,7 +11,9 @@ use std::time::Instant;
 
 use beam_handling::model::{BeamAcceleration, Dynamics};
 use beam_handling::ocp::{OcpNlp, OcpSettings, PaperTask, PlanModel, Planner};
-use beam_handling::solver::riccati::{IpmOptions, IpmSolution, IpmSolver, IpmStatus, OcpStages};
+use beam_handling::solver::riccati::{
+    IpmCorrector, IpmOptions, IpmSolution, IpmSolver, IpmStatus, OcpStages,
+};
 
 /// One case solved by both backends.
 struct Case {
@@ -36,7 +38,19 @@ fn solve_both<D: Dynamics + Clone>(
     name: &str,
     task: &beam_handling::ocp::Task,
     model: PlanModel,
+    nlp: OcpNlp<D>,
+) -> Case {
+    solve_both_with(planner, name, task, model, nlp, IpmOptions::default())
+}
+
+/// [`solve_both`] with the interior point's `options`.
+fn solve_both_with<D: Dynamics + Clone>(
+    planner: &Planner,
+    name: &str,
+    task: &beam_handling::ocp::Task,
+    model: PlanModel,
     mut nlp: OcpNlp<D>,
+    options: IpmOptions,
 ) -> Case {
     let mut stages = OcpStages::new(planner, task, &nlp).unwrap();
     let reference = planner
@@ -47,7 +61,7 @@ fn solve_both<D: Dynamics + Clone>(
         "{name}: Ipopt {:?}",
         reference.stats.status
     );
-    let mut ipm = IpmSolver::new(&stages, IpmOptions::default()).unwrap();
+    let mut ipm = IpmSolver::new(&stages, options).unwrap();
     let riccati = ipm.solve(&mut stages).unwrap();
     let mut x = vec![0.0; reference.solution.x.len()];
     stages.to_nlp_variables(&riccati.z, &mut x);
@@ -221,9 +235,71 @@ fn aocps_at_the_shortest_times_reach_ipopts_optima() {
         })
         .collect();
     assert_same_optima(&cases);
-    // The T3 aOCP still ends at the acceptable level: near its optimum the
-    // line search blocks the full Newton step.
-    assert_solved(&cases, &["aOCP T3 0.81"]);
+    assert_solved(&cases, &[]);
+}
+
+/// Every corrector setting, the plain Newton step included (the T3 aOCP
+/// from it ends at the acceptable level: near its optimum the line search
+/// blocks the full step), reaches Ipopt's optimum.
+#[test]
+fn every_corrector_setting_reaches_ipopts_optima() {
+    let planner = planner(OcpSettings::default());
+    let mut cases = Vec::new();
+    for (corrector, skip) in [
+        (IpmCorrector::None, false),
+        (IpmCorrector::Affine, false),
+        (IpmCorrector::Affine, true),
+        (IpmCorrector::AffineBacktracking, true),
+    ] {
+        let options = IpmOptions {
+            corrector,
+            skip_corr_in_monotone_mode: skip,
+            ..IpmOptions::default()
+        };
+        let t = PaperTask::T1.task(0.44);
+        let nlp = planner.build_beam(&t).unwrap();
+        let name = format!("T1 0.44 {corrector:?} skip {skip}");
+        cases.push(solve_both_with(
+            &planner,
+            &name,
+            &t,
+            PlanModel::Beam,
+            nlp,
+            options.clone(),
+        ));
+        let t = PaperTask::T3.task(0.81);
+        let nlp = planner.build_rigid(&t).unwrap();
+        let name = format!("aOCP T3 0.81 {corrector:?} skip {skip}");
+        cases.push(solve_both_with(
+            &planner,
+            &name,
+            &t,
+            PlanModel::RigidArm,
+            nlp,
+            options,
+        ));
+    }
+    assert_same_optima(&cases);
+    assert_solved(&cases, &["aOCP T3 0.81 None skip false"]);
+    // The corrector takes its step on most iterations.
+    for c in &cases {
+        let n = c.riccati.counts;
+        assert!(
+            n.solves >= n.factorisations.min(c.riccati.iterations),
+            "{}: {n:?}",
+            c.name
+        );
+        if c.name.contains("None") {
+            assert_eq!(n.corrected_steps, 0, "{}", c.name);
+        } else {
+            assert!(
+                2 * n.corrected_steps > c.riccati.iterations,
+                "{}: {n:?} in {} iterations",
+                c.name,
+                c.riccati.iterations
+            );
+        }
+    }
 }
 
 #[test]

@@ -12,6 +12,21 @@
 //! the Armijo rule, where ν ≥ (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)‖c‖_1)
 //! (Nocedal–Wright 18.36) guarantees descent.
 //!
+//! # Predictor-corrector
+//! With [`IpmOptions::corrector`] (Mehrotra's method as Ipopt's
+//! `corrector_type affine`) the factorised system is first solved for the
+//! affine-scaling step, every complementarity target m·d = 0. Its products
+//! Δd_aff Δm_aff are the second-order terms the linearisation of m·d drops:
+//! the corrected step solves the same system (the same factorisation, the
+//! matrices do not depend on μ) for the targets m·d = μ − Δd_aff Δm_aff.
+//! Linear in the targets, so only the right-hand side changes: h_k's
+//! barrier part and ζ take μ − Δd_aff Δm_aff per bound, and the bound
+//! multipliers' steps follow as Δm = (t − m·d − m Δd)/d with those targets t.
+//! The merit keeps the scalar μ. The corrected step is taken if its
+//! largest step lowers the average complementarity and passes the Armijo
+//! test with the penalty it needs ([`IpmCorrector`] says what happens
+//! otherwise); failing that, the plain step for μ follows.
+//!
 //! # Barrier update
 //! Monotone (Fiacco–McCormick, Ipopt's default): μ ← max(tol/10,
 //! min(κ_μ μ, μ^θ_μ)) while E_μ ≤ κ_ε μ. Adaptive (the default here, as
@@ -103,6 +118,39 @@ pub struct IpmOptions {
     /// [`IpmStatus::MaxWallTime`] at its current iterate (default `None`: no
     /// budget).
     pub max_wall_time: Option<f64>,
+    /// Corrector step (Ipopt `corrector_type`; default
+    /// [`IpmCorrector::AffineBacktracking`]).
+    pub corrector: IpmCorrector,
+    /// No corrector in the monotone barrier mode (Ipopt
+    /// `skip_corr_in_monotone_mode`; default `false`: the corrector runs in
+    /// both modes).
+    pub skip_corr_in_monotone_mode: bool,
+}
+
+/// The corrector step (Ipopt's `corrector_type`): Mehrotra's
+/// predictor-corrector. The affine-scaling step (μ = 0) from the iteration's
+/// factorisation gives the second-order terms Δd_aff Δm_aff of every bound
+/// (d the distance to the bound, m its multiplier), and the corrected step
+/// solves the same system for the complementarity targets
+/// m·d = μ − Δd_aff Δm_aff instead of μ: one more solve per iteration, no
+/// more factorisations. Skipped on an iterate whose factorisation needed
+/// δ_w > 0 (negative curvature makes the affine step unreliable; Ipopt's
+/// `skip_corr_if_neg_curv`), and in the monotone mode with
+/// [`IpmOptions::skip_corr_in_monotone_mode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum IpmCorrector {
+    /// Only the Newton step for the current μ.
+    None,
+    /// Ipopt's `corrector_type affine`: the corrected step is taken at its
+    /// fraction-to-boundary step if that lowers the average complementarity
+    /// and passes the merit's Armijo test; otherwise the plain step for μ
+    /// is solved (a third solve) and backtracked.
+    Affine,
+    /// As [`IpmCorrector::Affine`], but a corrected step whose first trial
+    /// fails is backtracked along itself; the plain step is solved only if
+    /// that line search fails too.
+    AffineBacktracking,
 }
 
 /// How the barrier parameter μ is updated (Ipopt's `mu_strategy`).
@@ -141,6 +189,8 @@ impl Default for IpmOptions {
             max_penalty: 1e12,
             mu_strategy: IpmMuStrategy::Adaptive,
             max_wall_time: None,
+            corrector: IpmCorrector::AffineBacktracking,
+            skip_corr_in_monotone_mode: false,
         }
     }
 }
@@ -278,6 +328,12 @@ pub struct IpmCounts {
     /// Riccati factorisations (the inertia correction's retries and the
     /// least-squares multiplier systems included).
     pub factorisations: usize,
+    /// KKT solves (right-hand sides, each with its iterative refinement):
+    /// one per factorisation, plus the corrector's and, where the corrected
+    /// step is not taken, the plain step's.
+    pub solves: usize,
+    /// Iterations that took the corrected step ([`IpmCorrector`]).
+    pub corrected_steps: usize,
 }
 
 /// Per-stage state of the interior point.
@@ -312,18 +368,23 @@ struct Stage {
     /// ∂c_k/∂z_k (ne × nz).
     jc: DMatrix<f64>,
     hess: DMatrix<f64>,
-    /// ∇φ_μ in z, Σ_s, ζ = ∇_s barrier, Σ_s(g − s) + ζ.
+    /// ∇φ_μ in z, Σ_z, Σ_s, ζ = ∇_s barrier (all at the merit's μ).
     bgrad: DVector<f64>,
+    sig_z: DVector<f64>,
     sig_s: DVector<f64>,
     zeta: DVector<f64>,
+    /// ζ at the Newton system's complementarity targets, and
+    /// Σ_s r_g + ζ_t.
+    zeta_t: DVector<f64>,
     ws: DVector<f64>,
-    dz: DVector<f64>,
-    ds: DVector<f64>,
-    dzl: DVector<f64>,
-    dzu: DVector<f64>,
-    dsl: DVector<f64>,
-    dsu: DVector<f64>,
-    ynew: DVector<f64>,
+    /// Δd Δm of the affine-scaling step per bound (lower and upper bounds
+    /// of z, then of the slacks): the corrector's second-order terms.
+    cl: DVector<f64>,
+    cu: DVector<f64>,
+    csl: DVector<f64>,
+    csu: DVector<f64>,
+    /// The step of the last right-hand side solved.
+    step: Step,
     tmp: DVector<f64>,
     /// λ_k, μ_k before a least-squares multiplier estimate (to restore them).
     lam_keep: DVector<f64>,
@@ -336,6 +397,51 @@ struct Stage {
     snap_zu: DVector<f64>,
     snap_sl: DVector<f64>,
     snap_su: DVector<f64>,
+}
+
+/// One stage's part of a primal-dual step: dz, ds = G dz + g − s, the bound
+/// multipliers' steps and the new inequality multipliers y⁺.
+#[derive(Debug, Clone)]
+struct Step {
+    dz: DVector<f64>,
+    ds: DVector<f64>,
+    dzl: DVector<f64>,
+    dzu: DVector<f64>,
+    dsl: DVector<f64>,
+    dsu: DVector<f64>,
+    y: DVector<f64>,
+}
+
+impl Step {
+    fn zeros(nz: usize, ng: usize) -> Self {
+        let v = |len: usize| DVector::zeros(len);
+        Self {
+            dz: v(nz),
+            ds: v(ng),
+            dzl: v(nz),
+            dzu: v(nz),
+            dsl: v(ng),
+            dsu: v(ng),
+            y: v(ng),
+        }
+    }
+}
+
+/// The complementarity targets of a Newton system: m·d = μ for every bound
+/// (`Mu`), or m·d = μ − Δd Δm with the affine-scaling step's products
+/// (`Corrected`, Mehrotra's corrector).
+#[derive(Debug, Clone, Copy)]
+enum Centre {
+    Mu(f64),
+    Corrected(f64),
+}
+
+impl Centre {
+    fn mu(self) -> f64 {
+        match self {
+            Self::Mu(mu) | Self::Corrected(mu) => mu,
+        }
+    }
 }
 
 /// Σ of a barrier term, relative to its stage's curvature scale
@@ -484,16 +590,16 @@ impl IpmSolver {
                     jc: DMatrix::zeros(ne, nz),
                     hess: DMatrix::zeros(nz, nz),
                     bgrad: v(nz),
+                    sig_z: v(nz),
                     sig_s: v(ng),
                     zeta: v(ng),
+                    zeta_t: v(ng),
                     ws: v(ng),
-                    dz: v(nz),
-                    ds: v(ng),
-                    dzl: v(nz),
-                    dzu: v(nz),
-                    dsl: v(ng),
-                    dsu: v(ng),
-                    ynew: v(ng),
+                    cl: v(nz),
+                    cu: v(nz),
+                    csl: v(ng),
+                    csu: v(ng),
+                    step: Step::zeros(nz, ng),
                     tmp: v(nz),
                     lam_keep: v(d.nx),
                     mu_keep: v(ne),
@@ -795,16 +901,13 @@ impl IpmSolver {
         (phi, theta)
     }
 
-    /// The condensed QP at the current point for barrier parameter μ. A
-    /// barrier term whose Σ exceeds `stiff` × the stage's curvature scale
-    /// becomes a regularised equality row (R = 1/Σ) instead of a Σ term
-    /// in H (see the [module docs](super)); `stiff` = ∞ condenses all.
-    fn assemble(&mut self, mu: f64, stiff: f64) {
-        let n = self.dims.len() - 1;
-        for k in 0..=n {
-            let (head, tail) = self.st.split_at_mut(k + 1);
-            let s = &mut head[k];
-            let (q, v) = (&mut self.qm[k], &mut self.qv.stages[k]);
+    /// The condensed QP's matrices at the current point. A barrier term
+    /// whose Σ exceeds `stiff` × the stage's curvature scale becomes a
+    /// regularised equality row (R = 1/Σ) instead of a Σ term in H (see the
+    /// [module docs](super)); `stiff` = ∞ condenses all. The right-hand
+    /// side is [`IpmSolver::rhs`]'s: the matrices do not depend on μ.
+    fn assemble(&mut self, stiff: f64) {
+        for (k, (s, q)) in self.st.iter_mut().zip(&mut self.qm).enumerate() {
             let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
             q.hess.copy_from(&s.hess);
             let scale = (0..nz).fold(1.0f64, |m, i| m.max(s.hess[(i, i)].abs()));
@@ -812,58 +915,28 @@ impl IpmSolver {
             q.eq.rows_mut(0, ne).copy_from(&s.jc);
             q.eq_reg.rows_mut(0, ne).fill(0.0);
             q.eq_reg.rows_mut(ne, ng + nz).fill(f64::INFINITY);
-            v.eq.rows_mut(0, ne).copy_from(&s.c);
-            v.eq.rows_mut(ne, ng + nz).fill(0.0);
-            s.bgrad.copy_from(&s.grad);
-            v.grad.copy_from(&s.grad);
+            s.sig_z.fill(0.0);
             let first = if k == 0 { s.d.nx } else { 0 };
             for i in first..nz {
-                let (mut sig, mut beta) = (0.0, 0.0);
-                if finite(s.lo[i]) {
-                    let d = s.z[i] - s.lo[i];
-                    sig += s.zl[i] / d;
-                    beta -= mu / d;
-                }
-                if finite(s.hi[i]) {
-                    let d = s.hi[i] - s.z[i];
-                    sig += s.zu[i] / d;
-                    beta += mu / d;
-                }
-                s.bgrad[i] += beta;
+                let sig = sigma(s.z[i], (s.lo[i], s.hi[i]), (s.zl[i], s.zu[i]));
+                s.sig_z[i] = sig;
                 if sig > limit {
                     // ν = Σ dz_i + β: dz_i + β/Σ = ν/Σ.
-                    let r = ne + ng + i;
-                    q.eq_reg[r] = 1.0 / sig;
-                    v.eq[r] = beta / sig;
+                    q.eq_reg[ne + ng + i] = 1.0 / sig;
                 } else {
                     q.hess[(i, i)] += sig;
-                    v.grad[i] += beta;
                 }
             }
             for i in 0..ng {
-                let (mut sig, mut zeta) = (0.0, 0.0);
-                if finite(s.glo[i]) {
-                    let d = s.s[i] - s.glo[i];
-                    sig += s.sl[i] / d;
-                    zeta -= mu / d;
-                }
-                if finite(s.ghi[i]) {
-                    let d = s.ghi[i] - s.s[i];
-                    sig += s.su[i] / d;
-                    zeta += mu / d;
-                }
+                let sig = sigma(s.s[i], (s.glo[i], s.ghi[i]), (s.sl[i], s.su[i]));
                 s.sig_s[i] = sig;
-                s.zeta[i] = zeta;
                 let norm2 = s.jg.row(i).norm_squared();
                 if sig * norm2 > limit {
                     // y⁺ = Σ_s(G dz + g − s) + ζ: G dz + g − s + ζ/Σ_s = y⁺/Σ_s.
-                    s.ws[i] = 0.0;
                     let r = ne + i;
                     q.eq.row_mut(r).copy_from(&s.jg.row(i));
                     q.eq_reg[r] = 1.0 / sig;
-                    v.eq[r] = s.g[i] - s.s[i] + zeta / sig;
                 } else {
-                    s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta;
                     // H += Σ_s G_iᵀG_i (no temporary matrix).
                     for a in 0..nz {
                         let ga = s.jg[(i, a)];
@@ -874,6 +947,53 @@ impl IpmSolver {
                             q.hess[(a, b)] += sig * ga * s.jg[(i, b)];
                         }
                     }
+                }
+            }
+        }
+    }
+
+    /// The condensed QP's right-hand side at the current point for the
+    /// complementarity targets `centre`, on the matrices of
+    /// [`IpmSolver::assemble`]; also ∇φ_μ (z and slack parts) at the
+    /// merit's μ = `centre.mu()`.
+    fn rhs(&mut self, centre: Centre) {
+        let mu = centre.mu();
+        let corrected = matches!(centre, Centre::Corrected(_));
+        let n = self.dims.len() - 1;
+        for k in 0..=n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            let s = &mut head[k];
+            let (q, v) = (&self.qm[k], &mut self.qv.stages[k]);
+            let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
+            v.eq.rows_mut(0, ne).copy_from(&s.c);
+            v.eq.rows_mut(ne, ng + nz).fill(0.0);
+            s.bgrad.copy_from(&s.grad);
+            v.grad.copy_from(&s.grad);
+            // The target of one bound: μ, less Δd Δm for the corrector.
+            let target = |c: f64| if corrected { mu - c } else { mu };
+            let first = if k == 0 { s.d.nx } else { 0 };
+            for i in first..nz {
+                let targets = (target(s.cl[i]), target(s.cu[i]));
+                let (beta, beta_t) = barrier_slopes(s.z[i], (s.lo[i], s.hi[i]), mu, targets);
+                s.bgrad[i] += beta;
+                let r = ne + ng + i;
+                if q.eq_reg[r] < f64::INFINITY {
+                    v.eq[r] = beta_t / s.sig_z[i];
+                } else {
+                    v.grad[i] += beta_t;
+                }
+            }
+            for i in 0..ng {
+                let targets = (target(s.csl[i]), target(s.csu[i]));
+                let (zeta, zeta_t) = barrier_slopes(s.s[i], (s.glo[i], s.ghi[i]), mu, targets);
+                s.zeta[i] = zeta;
+                s.zeta_t[i] = zeta_t;
+                let (sig, r) = (s.sig_s[i], ne + i);
+                if q.eq_reg[r] < f64::INFINITY {
+                    s.ws[i] = 0.0;
+                    v.eq[r] = s.g[i] - s.s[i] + zeta_t / sig;
+                } else {
+                    s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta_t;
                 }
             }
             v.grad.gemv_tr(1.0, &s.jg, &s.ws, 1.0);
@@ -919,6 +1039,168 @@ impl IpmSolver {
                 Err(KktFailure::Shape { .. }) => return Err(IpmStatus::EvaluationFailed),
             }
         }
+    }
+
+    /// Assemble and factorise the Newton system and solve it for `centre`
+    /// at the current point; returns the
+    /// factorisation's δ_w (or why it failed) and the solve's scaled KKT
+    /// residual. A step that needed regularisation or came out inexact is
+    /// solved again with the stiff barrier terms as rows (see the module
+    /// docs): round-off in a P swollen by huge Σ is the usual cause near
+    /// the solution. Later right-hand sides ([`IpmSolver::rhs`]) are solved
+    /// on whichever factorisation this keeps.
+    fn newton(&mut self, centre: Centre, delta_last: &mut f64) -> (Result<f64, IpmStatus>, f64) {
+        let attempt = |this: &mut Self, stiff: f64, delta: &mut f64| {
+            this.assemble(stiff);
+            this.rhs(centre);
+            let factored = this.factor(delta);
+            let kres = if factored.is_ok() {
+                this.counts.solves += 1;
+                this.kkt.solve(&this.qm, &this.qv, &mut this.sol)
+            } else {
+                0.0
+            };
+            (factored, kres)
+        };
+        let mut delta_try = *delta_last;
+        let (mut factored, mut kres) = attempt(self, f64::INFINITY, &mut delta_try);
+        if factored.is_err() || factored.is_ok_and(|d| d > 0.0) || kres > INEXACT_RESIDUAL {
+            let first = (factored, kres);
+            let mut delta_stiff = *delta_last;
+            self.kkt.deferral = STIFF_DEFERRAL;
+            (factored, kres) = attempt(self, STIFF_SIGMA, &mut delta_stiff);
+            self.kkt.deferral = DEFERRAL;
+            let worse = match (first.0, factored) {
+                (Ok(_), Err(_)) => true,
+                (Ok(d0), Ok(d1)) => d0 == 0.0 && d1 == 0.0 && kres > first.1,
+                _ => false,
+            };
+            if worse {
+                // Back to the condensed step.
+                delta_try = *delta_last;
+                (factored, kres) = attempt(self, f64::INFINITY, &mut delta_try);
+            } else {
+                delta_try = delta_stiff;
+            }
+        }
+        *delta_last = delta_try;
+        (factored, kres)
+    }
+
+    /// Solve the factorised Newton system for the right-hand side in place
+    /// (timed as KKT work); returns the scaled KKT residual.
+    fn solve_timed(&mut self) -> f64 {
+        let t = Instant::now();
+        self.counts.solves += 1;
+        let kres = self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
+        self.times.kkt += t.elapsed().as_secs_f64();
+        kres
+    }
+
+    /// The ℓ1 penalty ν for the step in place with ∇φ_μᵀd = `slope` at
+    /// constraint violation θ_0: at least (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)θ_0)
+    /// (Nocedal–Wright 18.36, ρ = 0.1), doubled past `nu` when raised.
+    fn penalty(&mut self, slope: f64, theta0: f64, nu: f64) -> f64 {
+        if theta0 <= 0.0 {
+            return nu;
+        }
+        let curv = self.curvature().max(0.0);
+        let needed = (slope + 0.5 * curv) / (0.9 * theta0);
+        if needed > nu {
+            needed.max(2.0 * nu)
+        } else {
+            nu
+        }
+    }
+
+    /// Evaluate the trial point α along the step in place and test Armijo's
+    /// condition m ≤ m_0 + 10⁻⁴ min(0, `decrease`) on φ_μ + ν θ, with
+    /// Ipopt's allowance for round-off in φ near convergence (else the
+    /// multipliers would creep); `false` also if a callback fails there.
+    fn armijo_trial(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+        alpha: f64,
+        (mu, nu): (f64, f64),
+        m0: f64,
+        decrease: f64,
+    ) -> bool {
+        self.trial(alpha);
+        let t = Instant::now();
+        let ok = self.evaluate(problem, true);
+        self.times.evaluation += t.elapsed().as_secs_f64();
+        if !ok {
+            return false;
+        }
+        let (phi, theta) = self.merit(mu, true);
+        let m = phi + nu * theta;
+        let roundoff = 10.0 * f64::EPSILON * m0.abs();
+        m.is_finite() && m <= m0 + 1e-4 * decrease.min(0.0) + roundoff
+    }
+
+    /// Backtracking line search along the step in place: α halved from
+    /// `alpha` until the trial point passes [`IpmSolver::armijo_trial`]
+    /// with penalty `nu`, from φ_μ, θ and ∇φ_μᵀd at the current point
+    /// (`start`); only the first trial with `once`. The accepted α.
+    fn backtrack(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+        mu: f64,
+        nu: f64,
+        (phi0, theta0, slope): (f64, f64, f64),
+        alpha: f64,
+        once: bool,
+    ) -> Option<f64> {
+        let m0 = phi0 + nu * theta0;
+        let dm = slope - nu * theta0;
+        let mut alpha = alpha;
+        while alpha > 1e-16 {
+            if self.armijo_trial(problem, alpha, (mu, nu), m0, alpha * dm) {
+                return Some(alpha);
+            }
+            if once {
+                break;
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+
+    /// The corrected step (its system solved for `Centre::Corrected(mu)`)
+    /// as [`IpmCorrector`] says: its first trial, at the largest primal
+    /// step, must lower the average complementarity below `avg` (with the
+    /// dual step) and pass the merit's Armijo test with the penalty this
+    /// direction needs; with `backtracking` a failed first trial is
+    /// followed by a backtracking line search along it. The accepted
+    /// (α, α_dual), whose penalty is then kept in `nu`; `None` when the
+    /// plain step must follow.
+    fn try_corrector(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+        mu: f64,
+        tau: f64,
+        avg: f64,
+        nu: &mut f64,
+        backtracking: bool,
+    ) -> Option<(f64, f64)> {
+        let (alpha, alpha_dual, slope) = self.steps(Centre::Corrected(mu), tau);
+        let lowers = self.bound_steps(alpha, alpha_dual, false).1 < avg;
+        if !lowers && !backtracking {
+            return None;
+        }
+        let (phi0, theta0) = self.merit(mu, false);
+        let nu_c = self.penalty(slope, theta0, *nu);
+        if nu_c > self.options.max_penalty {
+            return None;
+        }
+        let (start, once) = if lowers {
+            (alpha, !backtracking)
+        } else {
+            (0.5 * alpha, false)
+        };
+        let alpha = self.backtrack(problem, mu, nu_c, (phi0, theta0, slope), start, once)?;
+        *nu = nu_c;
+        Some((alpha, alpha_dual))
     }
 
     fn run(
@@ -1047,56 +1329,63 @@ impl IpmSolver {
                     mu = (0.2 * mu).min(mu.powf(1.5)).max(floor);
                 }
             }
+            // With the corrector, the first solve is the affine-scaling step.
+            let predict = o.corrector != IpmCorrector::None
+                && (adaptive && free || !o.skip_corr_in_monotone_mode);
             let t = Instant::now();
-            self.assemble(mu, f64::INFINITY);
-            let mut delta_try = delta_last;
-            let mut factored = self.factor(&mut delta_try);
-            let mut kres = if factored.is_ok() {
-                self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
-            } else {
-                0.0
+            let first = Centre::Mu(if predict { 0.0 } else { mu });
+            let (factored, mut kres) = self.newton(first, &mut delta_last);
+            self.times.kkt += t.elapsed().as_secs_f64();
+            let delta = match factored {
+                Ok(delta) => delta,
+                Err(status) => return (stop(status), iter, mu),
             };
-            // A step that needed regularisation or came out inexact is
-            // solved again with the stiff barrier terms as rows (see the
-            // module docs): round-off in a P swollen by huge Σ is the
-            // usual cause near the solution.
-            if factored.is_err() || factored.is_ok_and(|d| d > 0.0) || kres > INEXACT_RESIDUAL {
-                let first = (factored, kres);
-                let mut delta_stiff = delta_last;
-                self.assemble(mu, STIFF_SIGMA);
-                self.kkt.deferral = STIFF_DEFERRAL;
-                factored = self.factor(&mut delta_stiff);
-                kres = if factored.is_ok() {
-                    self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
-                } else {
-                    0.0
-                };
-                self.kkt.deferral = DEFERRAL;
-                let worse = match (first.0, factored) {
-                    (Ok(_), Err(_)) => true,
-                    (Ok(d0), Ok(d1)) => d0 == 0.0 && d1 == 0.0 && kres > first.1,
-                    _ => false,
-                };
-                if worse {
-                    // Back to the condensed step.
-                    self.assemble(mu, f64::INFINITY);
-                    delta_try = delta_last;
-                    factored = self.factor(&mut delta_try);
-                    kres = if factored.is_ok() {
-                        self.kkt.solve(&self.qm, &self.qv, &mut self.sol)
-                    } else {
-                        0.0
-                    };
-                } else {
-                    delta_try = delta_stiff;
+            self.regularised += usize::from(delta > 0.0);
+            let t_ls = Instant::now();
+            let (kkt_before, eval_before) = (self.times.kkt, self.times.evaluation);
+            let tau = o.tau_min.max(1.0 - mu);
+            let mut taken = None;
+            // Negative curvature (δ_w > 0) makes the affine step unreliable:
+            // Ipopt skips the corrector there.
+            if predict && delta == 0.0 {
+                self.steps(first, tau);
+                let avg = self.bound_steps(0.0, 0.0, true).0;
+                let centre = Centre::Corrected(mu);
+                self.rhs(centre);
+                let kres_corrected = self.solve_timed();
+                let backtracking = o.corrector == IpmCorrector::AffineBacktracking;
+                taken = self.try_corrector(problem, mu, tau, avg, &mut nu_pen, backtracking);
+                if taken.is_some() {
+                    kres = kres_corrected;
+                    self.counts.corrected_steps += 1;
                 }
             }
-            delta_last = delta_try;
-            self.times.kkt += t.elapsed().as_secs_f64();
-            match factored {
-                Ok(delta) => self.regularised += usize::from(delta > 0.0),
-                Err(status) => return (stop(status), iter, mu),
+            if taken.is_none() {
+                if predict {
+                    self.rhs(Centre::Mu(mu));
+                    kres = self.solve_timed();
+                }
+                let (alpha_max, alpha_dual, slope) = self.steps(Centre::Mu(mu), tau);
+                let (phi0, theta0) = self.merit(mu, false);
+                nu_pen = self.penalty(slope, theta0, nu_pen);
+                if nu_pen > o.max_penalty && theta0 > o.constr_viol_tol {
+                    return (IpmStatus::Infeasible, iter, mu);
+                }
+                taken = self
+                    .backtrack(problem, mu, nu_pen, (phi0, theta0, slope), alpha_max, false)
+                    .map(|alpha| (alpha, alpha_dual));
             }
+            let Some((alpha, alpha_dual)) = taken else {
+                self.times.line_search += t_ls.elapsed().as_secs_f64()
+                    - (self.times.kkt - kkt_before)
+                    - (self.times.evaluation - eval_before);
+                let status = if self.merit(mu, false).1 > o.constr_viol_tol {
+                    IpmStatus::Infeasible
+                } else {
+                    IpmStatus::LineSearchFailed
+                };
+                return (stop(status), iter, mu);
+            };
             // An unreliable step from an acceptable iterate is kept only if
             // it lowers E_0 (checked at the next iteration).
             if kres > UNRELIABLE_RESIDUAL && is_acceptable {
@@ -1104,58 +1393,10 @@ impl IpmSolver {
                 probation = Some(e0);
             }
             inexact = kres > INEXACT_RESIDUAL;
-            let t_ls = Instant::now();
-            let mut t_eval = 0.0;
-            let tau = o.tau_min.max(1.0 - mu);
-            let (alpha_max, alpha_dual, slope) = self.steps(mu, tau);
-            let (phi0, theta0) = self.merit(mu, false);
-
-            // Penalty for descent (Nocedal–Wright 18.36, ρ = 0.1).
-            if theta0 > 0.0 {
-                let curv = self.curvature().max(0.0);
-                let needed = (slope + 0.5 * curv) / (0.9 * theta0);
-                if needed > nu_pen {
-                    nu_pen = needed.max(2.0 * nu_pen);
-                }
-            }
-            if nu_pen > o.max_penalty && theta0 > o.constr_viol_tol {
-                return (IpmStatus::Infeasible, iter, mu);
-            }
-            let m0 = phi0 + nu_pen * theta0;
-            let dm = slope - nu_pen * theta0;
-            let mut alpha = alpha_max;
-            let mut accepted = false;
-            while alpha > 1e-16 {
-                self.trial(alpha);
-                let t = Instant::now();
-                let ok = self.evaluate(problem, true);
-                t_eval += t.elapsed().as_secs_f64();
-                if ok {
-                    let (phi, theta) = self.merit(mu, true);
-                    let m = phi + nu_pen * theta;
-                    // Armijo, with Ipopt's allowance for round-off in φ near
-                    // convergence (else the multipliers would creep).
-                    let roundoff = 10.0 * f64::EPSILON * m0.abs();
-                    if m.is_finite() && m <= m0 + 1e-4 * alpha * dm.min(0.0) + roundoff {
-                        accepted = true;
-                        break;
-                    }
-                }
-                alpha *= 0.5;
-            }
-            if accepted {
-                self.accept(alpha, alpha_dual, mu);
-            }
-            self.times.evaluation += t_eval;
-            self.times.line_search += t_ls.elapsed().as_secs_f64() - t_eval;
-            if !accepted {
-                let status = if theta0 > o.constr_viol_tol {
-                    IpmStatus::Infeasible
-                } else {
-                    IpmStatus::LineSearchFailed
-                };
-                return (stop(status), iter, mu);
-            }
+            self.accept(alpha, alpha_dual, mu);
+            self.times.line_search += t_ls.elapsed().as_secs_f64()
+                - (self.times.kkt - kkt_before)
+                - (self.times.evaluation - eval_before);
             if self
                 .st
                 .iter()
@@ -1218,6 +1459,7 @@ impl IpmSolver {
         if self.kkt.factor(&self.qm, 0.0).is_err() {
             return true;
         }
+        self.counts.solves += 1;
         self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
         for (k, s) in self.st.iter_mut().enumerate() {
             s.lam.copy_from(&self.sol.lambda[k]);
@@ -1233,36 +1475,41 @@ impl IpmSolver {
         self.hessians(problem)
     }
 
-    /// Recover ds and the bound-multiplier steps from the QP solution;
-    /// returns (largest primal step, largest dual step, ∇φ_μᵀd).
-    fn steps(&mut self, mu: f64, tau: f64) -> (f64, f64, f64) {
+    /// Recover ds and the bound-multiplier steps from the QP solution for
+    /// the complementarity targets `centre` (those its right-hand side was
+    /// built for); returns (largest primal step, largest dual step, ∇φ_μᵀd)
+    /// with fraction-to-boundary τ.
+    fn steps(&mut self, centre: Centre, tau: f64) -> (f64, f64, f64) {
+        let mu = centre.mu();
+        let corrected = matches!(centre, Centre::Corrected(_));
         let (mut ap, mut ad, mut slope) = (1.0f64, 1.0f64, 0.0);
         for (k, s) in self.st.iter_mut().enumerate() {
-            s.dz.copy_from(&self.sol.z[k]);
+            let p = &mut s.step;
+            p.dz.copy_from(&self.sol.z[k]);
             if k == 0 {
-                s.dz.rows_mut(0, s.d.nx).fill(0.0);
+                p.dz.rows_mut(0, s.d.nx).fill(0.0);
             }
-            // ds = G dz + (g − s); y⁺ = Σ_s ds + ζ.
-            s.ds.copy_from(&s.g);
-            s.ds -= &s.s;
-            s.ds.gemv(1.0, &s.jg, &s.dz, 1.0);
+            // ds = G dz + g − s; y⁺ = Σ_s ds + ζ_t.
+            p.ds.copy_from(&s.g);
+            p.ds -= &s.s;
+            p.ds.gemv(1.0, &s.jg, &p.dz, 1.0);
             let (q, ne) = (&self.qm[k], s.d.ne);
             for i in 0..s.d.ng {
                 // A stiff row's multiplier is the QP's (better conditioned
                 // than Σ_s ds with huge Σ_s and tiny ds).
-                s.ynew[i] = if q.eq_reg[ne + i] < f64::INFINITY {
+                p.y[i] = if q.eq_reg[ne + i] < f64::INFINITY {
                     self.sol.mu[k][ne + i]
                 } else {
-                    s.sig_s[i] * s.ds[i] + s.zeta[i]
+                    s.sig_s[i] * p.ds[i] + s.zeta_t[i]
                 };
             }
-            slope += s.bgrad.dot(&s.dz) + s.zeta.dot(&s.ds);
+            slope += s.bgrad.dot(&p.dz) + s.zeta.dot(&p.ds);
+            let target = |c: f64| if corrected { mu - c } else { mu };
             let bounds = |v: &DVector<f64>,
                           dv: &DVector<f64>,
-                          lo: &DVector<f64>,
-                          hi: &DVector<f64>,
-                          ml: &DVector<f64>,
-                          mh: &DVector<f64>,
+                          (lo, hi): (&DVector<f64>, &DVector<f64>),
+                          (ml, mh): (&DVector<f64>, &DVector<f64>),
+                          (cl, ch): (&DVector<f64>, &DVector<f64>),
                           dml: &mut DVector<f64>,
                           dmh: &mut DVector<f64>,
                           ap: &mut f64,
@@ -1272,7 +1519,7 @@ impl IpmSolver {
                     dmh[i] = 0.0;
                     if finite(lo[i]) {
                         let d = v[i] - lo[i];
-                        dml[i] = mu / d - ml[i] - ml[i] / d * dv[i];
+                        dml[i] = target(cl[i]) / d - ml[i] - ml[i] / d * dv[i];
                         if dv[i] < 0.0 {
                             *ap = ap.min(-tau * d / dv[i]);
                         }
@@ -1282,7 +1529,7 @@ impl IpmSolver {
                     }
                     if finite(hi[i]) {
                         let d = hi[i] - v[i];
-                        dmh[i] = mu / d - mh[i] + mh[i] / d * dv[i];
+                        dmh[i] = target(ch[i]) / d - mh[i] + mh[i] / d * dv[i];
                         if dv[i] > 0.0 {
                             *ap = ap.min(tau * d / dv[i]);
                         }
@@ -1293,13 +1540,90 @@ impl IpmSolver {
                 }
             };
             bounds(
-                &s.z, &s.dz, &s.lo, &s.hi, &s.zl, &s.zu, &mut s.dzl, &mut s.dzu, &mut ap, &mut ad,
+                &s.z,
+                &p.dz,
+                (&s.lo, &s.hi),
+                (&s.zl, &s.zu),
+                (&s.cl, &s.cu),
+                &mut p.dzl,
+                &mut p.dzu,
+                &mut ap,
+                &mut ad,
             );
             bounds(
-                &s.s, &s.ds, &s.glo, &s.ghi, &s.sl, &s.su, &mut s.dsl, &mut s.dsu, &mut ap, &mut ad,
+                &s.s,
+                &p.ds,
+                (&s.glo, &s.ghi),
+                (&s.sl, &s.su),
+                (&s.csl, &s.csu),
+                &mut p.dsl,
+                &mut p.dsu,
+                &mut ap,
+                &mut ad,
             );
         }
         (ap, ad, slope)
+    }
+
+    /// The average complementarity now and after the step in place with
+    /// primal and dual steps `alpha`, `alpha_dual` (x_0 excluded); with
+    /// `keep`, also store the step's products Δd Δm per bound (of the
+    /// affine-scaling step: the corrector's second-order terms).
+    fn bound_steps(&mut self, alpha: f64, alpha_dual: f64, keep: bool) -> (f64, f64) {
+        let (mut now, mut after, mut count) = (0.0, 0.0, 0usize);
+        // The products Δd Δm of one component's (lower, upper) bounds, 0
+        // where it has none.
+        let mut pairs = |v: f64, dv: f64, (lo, hi): (f64, f64), m: (f64, f64), dm: (f64, f64)| {
+            let mut one = |m: f64, dm: f64, d: f64, dd: f64| {
+                now += m * d;
+                after += (m + alpha_dual * dm) * (d + alpha * dd);
+                count += 1;
+                dd * dm
+            };
+            let l = if finite(lo) {
+                one(m.0, dm.0, v - lo, dv)
+            } else {
+                0.0
+            };
+            let h = if finite(hi) {
+                one(m.1, dm.1, hi - v, -dv)
+            } else {
+                0.0
+            };
+            (l, h)
+        };
+        for (k, s) in self.st.iter_mut().enumerate() {
+            let p = &s.step;
+            let first = if k == 0 { s.d.nx } else { 0 };
+            for i in first..s.d.nz() {
+                let (l, h) = pairs(
+                    s.z[i],
+                    p.dz[i],
+                    (s.lo[i], s.hi[i]),
+                    (s.zl[i], s.zu[i]),
+                    (p.dzl[i], p.dzu[i]),
+                );
+                if keep {
+                    s.cl[i] = l;
+                    s.cu[i] = h;
+                }
+            }
+            for i in 0..s.d.ng {
+                let (l, h) = pairs(
+                    s.s[i],
+                    p.ds[i],
+                    (s.glo[i], s.ghi[i]),
+                    (s.sl[i], s.su[i]),
+                    (p.dsl[i], p.dsu[i]),
+                );
+                if keep {
+                    s.csl[i] = l;
+                    s.csu[i] = h;
+                }
+            }
+        }
+        let c = count.max(1) as f64;
+        (now / c, after / c)
     }
 
     /// dᵀH d over the QP's Hessian (without δ_w).
@@ -1307,12 +1631,13 @@ impl IpmSolver {
         let mut c = 0.0;
         for (k, s) in self.st.iter_mut().enumerate() {
             let q = &self.qm[k];
-            s.tmp.gemv(1.0, &q.hess, &s.dz, 0.0);
-            c += s.tmp.dot(&s.dz);
+            let dz = &s.step.dz;
+            s.tmp.gemv(1.0, &q.hess, dz, 0.0);
+            c += s.tmp.dot(dz);
             // The stiff terms Σ (row · dz)² held as rows.
             for r in s.d.ne..q.eq_reg.len() {
                 if q.eq_reg[r] < f64::INFINITY {
-                    let t: f64 = (0..s.d.nz()).map(|c| q.eq[(r, c)] * s.dz[c]).sum();
+                    let t: f64 = (0..s.d.nz()).map(|c| q.eq[(r, c)] * dz[c]).sum();
                     c += t * t / q.eq_reg[r];
                 }
             }
@@ -1323,9 +1648,9 @@ impl IpmSolver {
     fn trial(&mut self, alpha: f64) {
         for s in &mut self.st {
             s.zt.copy_from(&s.z);
-            s.zt.axpy(alpha, &s.dz, 1.0);
+            s.zt.axpy(alpha, &s.step.dz, 1.0);
             s.st.copy_from(&s.s);
-            s.st.axpy(alpha, &s.ds, 1.0);
+            s.st.axpy(alpha, &s.step.ds, 1.0);
         }
     }
 
@@ -1342,11 +1667,12 @@ impl IpmSolver {
             };
             blend(&mut s.lam, self.sol.lambda[k].as_slice());
             blend(&mut s.mu, self.sol.mu[k].as_slice());
-            blend(&mut s.y, s.ynew.as_slice());
-            s.zl.axpy(alpha_dual, &s.dzl, 1.0);
-            s.zu.axpy(alpha_dual, &s.dzu, 1.0);
-            s.sl.axpy(alpha_dual, &s.dsl, 1.0);
-            s.su.axpy(alpha_dual, &s.dsu, 1.0);
+            let p = &s.step;
+            blend(&mut s.y, p.y.as_slice());
+            s.zl.axpy(alpha_dual, &p.dzl, 1.0);
+            s.zu.axpy(alpha_dual, &p.dzu, 1.0);
+            s.sl.axpy(alpha_dual, &p.dsl, 1.0);
+            s.su.axpy(alpha_dual, &p.dsu, 1.0);
             let clamp = |m: &mut f64, d: f64| {
                 *m = m.clamp(mu / (1e10 * d), 1e10 * mu / d);
             };
@@ -1397,6 +1723,38 @@ impl IpmSolver {
             counts: self.counts,
         }
     }
+}
+
+/// Σ = m/distance summed over the finite bounds (lo, hi) of one component
+/// with multipliers m = (m_lo, m_hi).
+fn sigma(v: f64, (lo, hi): (f64, f64), (ml, mh): (f64, f64)) -> f64 {
+    let mut sig = 0.0;
+    if finite(lo) {
+        sig += ml / (v - lo);
+    }
+    if finite(hi) {
+        sig += mh / (hi - v);
+    }
+    sig
+}
+
+/// The slope ∂/∂v of −μ Σ ln(distance) over the finite bounds (lo, hi) of
+/// one component, and the same with each bound's μ replaced by its
+/// complementarity target (t_lo, t_hi) (the Newton system's, see
+/// [`Centre`]).
+fn barrier_slopes(v: f64, (lo, hi): (f64, f64), mu: f64, (tl, th): (f64, f64)) -> (f64, f64) {
+    let (mut slope, mut slope_t) = (0.0, 0.0);
+    if finite(lo) {
+        let d = v - lo;
+        slope -= mu / d;
+        slope_t -= tl / d;
+    }
+    if finite(hi) {
+        let d = hi - v;
+        slope += mu / d;
+        slope_t += th / d;
+    }
+    (slope, slope_t)
 }
 
 /// −μ ln(distance) summed over the finite bounds of one component.

@@ -100,7 +100,8 @@ mod problem;
 
 pub use flat::StagewiseNlp;
 pub use ipm::{
-    IpmCounts, IpmMuStrategy, IpmOptions, IpmSolution, IpmSolver, IpmStatus, IpmTimings,
+    IpmCorrector, IpmCounts, IpmMuStrategy, IpmOptions, IpmSolution, IpmSolver, IpmStatus,
+    IpmTimings,
 };
 pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, StageVectors};
 pub use ocp::{OcpStages, check_supported};
