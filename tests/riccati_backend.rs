@@ -74,18 +74,9 @@ fn assert_riccati_reaches_ipopt(task: PaperTask, t_f: f64) {
         r.stats.fallback
     );
     assert_eq!(r.stats.fallback, None, "{}", task.name);
-    // T3 at 0.81 s ends at Ipopt's acceptable level: near the optimum the
-    // Riccati elimination loses accuracy and the interior point stops at its
-    // acceptable iterate, which is Ipopt's optimum to the tolerances below.
-    assert!(
-        matches!(
-            r.stats.status,
-            SolveStatus::SolveSucceeded | SolveStatus::SolvedToAcceptableLevel
-        ),
-        "{}: {:?}",
-        task.name,
-        r.stats.status
-    );
+    // Every case converges fully (as `tests/riccati_cases.rs` requires of
+    // the interior point itself).
+    assert_eq!(r.stats.status, SolveStatus::SolveSucceeded, "{}", task.name);
     assert_eq!(i.stats.backend, SolverBackend::Ipopt);
     assert_eq!(r.solution.lock_wait_seconds, 0.0);
     assert!(
