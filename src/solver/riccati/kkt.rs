@@ -14,6 +14,7 @@ use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
 use super::StageDims;
+use super::kernels::{Block, SparseColumns, axpy, col_mut};
 
 /// Matrices of stage k of the QP, in z_k = (x_k, u_k) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -309,6 +310,8 @@ struct StageWork {
     ne_h: usize,
     /// Ĥ (nz × nz).
     hh: DMatrix<f64>,
+    /// The non-zeros of [A B] (read by each factorisation, used by its solves).
+    ab: SparseColumns,
     /// P_{k+1}[A B] (nx_{k+1} × nz).
     pab: DMatrix<f64>,
     /// Free u columns (nf = nu − ρ).
@@ -324,6 +327,8 @@ struct StageWork {
     /// K (nu × nx), P_k (nx × nx).
     kk: DMatrix<f64>,
     p: DMatrix<f64>,
+    /// Kᵀ (nx × nu).
+    kt: DMatrix<f64>,
     // Vectors of the solve.
     hvec: DVector<f64>,
     mvec: DVector<f64>,
@@ -361,6 +366,7 @@ impl StageWork {
             hard: vec![0; ne],
             ne_h: 0,
             hh: DMatrix::zeros(nz, nz),
+            ab: SparseColumns::new(nx_next, nz),
             pab: DMatrix::zeros(nx_next, nz),
             free: vec![0; nu],
             t: DMatrix::zeros(nu, nu),
@@ -371,6 +377,7 @@ impl StageWork {
             hvx: DMatrix::zeros(nu, nx),
             kk: DMatrix::zeros(nu, nx),
             p: DMatrix::zeros(nx, nx),
+            kt: DMatrix::zeros(nx, nu),
             hvec: DVector::zeros(nz),
             mvec: DVector::zeros(r),
             kvec: DVector::zeros(nu),
@@ -515,13 +522,17 @@ impl RiccatiKkt {
         self.check_shapes(m)?;
         self.delta = delta_w;
         let n = self.stages.len() - 1;
-        for k in (0..=n).rev() {
-            let (head, tail) = self.stages.split_at_mut(k + 1);
-            let s = &mut head[k];
-            if !factor_stage(s, tail.first(), &m[k], delta_w, self.deferral) {
-                return Err(KktFailure::WrongInertia { stage: k });
+        let (stages, deferral) = (&mut self.stages, self.deferral);
+        crate::simd::with_avx2(|| {
+            for k in (0..=n).rev() {
+                let (head, tail) = stages.split_at_mut(k + 1);
+                let s = &mut head[k];
+                if !factor_stage(s, tail.first(), &m[k], delta_w, deferral) {
+                    return Err(KktFailure::WrongInertia { stage: k });
+                }
             }
-        }
+            Ok(())
+        })?;
         if self.stages[0].el.rows_x > 0 {
             return Err(KktFailure::DependentConstraints {
                 rows: self.stages[0].el.rows_x,
@@ -538,9 +549,16 @@ impl RiccatiKkt {
     /// relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices.
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
-        solve_once(&mut self.stages, m, self.delta, v, sol);
+        crate::simd::with_avx2(|| self.refined_solve(m, v, sol))
+    }
+
+    /// The body of [`RiccatiKkt::solve`].
+    #[inline(always)]
+    fn refined_solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
+        let delta = self.delta;
+        solve_once(&mut self.stages, m, delta, v, sol);
         let scale = v.norm_inf().max(1.0);
-        let mut res = residual(m, self.delta, v, sol, &mut self.residual) / scale;
+        let mut res = residual_with(m, &self.stages[..], delta, v, sol, &mut self.residual) / scale;
         for _ in 0..self.refinement_steps {
             if res <= 1e-15 {
                 break;
@@ -548,7 +566,7 @@ impl RiccatiKkt {
             solve_once(
                 &mut self.stages,
                 m,
-                self.delta,
+                delta,
                 &self.residual,
                 &mut self.correction,
             );
@@ -557,7 +575,7 @@ impl RiccatiKkt {
                 sol.lambda[k] += &self.correction.lambda[k];
                 sol.mu[k] += &self.correction.mu[k];
             }
-            let new = residual(m, self.delta, v, sol, &mut self.residual) / scale;
+            let new = residual_with(m, &self.stages[..], delta, v, sol, &mut self.residual) / scale;
             let stalled = new >= 0.9 * res;
             res = new;
             if stalled {
@@ -575,6 +593,7 @@ impl RiccatiKkt {
 
 /// One stage of the backward matrix recursion; `false` if the reduced
 /// Hessian is not positive definite.
+#[inline(always)]
 fn factor_stage(
     s: &mut StageWork,
     next: Option<&StageWork>,
@@ -608,13 +627,20 @@ fn factor_stage(
         }
     }
     if let Some(t) = next {
-        s.pab.gemm(1.0, &t.p, &mk.dynamics, 0.0);
-        s.hh.gemm_tr(1.0, &mk.dynamics, &s.pab, 1.0);
-        let gamma = t.el.w.view((t.el.rank_u, t.nu), (m_next, t.nx));
-        el.w.view_mut((ne, 0), (m_next, nu))
-            .gemm(1.0, &gamma, &mk.dynamics.columns(nx, nu), 0.0);
-        el.w.view_mut((ne, nu), (m_next, nx))
-            .gemm(1.0, &gamma, &mk.dynamics.columns(0, nx), 0.0);
+        // Ĥ = H + [A B]ᵀ P_{k+1} [A B], by the non-zeros of [A B].
+        s.ab.gather(&mk.dynamics);
+        s.ab.left_mul(Block::of(&t.p, 0, 0, t.nx), &mut s.pab, 0, |j| j);
+        s.ab.add_gram(&s.pab, &mut s.hh);
+        // Γ_{k+1}[B A], u columns first.
+        if m_next > 0 {
+            let gamma = Block::of(&t.el.w, t.el.rank_u, t.nu, m_next);
+            s.ab.left_mul(
+                gamma,
+                &mut el.w,
+                ne,
+                |j| if j < nx { nu + j } else { j - nx },
+            );
+        }
     }
     // No need to clear L: `eliminate` writes every multiplier that
     // `apply_e` and `apply_et` read.
@@ -636,55 +662,138 @@ fn factor_stage(
         s.p.copy_from(&s.hh.view((0, 0), (nx, nx)));
         return true;
     }
-    // T and K₀ column by column (u = T v + K₀ x + k₀ meets the pivot rows).
-    for q in 0..nf {
-        s.vu.fill(0.0);
-        s.vu[s.free[q]] = 1.0;
-        s.el.back_substitute(&mut s.vu, |_| 0.0);
-        s.t.set_column(q, &s.vu);
+    let huu = Block::of(&s.hh, nx, nx, nu);
+    let hux = Block::of(&s.hh, nx, 0, nu);
+    if s.el.rank_u == 0 {
+        // No pivots: T = I and K₀ = 0, so H_v = Ĥ_uu and H_vx = Ĥ_ux.
+        for q in 0..nu {
+            col_mut(&mut s.hv, 0, q, nu).copy_from_slice(huu.col(q));
+        }
+        for j in 0..nx {
+            col_mut(&mut s.hvx, 0, j, nu).copy_from_slice(hux.col(j));
+        }
+    } else {
+        // T and K₀ column by column (u = T v + K₀ x + k₀ meets the pivot rows).
+        for q in 0..nf {
+            s.vu.fill(0.0);
+            s.vu[s.free[q]] = 1.0;
+            s.el.back_substitute(&mut s.vu, |_| 0.0);
+            s.t.set_column(q, &s.vu);
+        }
+        for j in 0..nx {
+            s.vu.fill(0.0);
+            let w = &s.el.w;
+            s.el.back_substitute(&mut s.vu, |i| w[(i, nu + j)]);
+            s.k0.set_column(j, &s.vu);
+        }
+        // H_v = Tᵀ Ĥ_uu T, H_vx = Tᵀ(Ĥ_uu K₀ + Ĥ_ux).
+        let t = Block::of(&s.t, 0, 0, nu);
+        for q in 0..nf {
+            let y = col_mut(&mut s.hut, 0, q, nu);
+            y.fill(0.0);
+            huu.mul_add(1.0, t.col(q), y);
+        }
+        for j in 0..nx {
+            let y = col_mut(&mut s.huk, 0, j, nu);
+            y.copy_from_slice(hux.col(j));
+            huu.mul_add(1.0, Block::of(&s.k0, 0, j, nu).col(0), y);
+        }
+        for q in 0..nf {
+            let y = col_mut(&mut s.hv, 0, q, nf);
+            y.fill(0.0);
+            t.tr_mul_add(Block::of(&s.hut, 0, q, nu).col(0), y);
+        }
+        for j in 0..nx {
+            let y = col_mut(&mut s.hvx, 0, j, nf);
+            y.fill(0.0);
+            t.tr_mul_add(Block::of(&s.huk, 0, j, nu).col(0), y);
+        }
     }
-    for j in 0..nx {
-        s.vu.fill(0.0);
-        let w = &s.el.w;
-        s.el.back_substitute(&mut s.vu, |i| w[(i, nu + j)]);
-        s.k0.set_column(j, &s.vu);
-    }
-    let huu = s.hh.view((nx, nx), (nu, nu));
-    let hux = s.hh.view((nx, 0), (nu, nx));
-    let t = s.t.columns(0, nf);
-    s.hut.columns_mut(0, nf).gemm(1.0, &huu, &t, 0.0);
-    s.huk.copy_from(&hux);
-    s.huk.gemm(1.0, &huu, &s.k0, 1.0);
-    s.hv.view_mut((0, 0), (nf, nf))
-        .gemm_tr(1.0, &t, &s.hut.columns(0, nf), 0.0);
-    s.hvx.rows_mut(0, nf).gemm_tr(1.0, &t, &s.huk, 0.0);
     if !cholesky(&mut s.hv, nf) {
         return false;
     }
     for j in 0..nx {
-        cholesky_solve(&s.hv, nf, s.hvx.column_mut(j).as_mut_slice());
+        cholesky_solve(&s.hv, nf, col_mut(&mut s.hvx, 0, j, nf));
     }
-    // K = K₀ − T H_v⁻¹ H_vx.
-    s.kk.copy_from(&s.k0);
-    s.kk.gemm(-1.0, &t, &s.hvx.rows(0, nf), 1.0);
-    // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K), symmetrised.
-    s.huk.copy_from(&hux);
-    s.huk.gemm(1.0, &huu, &s.kk, 1.0);
-    s.p.copy_from(&s.hh.view((0, 0), (nx, nx)));
-    s.p.gemm(1.0, &s.hh.view((0, nx), (nx, nu)), &s.kk, 1.0);
-    s.p.gemm_tr(1.0, &s.kk, &s.huk, 1.0);
-    for i in 0..nx {
-        for j in 0..i {
-            let v = 0.5 * (s.p[(i, j)] + s.p[(j, i)]);
-            s.p[(i, j)] = v;
-            s.p[(j, i)] = v;
+    // K = K₀ − T H_v⁻¹ H_vx (−H_v⁻¹ H_vx without pivots).
+    let rank_u = s.el.rank_u;
+    for j in 0..nx {
+        let hvx = Block::of(&s.hvx, 0, j, nf).col(0);
+        let y = col_mut(&mut s.kk, 0, j, nu);
+        if rank_u == 0 {
+            for (yi, &v) in y.iter_mut().zip(hvx) {
+                *yi = -v;
+            }
+        } else {
+            y.copy_from_slice(Block::of(&s.k0, 0, j, nu).col(0));
+            Block::of(&s.t, 0, 0, nu).mul_add(-1.0, hvx, y);
+        }
+    }
+    // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K) on the lower triangle, by
+    // columns: Kᵀ is kept by columns for the last term.
+    let kk = Block::of(&s.kk, 0, 0, nu);
+    for j in 0..nx {
+        let y = col_mut(&mut s.huk, 0, j, nu);
+        y.copy_from_slice(hux.col(j));
+        huu.mul_add(1.0, kk.col(j), y);
+        for c in 0..nu {
+            s.kt[(j, c)] = s.kk[(c, j)];
+        }
+    }
+    let hxu = Block::of(&s.hh, 0, nx, nx);
+    let kt = Block::of(&s.kt, 0, 0, nx);
+    for j in 0..nx {
+        let y = &mut col_mut(&mut s.p, 0, j, nx)[j..];
+        y.copy_from_slice(&s.hh.as_slice()[j * (nx + nu) + j..j * (nx + nu) + nx]);
+        for c in 0..nu {
+            axpy(y, s.kk[(c, j)], &hxu.col(c)[j..]);
+        }
+        for c in 0..nu {
+            axpy(y, s.huk[(c, j)], &kt.col(c)[j..]);
+        }
+    }
+    for j in 0..nx {
+        for i in j + 1..nx {
+            s.p[(j, i)] = s.p[(i, j)];
         }
     }
     true
 }
 
+/// Products with the stages' [A_k B_k], from the matrices themselves or
+/// from their non-zeros gathered by a factorisation.
+trait StageDynamics {
+    /// y ← y + [A_k B_k] x.
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
+    /// y ← y + [A_k B_k]ᵀ x over the first y.len() columns.
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
+}
+
+impl StageDynamics for [StageMatrices] {
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
+        let d = &self[k].dynamics;
+        Block::of(d, 0, 0, d.nrows()).mul_add(1.0, x, y);
+    }
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
+        let d = &self[k].dynamics;
+        Block::of(d, 0, 0, d.nrows()).tr_mul_add(x, y);
+    }
+}
+
+impl StageDynamics for [StageWork] {
+    #[inline(always)]
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
+        self[k].ab.mul_add(x, y);
+    }
+    #[inline(always)]
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
+        self[k].ab.tr_mul_add(x, y);
+    }
+}
+
 /// One pass of the vector recursion (backward), the forward primal and
 /// multiplier pass and the backward costate pass.
+#[inline(always)]
 fn solve_once(
     st: &mut [StageWork],
     m: &[StageMatrices],
@@ -705,40 +814,57 @@ fn solve_once(
             s.mvec[r] = vk.eq[i];
         }
         if let Some(t) = tail.first() {
+            let b = vk.dynamics.as_slice();
             s.pb.copy_from(&t.pvec);
-            s.pb.gemv(1.0, &t.p, &vk.dynamics, 1.0);
-            s.hvec.gemv_tr(1.0, &m[k].dynamics, &s.pb, 1.0);
+            Block::of(&t.p, 0, 0, t.nx).mul_add(1.0, b, s.pb.as_mut_slice());
+            s.ab.tr_mul_add(s.pb.as_slice(), s.hvec.as_mut_slice());
             let mn = t.el.rows_x;
-            let gamma = t.el.w.view((t.el.rank_u, t.nu), (mn, t.nx));
-            let mut mv = s.mvec.rows_mut(ne, mn);
-            mv.copy_from(&t.mvec.rows(t.el.rank_u, mn));
-            mv.gemv(1.0, &gamma, &vk.dynamics, 1.0);
+            let mv = &mut s.mvec.as_mut_slice()[ne..ne + mn];
+            mv.copy_from_slice(&t.mvec.as_slice()[t.el.rank_u..t.el.rank_u + mn]);
+            Block::of(&t.el.w, t.el.rank_u, t.nu, mn).mul_add(1.0, b, mv);
         }
         s.el.apply_e(&mut s.mvec);
+        let hvec = s.hvec.as_slice();
         if nu == 0 {
-            s.pvec.copy_from(&s.hvec.rows(0, nx));
+            s.pvec.as_mut_slice().copy_from_slice(&hvec[..nx]);
             continue;
         }
         let nf = s.nf();
-        s.k0v.fill(0.0);
-        let mv = &s.mvec;
-        s.el.back_substitute(&mut s.k0v, |i| mv[i]);
-        // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v.
-        let huu = s.hh.view((nx, nx), (nu, nu));
-        s.vu.copy_from(&s.hvec.rows(nx, nu));
-        s.vu.gemv(1.0, &huu, &s.k0v, 1.0);
-        let t = s.t.columns(0, nf);
-        s.vf.rows_mut(0, nf).gemv_tr(1.0, &t, &s.vu, 0.0);
-        cholesky_solve(&s.hv, nf, s.vf.as_mut_slice());
-        s.kvec.copy_from(&s.k0v);
-        s.kvec.gemv(-1.0, &t, &s.vf.rows(0, nf), 1.0);
+        let rank_u = s.el.rank_u;
+        let huu = Block::of(&s.hh, nx, nx, nu);
+        let t = Block::of(&s.t, 0, 0, nu);
+        // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v (T = I, k₀ = 0
+        // without pivots).
+        let vf = &mut s.vf.as_mut_slice()[..nf];
+        if rank_u == 0 {
+            vf.copy_from_slice(&hvec[nx..]);
+        } else {
+            s.k0v.fill(0.0);
+            let mv = &s.mvec;
+            s.el.back_substitute(&mut s.k0v, |i| mv[i]);
+            s.vu.as_mut_slice().copy_from_slice(&hvec[nx..]);
+            huu.mul_add(1.0, s.k0v.as_slice(), s.vu.as_mut_slice());
+            vf.fill(0.0);
+            t.tr_mul_add(s.vu.as_slice(), vf);
+        }
+        cholesky_solve(&s.hv, nf, vf);
+        let kvec = s.kvec.as_mut_slice();
+        if rank_u == 0 {
+            for (ki, &v) in kvec.iter_mut().zip(vf.iter()) {
+                *ki = -v;
+            }
+        } else {
+            kvec.copy_from_slice(s.k0v.as_slice());
+            t.mul_add(-1.0, vf, kvec);
+        }
         // p = ĥ_x + Ĥ_xu k + Kᵀ(Ĥ_uu k + ĥ_u).
-        s.vu.copy_from(&s.hvec.rows(nx, nu));
-        s.vu.gemv(1.0, &huu, &s.kvec, 1.0);
-        s.pvec.copy_from(&s.hvec.rows(0, nx));
-        s.pvec
-            .gemv(1.0, &s.hh.view((0, nx), (nx, nu)), &s.kvec, 1.0);
-        s.pvec.gemv_tr(1.0, &s.kk, &s.vu, 1.0);
+        let vu = s.vu.as_mut_slice();
+        vu.copy_from_slice(&hvec[nx..]);
+        huu.mul_add(1.0, kvec, vu);
+        let pvec = s.pvec.as_mut_slice();
+        pvec.copy_from_slice(&hvec[..nx]);
+        Block::of(&s.hh, 0, nx, nx).mul_add(1.0, kvec, pvec);
+        Block::of(&s.kk, 0, 0, nu).tr_mul_add(vu, pvec);
     }
     // Forward: primal, then the stacked multipliers ω = Eᵀ(ω̃₁, ν_k, 0).
     sol.z[0].rows_mut(0, st[0].nx).copy_from(&v.x0);
@@ -749,13 +875,14 @@ fn solve_once(
         let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
         s.omega.fill(0.0);
         if nu > 0 {
-            let z = &mut sol.z[k];
-            let (xs, mut us) = z.rows_range_pair_mut(0..nx, nx..nx + nu);
-            us.copy_from(&s.kvec);
-            us.gemv(1.0, &s.kk, &xs, 1.0);
+            let z = sol.z[k].as_mut_slice();
+            let (xs, us) = z.split_at_mut(nx);
+            us.copy_from_slice(s.kvec.as_slice());
+            Block::of(&s.kk, 0, 0, nu).mul_add(1.0, xs, us);
             // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
-            s.vu.copy_from(&s.hvec.rows(nx, nu));
-            s.vu.gemv(1.0, &s.hh.rows(nx, nu), &*z, 1.0);
+            let vu = s.vu.as_mut_slice();
+            vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
+            Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
             s.el.multipliers(&s.vu, &mut s.omega);
         }
         let r = s.el.rank_u;
@@ -771,22 +898,23 @@ fn solve_once(
             let mn = t.el.rows_x;
             t.nu_x.rows_mut(0, mn).copy_from(&s.omega.rows(ne, mn));
             let (a, b) = sol.z.split_at_mut(k + 1);
-            let mut xn = b[0].rows_mut(0, t.nx);
-            xn.copy_from(&v.stages[k].dynamics);
-            xn.gemv(1.0, &m[k].dynamics, &a[k], 1.0);
+            let xn = &mut b[0].as_mut_slice()[..t.nx];
+            xn.copy_from_slice(v.stages[k].dynamics.as_slice());
+            s.ab.mul_add(a[k].as_slice(), xn);
         }
     }
     // Backward: costates from stationarity in x.
     for k in (0..=n).rev() {
         let nx = st[k].nx;
         let (head, tail) = sol.lambda.split_at_mut(k + 1);
-        let lam = &mut head[k];
-        lam.copy_from(&v.stages[k].grad.rows(0, nx));
-        lam.gemv(1.0, &m[k].hess.rows(0, nx), &sol.z[k], 1.0);
-        lam.axpy(delta, &sol.z[k].rows(0, nx), 1.0);
-        lam.gemv_tr(1.0, &m[k].eq.columns(0, nx), &sol.mu[k], 1.0);
+        let lam = head[k].as_mut_slice();
+        let (mk, z) = (&m[k], sol.z[k].as_slice());
+        lam.copy_from_slice(&v.stages[k].grad.as_slice()[..nx]);
+        Block::of(&mk.hess, 0, 0, nx).mul_add(1.0, z, lam);
+        axpy(lam, delta, &z[..nx]);
+        Block::of(&mk.eq, 0, 0, mk.eq.nrows()).tr_mul_add(sol.mu[k].as_slice(), lam);
         if let Some(ln) = tail.first() {
-            lam.gemv_tr(1.0, &m[k].dynamics.columns(0, nx), ln, 1.0);
+            st[k].ab.tr_mul_add(ln.as_slice(), lam);
         }
     }
 }
@@ -800,35 +928,55 @@ pub fn residual(
     sol: &KktPoint,
     out: &mut KktVectors,
 ) -> f64 {
+    residual_with(m, m, delta, v, sol, out)
+}
+
+/// [`residual`] with the products with [A_k B_k] taken from `ab`.
+#[inline(always)]
+fn residual_with<D: StageDynamics + ?Sized>(
+    m: &[StageMatrices],
+    ab: &D,
+    delta: f64,
+    v: &KktVectors,
+    sol: &KktPoint,
+    out: &mut KktVectors,
+) -> f64 {
     let n = m.len() - 1;
     out.x0.copy_from(&v.x0);
     let nx0 = sol.lambda[0].len();
     out.x0 -= &sol.z[0].rows(0, nx0);
     for k in 0..=n {
         let (mk, vk, o) = (&m[k], &v.stages[k], &mut out.stages[k]);
-        let nx = sol.lambda[k].len();
-        o.grad.copy_from(&vk.grad);
-        o.grad.gemv(1.0, &mk.hess, &sol.z[k], 1.0);
-        o.grad.axpy(delta, &sol.z[k], 1.0);
-        o.grad.gemv_tr(1.0, &mk.eq, &sol.mu[k], 1.0);
-        let mut gx = o.grad.rows_mut(0, nx);
-        gx -= &sol.lambda[k];
-        o.eq.copy_from(&vk.eq);
-        o.eq.gemv(1.0, &mk.eq, &sol.z[k], 1.0);
-        for i in 0..o.eq.len() {
+        let (z, mu) = (sol.z[k].as_slice(), sol.mu[k].as_slice());
+        let ne = mk.eq.nrows();
+        let grad = o.grad.as_mut_slice();
+        grad.copy_from_slice(vk.grad.as_slice());
+        Block::of(&mk.hess, 0, 0, z.len()).mul_add(1.0, z, grad);
+        axpy(grad, delta, z);
+        Block::of(&mk.eq, 0, 0, ne).tr_mul_add(mu, grad);
+        for (g, l) in grad.iter_mut().zip(sol.lambda[k].iter()) {
+            *g -= l;
+        }
+        let eq = o.eq.as_mut_slice();
+        eq.copy_from_slice(vk.eq.as_slice());
+        Block::of(&mk.eq, 0, 0, ne).mul_add(1.0, z, eq);
+        for i in 0..ne {
             let r = mk.eq_reg[i];
-            o.eq[i] = if r < f64::INFINITY {
-                o.eq[i] - r * sol.mu[k][i]
+            eq[i] = if r < f64::INFINITY {
+                eq[i] - r * mu[i]
             } else {
                 0.0
             };
         }
         if k < n {
-            o.grad.gemv_tr(1.0, &mk.dynamics, &sol.lambda[k + 1], 1.0);
+            ab.dynamics_tr_mul_add(k, sol.lambda[k + 1].as_slice(), grad);
             let nxn = sol.lambda[k + 1].len();
-            o.dynamics.copy_from(&vk.dynamics);
-            o.dynamics.gemv(1.0, &mk.dynamics, &sol.z[k], 1.0);
-            o.dynamics -= &sol.z[k + 1].rows(0, nxn);
+            let dynamics = o.dynamics.as_mut_slice();
+            dynamics.copy_from_slice(vk.dynamics.as_slice());
+            ab.dynamics_mul_add(k, z, dynamics);
+            for (d, x) in dynamics.iter_mut().zip(&sol.z[k + 1].as_slice()[..nxn]) {
+                *d -= x;
+            }
         }
     }
     out.norm_inf()

@@ -94,6 +94,7 @@
 
 mod flat;
 pub mod ipm;
+mod kernels;
 pub mod kkt;
 mod ocp;
 mod problem;

@@ -1,0 +1,197 @@
+//! Slice kernels of the Riccati recursion ([`super::kkt`]): products with
+//! column-major blocks of nalgebra matrices and with [A_k B_k] stored by its
+//! non-zero entries per column.
+//!
+//! The stage blocks are small (tens of rows), where nalgebra's generic
+//! gemm/gemv spend more on dispatch, views and bounds than on arithmetic.
+//! Every kernel sums in a fixed order (a matrix-vector product adds its
+//! columns in order, a dot product its terms in order), so a result does not
+//! depend on the instruction set the caller was compiled for. [A B] of the
+//! beam OCP is mostly zero (the carried controls' rows select u, the arm's
+//! rows are a double integrator, the columns of the carried controls are
+//! empty), so its products cost its non-zeros; skipping an exact zero term
+//! leaves every sum unchanged.
+
+use nalgebra::DMatrix;
+
+/// y ← y + a x.
+#[inline(always)]
+pub(super) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// xᵀy, summed in order.
+#[inline(always)]
+pub(super) fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).fold(0.0, |s, (a, b)| s + a * b)
+}
+
+/// A block of a column-major matrix: `rows` rows from `r0` of every column,
+/// the columns `ld` entries apart from the block's first one.
+#[derive(Clone, Copy)]
+pub(super) struct Block<'a> {
+    data: &'a [f64],
+    ld: usize,
+    r0: usize,
+    rows: usize,
+}
+
+impl<'a> Block<'a> {
+    /// Rows r0..r0 + rows of the columns c0.. of `m`.
+    #[inline(always)]
+    pub(super) fn of(m: &'a DMatrix<f64>, r0: usize, c0: usize, rows: usize) -> Self {
+        let ld = m.nrows();
+        Self {
+            data: &m.as_slice()[(c0 * ld).min(m.len())..],
+            ld,
+            r0,
+            rows,
+        }
+    }
+
+    /// Column c of the block.
+    #[inline(always)]
+    pub(super) fn col(&self, c: usize) -> &'a [f64] {
+        let s = c * self.ld + self.r0;
+        &self.data[s..s + self.rows]
+    }
+
+    /// y ← y + a M x over the first x.len() columns (y has the block's rows).
+    #[inline(always)]
+    pub(super) fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
+        for (c, &xc) in x.iter().enumerate() {
+            axpy(y, a * xc, self.col(c));
+        }
+    }
+
+    /// y ← y + Mᵀ x over the first y.len() columns (x has the block's rows).
+    #[inline(always)]
+    pub(super) fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
+        for (c, yc) in y.iter_mut().enumerate() {
+            *yc += dot(self.col(c), x);
+        }
+    }
+}
+
+/// Rows r0..r0 + rows of column c of `m`, writable.
+#[inline(always)]
+pub(super) fn col_mut(m: &mut DMatrix<f64>, r0: usize, c: usize, rows: usize) -> &mut [f64] {
+    let s = c * m.nrows() + r0;
+    &mut m.as_mut_slice()[s..s + rows]
+}
+
+/// A matrix by the non-zero entries of each column (compressed columns),
+/// with room for a dense one of its size so that re-reading never allocates.
+#[derive(Debug, Clone)]
+pub(super) struct SparseColumns {
+    /// Entries of column j: start[j]..start[j + 1].
+    start: Vec<usize>,
+    row: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl SparseColumns {
+    /// Room for a `rows` × `cols` matrix.
+    pub(super) fn new(rows: usize, cols: usize) -> Self {
+        Self {
+            start: vec![0; cols + 1],
+            row: vec![0; rows * cols],
+            val: vec![0.0; rows * cols],
+        }
+    }
+
+    /// Re-read the non-zeros of `m` (of the size given to `new`); NaN and
+    /// infinite entries are kept.
+    #[inline(always)]
+    pub(super) fn gather(&mut self, m: &DMatrix<f64>) {
+        let mut n = 0;
+        for (j, col) in m.column_iter().enumerate() {
+            self.start[j] = n;
+            for (i, &v) in col.iter().enumerate() {
+                if v != 0.0 {
+                    self.row[n] = i;
+                    self.val[n] = v;
+                    n += 1;
+                }
+            }
+        }
+        self.start[m.ncols()] = n;
+    }
+
+    /// Column j's row indices and values.
+    #[inline(always)]
+    fn col(&self, j: usize) -> (&[usize], &[f64]) {
+        let r = self.start[j]..self.start[j + 1];
+        (&self.row[r.clone()], &self.val[r])
+    }
+
+    fn ncols(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// y ← y + M x.
+    #[inline(always)]
+    pub(super) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
+        for (j, &xj) in x.iter().enumerate() {
+            let (rows, vals) = self.col(j);
+            for (&i, &v) in rows.iter().zip(vals) {
+                y[i] += v * xj;
+            }
+        }
+    }
+
+    /// y ← y + Mᵀ x over the first y.len() columns.
+    #[inline(always)]
+    pub(super) fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
+        for (j, yj) in y.iter_mut().enumerate() {
+            let (rows, vals) = self.col(j);
+            *yj += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
+        }
+    }
+
+    /// Column `dest(j)` of `out` (rows r0..r0 + d.rows) ← D M[:, j] for every
+    /// column j of M, D a block with M's rows as columns.
+    #[inline(always)]
+    pub(super) fn left_mul(
+        &self,
+        d: Block<'_>,
+        out: &mut DMatrix<f64>,
+        r0: usize,
+        dest: impl Fn(usize) -> usize,
+    ) {
+        for j in 0..self.ncols() {
+            let y = col_mut(out, r0, dest(j), d.rows);
+            y.fill(0.0);
+            let (rows, vals) = self.col(j);
+            for (&r, &v) in rows.iter().zip(vals) {
+                axpy(y, v, d.col(r));
+            }
+        }
+    }
+
+    /// H ← H + Mᵀ Y for the symmetric product Mᵀ Y (Y = S M, S symmetric):
+    /// each entry of its lower triangle is summed once and added to both
+    /// halves of H, so H keeps its own (a)symmetry.
+    #[inline(always)]
+    pub(super) fn add_gram(&self, y: &DMatrix<f64>, h: &mut DMatrix<f64>) {
+        for i in 0..self.ncols() {
+            let (rows, vals) = self.col(i);
+            if rows.is_empty() {
+                continue;
+            }
+            for j in 0..=i {
+                if self.start[j] == self.start[j + 1] {
+                    continue;
+                }
+                let yj = &y.as_slice()[j * y.nrows()..(j + 1) * y.nrows()];
+                let g = rows.iter().zip(vals).fold(0.0, |s, (&r, &v)| s + v * yj[r]);
+                h[(i, j)] += g;
+                if i != j {
+                    h[(j, i)] += g;
+                }
+            }
+        }
+    }
+}
