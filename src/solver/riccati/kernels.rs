@@ -59,10 +59,43 @@ impl<'a> Block<'a> {
     }
 
     /// y ← y + a M x over the first x.len() columns (y has the block's rows).
+    /// Four columns at a time in chunks of four rows, each entry summing its
+    /// columns in order (as one axpy per column would).
     #[inline(always)]
     pub(super) fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
-        for (c, &xc) in x.iter().enumerate() {
-            axpy(y, a * xc, self.col(c));
+        let n = y.len();
+        let mut quads = x.chunks_exact(4);
+        let mut c = 0;
+        for xs in &mut quads {
+            let s = [a * xs[0], a * xs[1], a * xs[2], a * xs[3]];
+            let cols = [
+                self.col(c),
+                self.col(c + 1),
+                self.col(c + 2),
+                self.col(c + 3),
+            ];
+            let body = n / 4 * 4;
+            let (yb, yt) = y.split_at_mut(body);
+            let chunks = yb
+                .chunks_exact_mut(4)
+                .zip(cols[0].chunks_exact(4))
+                .zip(cols[1].chunks_exact(4))
+                .zip(cols[2].chunks_exact(4))
+                .zip(cols[3].chunks_exact(4));
+            for ((((yv, v0), v1), v2), v3) in chunks {
+                for l in 0..4 {
+                    yv[l] = (((yv[l] + s[0] * v0[l]) + s[1] * v1[l]) + s[2] * v2[l]) + s[3] * v3[l];
+                }
+            }
+            for (l, yl) in yt.iter_mut().enumerate() {
+                let i = body + l;
+                *yl = (((*yl + s[0] * cols[0][i]) + s[1] * cols[1][i]) + s[2] * cols[2][i])
+                    + s[3] * cols[3][i];
+            }
+            c += 4;
+        }
+        for (q, &xc) in quads.remainder().iter().enumerate() {
+            axpy(y, a * xc, self.col(c + q));
         }
     }
 
@@ -106,10 +139,11 @@ impl SparseColumns {
     /// infinite entries are kept.
     #[inline(always)]
     pub(super) fn gather(&mut self, m: &DMatrix<f64>) {
+        let (rows, data) = (m.nrows(), m.as_slice());
         let mut n = 0;
-        for (j, col) in m.column_iter().enumerate() {
+        for j in 0..m.ncols() {
             self.start[j] = n;
-            for (i, &v) in col.iter().enumerate() {
+            for (i, &v) in data[j * rows..(j + 1) * rows].iter().enumerate() {
                 if v != 0.0 {
                     self.row[n] = i;
                     self.val[n] = v;
@@ -176,6 +210,8 @@ impl SparseColumns {
     /// halves of H, so H keeps its own (a)symmetry.
     #[inline(always)]
     pub(super) fn add_gram(&self, y: &DMatrix<f64>, h: &mut DMatrix<f64>) {
+        let (ly, lh) = (y.nrows(), h.nrows());
+        let (y, h) = (y.as_slice(), h.as_mut_slice());
         for i in 0..self.ncols() {
             let (rows, vals) = self.col(i);
             if rows.is_empty() {
@@ -185,11 +221,11 @@ impl SparseColumns {
                 if self.start[j] == self.start[j + 1] {
                     continue;
                 }
-                let yj = &y.as_slice()[j * y.nrows()..(j + 1) * y.nrows()];
+                let yj = &y[j * ly..(j + 1) * ly];
                 let g = rows.iter().zip(vals).fold(0.0, |s, (&r, &v)| s + v * yj[r]);
-                h[(i, j)] += g;
+                h[j * lh + i] += g;
                 if i != j {
-                    h[(j, i)] += g;
+                    h[i * lh + j] += g;
                 }
             }
         }

@@ -84,11 +84,15 @@ impl KktVectors {
         }
     }
 
-    /// max |entry|.
+    /// max |entry| (NaN entries are skipped, as by nalgebra's `amax`).
     pub fn norm_inf(&self) -> f64 {
-        let mut m = self.x0.amax();
+        let amax = |v: &DVector<f64>| {
+            v.iter()
+                .fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m })
+        };
+        let mut m = amax(&self.x0);
         for s in &self.stages {
-            m = m.max(s.grad.amax()).max(s.dynamics.amax()).max(s.eq.amax());
+            m = m.max(amax(&s.grad)).max(amax(&s.dynamics)).max(amax(&s.eq));
         }
         m
     }
@@ -308,6 +312,9 @@ struct StageWork {
     /// The equality rows of the factorisation (finite R), in order.
     hard: Vec<usize>,
     ne_h: usize,
+    /// Those rows of [C D] (the first ne_h rows of ne × nz): the others have
+    /// μ = 0 and no residual, so the solve's products skip them.
+    eq_hard: DMatrix<f64>,
     /// Ĥ (nz × nz).
     hh: DMatrix<f64>,
     /// The non-zeros of [A B] (read by each factorisation, used by its solves).
@@ -365,6 +372,7 @@ impl StageWork {
             },
             hard: vec![0; ne],
             ne_h: 0,
+            eq_hard: DMatrix::zeros(ne, nz),
             hh: DMatrix::zeros(nz, nz),
             ab: SparseColumns::new(nx_next, nz),
             pab: DMatrix::zeros(nx_next, nz),
@@ -421,20 +429,23 @@ fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
 }
 
 /// Solve (L Lᵀ) y = b in place for the first n entries of `b`.
+#[inline(always)]
 fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
+    let (ld, l) = (l.nrows(), l.as_slice());
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
-            s -= l[(i, k)] * b[k];
+            s -= l[k * ld + i] * b[k];
         }
-        b[i] = s / l[(i, i)];
+        b[i] = s / l[i * ld + i];
     }
     for i in (0..n).rev() {
+        let col = &l[i * ld..i * ld + n];
         let mut s = b[i];
         for k in i + 1..n {
-            s -= l[(k, i)] * b[k];
+            s -= col[k] * b[k];
         }
-        b[i] = s / l[(i, i)];
+        b[i] = s / col[i];
     }
 }
 
@@ -625,6 +636,9 @@ fn factor_stage(
         for c in 0..nx {
             el.w[(r, nu + c)] = mk.eq[(i, c)];
         }
+        for c in 0..nx + nu {
+            s.eq_hard[(r, c)] = mk.eq[(i, c)];
+        }
     }
     if let Some(t) = next {
         // Ĥ = H + [A B]ᵀ P_{k+1} [A B], by the non-zeros of [A B].
@@ -740,17 +754,12 @@ fn factor_stage(
             s.kt[(j, c)] = s.kk[(c, j)];
         }
     }
-    let hxu = Block::of(&s.hh, 0, nx, nx);
-    let kt = Block::of(&s.kt, 0, 0, nx);
     for j in 0..nx {
-        let y = &mut col_mut(&mut s.p, 0, j, nx)[j..];
-        y.copy_from_slice(&s.hh.as_slice()[j * (nx + nu) + j..j * (nx + nu) + nx]);
-        for c in 0..nu {
-            axpy(y, s.kk[(c, j)], &hxu.col(c)[j..]);
-        }
-        for c in 0..nu {
-            axpy(y, s.huk[(c, j)], &kt.col(c)[j..]);
-        }
+        let rows = nx - j;
+        let y = col_mut(&mut s.p, j, j, rows);
+        y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
+        Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
+        Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
     }
     for j in 0..nx {
         for i in j + 1..nx {
@@ -760,16 +769,22 @@ fn factor_stage(
     true
 }
 
-/// Products with the stages' [A_k B_k], from the matrices themselves or
-/// from their non-zeros gathered by a factorisation.
-trait StageDynamics {
+/// Products with the stages' [A_k B_k] and [C_k D_k], from the matrices
+/// themselves or from what a factorisation gathered: [A B] by its non-zeros
+/// and only the rows of [C D] with finite R (the others have μ = 0 in the
+/// solve's points and no residual, so skipping them changes no sum).
+trait StageProducts {
     /// y ← y + [A_k B_k] x.
     fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
     /// y ← y + [A_k B_k]ᵀ x over the first y.len() columns.
     fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
+    /// y ← y + [C_k D_k] z (y has ne_k entries).
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]);
+    /// y ← y + [C_k D_k]ᵀ μ over the first y.len() columns.
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]);
 }
 
-impl StageDynamics for [StageMatrices] {
+impl StageProducts for [StageMatrices] {
     fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
         let d = &self[k].dynamics;
         Block::of(d, 0, 0, d.nrows()).mul_add(1.0, x, y);
@@ -778,9 +793,17 @@ impl StageDynamics for [StageMatrices] {
         let d = &self[k].dynamics;
         Block::of(d, 0, 0, d.nrows()).tr_mul_add(x, y);
     }
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]) {
+        let e = &self[k].eq;
+        Block::of(e, 0, 0, e.nrows()).mul_add(1.0, z, y);
+    }
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]) {
+        let e = &self[k].eq;
+        Block::of(e, 0, 0, e.nrows()).tr_mul_add(mu, y);
+    }
 }
 
-impl StageDynamics for [StageWork] {
+impl StageProducts for [StageWork] {
     #[inline(always)]
     fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
         self[k].ab.mul_add(x, y);
@@ -788,6 +811,27 @@ impl StageDynamics for [StageWork] {
     #[inline(always)]
     fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
         self[k].ab.tr_mul_add(x, y);
+    }
+    #[inline(always)]
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]) {
+        let s = &self[k];
+        let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
+        for (c, &zc) in z.iter().enumerate() {
+            for (&i, &ec) in s.hard[..s.ne_h].iter().zip(e.col(c)) {
+                y[i] += zc * ec;
+            }
+        }
+    }
+    #[inline(always)]
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]) {
+        let s = &self[k];
+        let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
+        for (c, yc) in y.iter_mut().enumerate() {
+            *yc += s.hard[..s.ne_h]
+                .iter()
+                .zip(e.col(c))
+                .fold(0.0, |acc, (&i, &ec)| acc + ec * mu[i]);
+        }
     }
 }
 
@@ -912,9 +956,9 @@ fn solve_once(
         lam.copy_from_slice(&v.stages[k].grad.as_slice()[..nx]);
         Block::of(&mk.hess, 0, 0, nx).mul_add(1.0, z, lam);
         axpy(lam, delta, &z[..nx]);
-        Block::of(&mk.eq, 0, 0, mk.eq.nrows()).tr_mul_add(sol.mu[k].as_slice(), lam);
+        st.eq_tr_mul_add(k, sol.mu[k].as_slice(), lam);
         if let Some(ln) = tail.first() {
-            st[k].ab.tr_mul_add(ln.as_slice(), lam);
+            st.dynamics_tr_mul_add(k, ln.as_slice(), lam);
         }
     }
 }
@@ -931,9 +975,9 @@ pub fn residual(
     residual_with(m, m, delta, v, sol, out)
 }
 
-/// [`residual`] with the products with [A_k B_k] taken from `ab`.
+/// [`residual`] with the products with [A_k B_k] and [C_k D_k] taken from `ab`.
 #[inline(always)]
-fn residual_with<D: StageDynamics + ?Sized>(
+fn residual_with<D: StageProducts + ?Sized>(
     m: &[StageMatrices],
     ab: &D,
     delta: f64,
@@ -953,13 +997,13 @@ fn residual_with<D: StageDynamics + ?Sized>(
         grad.copy_from_slice(vk.grad.as_slice());
         Block::of(&mk.hess, 0, 0, z.len()).mul_add(1.0, z, grad);
         axpy(grad, delta, z);
-        Block::of(&mk.eq, 0, 0, ne).tr_mul_add(mu, grad);
+        ab.eq_tr_mul_add(k, mu, grad);
         for (g, l) in grad.iter_mut().zip(sol.lambda[k].iter()) {
             *g -= l;
         }
         let eq = o.eq.as_mut_slice();
         eq.copy_from_slice(vk.eq.as_slice());
-        Block::of(&mk.eq, 0, 0, ne).mul_add(1.0, z, eq);
+        ab.eq_mul_add(k, z, eq);
         for i in 0..ne {
             let r = mk.eq_reg[i];
             eq[i] = if r < f64::INFINITY {
