@@ -59,8 +59,8 @@ impl<'a> Block<'a> {
     }
 
     /// y ← y + a M x over the first x.len() columns (y has the block's rows).
-    /// Four columns at a time in chunks of four rows, each entry summing its
-    /// columns in order (as one axpy per column would).
+    /// Four columns per pass over y, each entry summing its columns in order
+    /// (as one axpy per column would).
     #[inline(always)]
     pub(super) fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
         let n = y.len();
@@ -74,23 +74,9 @@ impl<'a> Block<'a> {
                 self.col(c + 2),
                 self.col(c + 3),
             ];
-            let body = n / 4 * 4;
-            let (yb, yt) = y.split_at_mut(body);
-            let chunks = yb
-                .chunks_exact_mut(4)
-                .zip(cols[0].chunks_exact(4))
-                .zip(cols[1].chunks_exact(4))
-                .zip(cols[2].chunks_exact(4))
-                .zip(cols[3].chunks_exact(4));
-            for ((((yv, v0), v1), v2), v3) in chunks {
-                for l in 0..4 {
-                    yv[l] = (((yv[l] + s[0] * v0[l]) + s[1] * v1[l]) + s[2] * v2[l]) + s[3] * v3[l];
-                }
-            }
-            for (l, yl) in yt.iter_mut().enumerate() {
-                let i = body + l;
-                *yl = (((*yl + s[0] * cols[0][i]) + s[1] * cols[1][i]) + s[2] * cols[2][i])
-                    + s[3] * cols[3][i];
+            let (c0, c1, c2, c3) = (&cols[0][..n], &cols[1][..n], &cols[2][..n], &cols[3][..n]);
+            for i in 0..n {
+                y[i] = (((y[i] + s[0] * c0[i]) + s[1] * c1[i]) + s[2] * c2[i]) + s[3] * c3[i];
             }
             c += 4;
         }

@@ -532,18 +532,16 @@ impl RiccatiKkt {
     pub fn factor(&mut self, m: &[StageMatrices], delta_w: f64) -> Result<(), KktFailure> {
         self.check_shapes(m)?;
         self.delta = delta_w;
-        let n = self.stages.len() - 1;
         let (stages, deferral) = (&mut self.stages, self.deferral);
-        crate::simd::with_avx2(|| {
-            for k in (0..=n).rev() {
-                let (head, tail) = stages.split_at_mut(k + 1);
-                let s = &mut head[k];
-                if !factor_stage(s, tail.first(), &m[k], delta_w, deferral) {
-                    return Err(KktFailure::WrongInertia { stage: k });
-                }
-            }
-            Ok(())
-        })?;
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::available() {
+            // SAFETY: AVX2 and FMA were detected at run time just above.
+            unsafe { factor_avx2(stages, m, delta_w, deferral) }?;
+        } else {
+            factor_stages(stages, m, delta_w, deferral)?;
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        factor_stages(stages, m, delta_w, deferral)?;
         if self.stages[0].el.rows_x > 0 {
             return Err(KktFailure::DependentConstraints {
                 rows: self.stages[0].el.rows_x,
@@ -560,7 +558,22 @@ impl RiccatiKkt {
     /// relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices.
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
-        crate::simd::with_avx2(|| self.refined_solve(m, v, sol))
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::available() {
+            // SAFETY: AVX2 and FMA were detected at run time just above.
+            return unsafe { self.solve_avx2(m, v, sol) };
+        }
+        self.refined_solve(m, v, sol)
+    }
+
+    /// [`RiccatiKkt::refined_solve`] compiled for AVX2 (the same arithmetic:
+    /// Rust never contracts a·b + c into an FMA, so the results are
+    /// identical). Its own function rather than [`crate::simd::with_avx2`]'s
+    /// closure, which LLVM declined to inline for a body this large.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn solve_avx2(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
+        self.refined_solve(m, v, sol)
     }
 
     /// The body of [`RiccatiKkt::solve`].
@@ -600,6 +613,35 @@ impl RiccatiKkt {
     pub fn delta_w(&self) -> f64 {
         self.delta
     }
+}
+
+/// The backward matrix recursion over every stage.
+#[inline(always)]
+fn factor_stages(
+    stages: &mut [StageWork],
+    m: &[StageMatrices],
+    delta_w: f64,
+    deferral: f64,
+) -> Result<(), KktFailure> {
+    for k in (0..stages.len()).rev() {
+        let (head, tail) = stages.split_at_mut(k + 1);
+        if !factor_stage(&mut head[k], tail.first(), &m[k], delta_w, deferral) {
+            return Err(KktFailure::WrongInertia { stage: k });
+        }
+    }
+    Ok(())
+}
+
+/// [`factor_stages`] compiled for AVX2, as [`RiccatiKkt::solve_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn factor_avx2(
+    stages: &mut [StageWork],
+    m: &[StageMatrices],
+    delta_w: f64,
+    deferral: f64,
+) -> Result<(), KktFailure> {
+    factor_stages(stages, m, delta_w, deferral)
 }
 
 /// One stage of the backward matrix recursion; `false` if the reduced
