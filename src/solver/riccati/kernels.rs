@@ -51,6 +51,12 @@ impl<'a> Block<'a> {
         }
     }
 
+    /// All of `m`.
+    #[inline(always)]
+    pub(super) fn all(m: &'a DMatrix<f64>) -> Self {
+        Self::of(m, 0, 0, m.nrows())
+    }
+
     /// Column c of the block.
     #[inline(always)]
     pub(super) fn col(&self, c: usize) -> &'a [f64] {

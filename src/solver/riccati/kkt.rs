@@ -6,6 +6,15 @@
 //! [C_k D_k], δ_w); [`RiccatiKkt::solve`] on the vectors, so that iterative
 //! refinement re-uses one factorisation. Every block is allocated once by
 //! [`RiccatiKkt::new`]; neither call allocates.
+//!
+//! The factorisation reads [A_k B_k] once by its non-zeros per column
+//! (the carried controls' columns are empty and their rows select u_k), so
+//! P_{k+1}[A B], [A B]ᵀP_{k+1}[A B] and every product with [A B] in the solve
+//! cost its non-zeros; Ĥ's product and P_k are summed over their lower
+//! triangles; a stage without u pivots has T = I and K₀ = 0 and skips the
+//! null-space products; and the solve and its residual use only the rows of
+//! [C D] with finite R (μ = 0 on the others). The kernels are in
+//! `kernels.rs`.
 
 // Index loops mirror the maths (pivots, rows and columns of several blocks).
 #![allow(clippy::needless_range_loop)]
@@ -556,7 +565,8 @@ impl RiccatiKkt {
     /// nearby matrix, so refinement converges linearly and may need several
     /// slow steps); returns the final residual ‖K·sol + v‖_∞
     /// relative to max(1, ‖v‖_∞). Call after a successful
-    /// [`RiccatiKkt::factor`] with the same matrices.
+    /// [`RiccatiKkt::factor`] with the same matrices (the solve takes
+    /// [A_k B_k] from what the factorisation gathered).
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::available() {
@@ -828,20 +838,16 @@ trait StageProducts {
 
 impl StageProducts for [StageMatrices] {
     fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        let d = &self[k].dynamics;
-        Block::of(d, 0, 0, d.nrows()).mul_add(1.0, x, y);
+        Block::all(&self[k].dynamics).mul_add(1.0, x, y);
     }
     fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        let d = &self[k].dynamics;
-        Block::of(d, 0, 0, d.nrows()).tr_mul_add(x, y);
+        Block::all(&self[k].dynamics).tr_mul_add(x, y);
     }
     fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]) {
-        let e = &self[k].eq;
-        Block::of(e, 0, 0, e.nrows()).mul_add(1.0, z, y);
+        Block::all(&self[k].eq).mul_add(1.0, z, y);
     }
     fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]) {
-        let e = &self[k].eq;
-        Block::of(e, 0, 0, e.nrows()).tr_mul_add(mu, y);
+        Block::all(&self[k].eq).tr_mul_add(mu, y);
     }
 }
 
