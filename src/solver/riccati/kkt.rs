@@ -96,7 +96,8 @@ impl KktVectors {
     /// max |entry| (NaN entries are skipped, as by nalgebra's `amax`).
     pub fn norm_inf(&self) -> f64 {
         let amax = |v: &DVector<f64>| {
-            v.iter()
+            v.as_slice()
+                .iter()
                 .fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m })
         };
         let mut m = amax(&self.x0);
@@ -604,10 +605,11 @@ impl RiccatiKkt {
                 &self.residual,
                 &mut self.correction,
             );
+            let c = &self.correction;
             for k in 0..sol.z.len() {
-                sol.z[k] += &self.correction.z[k];
-                sol.lambda[k] += &self.correction.lambda[k];
-                sol.mu[k] += &self.correction.mu[k];
+                axpy(sol.z[k].as_mut_slice(), 1.0, c.z[k].as_slice());
+                axpy(sol.lambda[k].as_mut_slice(), 1.0, c.lambda[k].as_slice());
+                axpy(sol.mu[k].as_mut_slice(), 1.0, c.mu[k].as_slice());
             }
             let new = residual_with(m, &self.stages[..], delta, v, sol, &mut self.residual) / scale;
             let stalled = new >= 0.9 * res;
@@ -665,7 +667,7 @@ fn factor_stage(
     deferral: f64,
 ) -> bool {
     let (nx, nu, ne) = (s.nx, s.nu, s.ne);
-    s.hh.copy_from(&mk.hess);
+    s.hh.as_mut_slice().copy_from_slice(mk.hess.as_slice());
     for i in 0..nx + nu {
         s.hh[(i, i)] += delta_w;
     }
@@ -900,14 +902,14 @@ fn solve_once(
         let s = &mut head[k];
         let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
         let vk = &v.stages[k];
-        s.hvec.copy_from(&vk.grad);
+        s.hvec.as_mut_slice().copy_from_slice(vk.grad.as_slice());
         s.mvec.fill(0.0);
         for (r, &i) in s.hard[..ne].iter().enumerate() {
             s.mvec[r] = vk.eq[i];
         }
         if let Some(t) = tail.first() {
             let b = vk.dynamics.as_slice();
-            s.pb.copy_from(&t.pvec);
+            s.pb.as_mut_slice().copy_from_slice(t.pvec.as_slice());
             Block::of(&t.p, 0, 0, t.nx).mul_add(1.0, b, s.pb.as_mut_slice());
             s.ab.tr_mul_add(s.pb.as_slice(), s.hvec.as_mut_slice());
             let mn = t.el.rows_x;
