@@ -3,7 +3,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{FrameDerivatives, FrameKinematics, FrameState, KinematicsError, Limits};
+use super::{
+    FrameDerivatives, FrameKinematics, FrameState, KinematicsError, Limits, MotionCovector,
+};
 
 /// Type of a movable joint of a [`Chain`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -239,6 +241,29 @@ impl Chain {
         self.check_derivatives(der)?;
         self.forward_unchecked(q, dq, ddq, out, Some(der));
         Ok(())
+    }
+
+    /// The gradient of a scalar φ(R, ṗ, ω, p̈, ω̇) of the frame's motion at
+    /// (q, q̇, q̈) into `grad` = (∂φ/∂q, ∂φ/∂q̇, ∂φ/∂q̈), each of length n: the
+    /// chain rule of the [module documentation](super#derivatives) with the
+    /// partials `covector` returns from the motion (in `out`, filled as by
+    /// [`Chain::forward`] except J and J̇), without storing the derivatives.
+    /// Returns what `covector` returns besides. Lengths are checked.
+    pub(crate) fn motion_gradient<T>(
+        &self,
+        state: (&[f64], &[f64], &[f64]),
+        out: &mut FrameKinematics,
+        covector: impl FnOnce(&FrameState) -> (MotionCovector, T),
+        grad: (&mut [f64], &mut [f64], &mut [f64]),
+    ) -> Result<T, KinematicsError> {
+        let (q, dq, ddq) = state;
+        self.check_state(q, dq, ddq)?;
+        self.check_kinematics(out)?;
+        let n = self.dof();
+        check_cols("grad_q", grad.0.len(), n)?;
+        check_cols("grad_dq", grad.1.len(), n)?;
+        check_cols("grad_ddq", grad.2.len(), n)?;
+        Ok(self.motion_gradient_unchecked(state, out, covector, grad))
     }
 
     /// Pose and Jacobian only (q̇ = q̈ = 0 parts are left zero), in place.

@@ -7,8 +7,9 @@
 use nalgebra::{Matrix3, Matrix3xX, Matrix6xX, Vector3};
 
 use super::chain::{Chain, Offset, Turn};
+use super::columns::JointColumns;
 use super::trig::sin_cos4;
-use super::{FrameDerivatives, FrameKinematics, FrameState, JointType};
+use super::{FrameDerivatives, FrameKinematics, FrameState, JointType, MotionCovector};
 use crate::simd::with_avx2;
 
 #[inline(always)]
@@ -25,6 +26,45 @@ fn set6(m: &mut Matrix6xX<f64>, j: usize, lin: &Vector3<f64>, ang: &Vector3<f64>
     c[3] = ang.x;
     c[4] = ang.y;
     c[5] = ang.z;
+}
+
+impl FrameDerivatives {
+    /// The gradient of a scalar φ of the motion with partials `c` into
+    /// `grad` = (∂φ/∂q, ∂φ/∂q̇, ∂φ/∂q̈) from stored derivatives and the J, J̇
+    /// of `kin` (all at one (q, q̇, q̈)): what [`Chain::motion_gradient`]
+    /// gives, for several φ of one evaluation. Lengths are the chain's.
+    pub(crate) fn motion_gradient(
+        &self,
+        kin: &FrameKinematics,
+        c: &MotionCovector,
+        (grad_q, grad_dq, grad_ddq): (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
+        let (jac, jac_dot) = (&kin.jacobian, &kin.jacobian_dot);
+        let n = grad_q.len();
+        for j0 in (0..n).step_by(4) {
+            let count = (n - j0).min(4);
+            let mut d = JointColumns {
+                j0,
+                count,
+                ..JointColumns::default()
+            };
+            for l in 0..count {
+                let j = j0 + l;
+                d.jv.set_lane(l, &jac.fixed_view::<3, 1>(0, j).into_owned());
+                d.jw.set_lane(l, &jac.fixed_view::<3, 1>(3, j).into_owned());
+                d.jvd.set_lane(l, &col3(&self.d_linear_velocity_dq, j));
+                d.jwd
+                    .set_lane(l, &jac_dot.fixed_view::<3, 1>(3, j).into_owned());
+                d.jvdd.set_lane(l, &col3(&self.d_linear_acceleration_dq, j));
+                d.dw_dq.set_lane(l, &col3(&self.d_angular_velocity_dq, j));
+                d.dwd_dq
+                    .set_lane(l, &col3(&self.d_angular_acceleration_dq, j));
+                d.dwd_ddq
+                    .set_lane(l, &col3(&self.d_angular_acceleration_ddq, j));
+            }
+            d.contract(c, (&mut *grad_q, &mut *grad_dq, &mut *grad_ddq));
+        }
+    }
 }
 
 impl Chain {
@@ -175,58 +215,65 @@ impl Chain {
         mut der: Option<&mut FrameDerivatives>,
     ) {
         self.pose_pass::<true>(q, dq, ddq, out);
-        let (omega, omega_dot) = (out.angular_velocity, out.angular_acceleration);
-        let p = out.position;
-        // Suffix sums over joints k > j (then ≥ j): Ω = Σ J_ω,k q̇_k,
-        // Ω̇ = Σ (J_ω,k q̈_k + J̇_ω,k q̇_k), S = Σ J_v,k q̇_k, Ṡ = Σ (J_v,k q̈_k + J̇_v,k q̇_k).
-        let mut om_gt = Vector3::<f64>::zeros();
-        let mut omd_gt = Vector3::<f64>::zeros();
-        let mut s_gt = Vector3::<f64>::zeros();
-        let mut sd_gt = Vector3::<f64>::zeros();
-        for j in (0..self.joints.len()).rev() {
-            let revolute = self.joints[j].kind == JointType::Revolute;
-            let w = col3(&out.joint_axes, j);
-            let (jv, jw) = if revolute {
-                (w.cross(&(p - col3(&out.joint_origins, j))), w)
-            } else {
-                (w, Vector3::zeros())
-            };
-            let om_ge = om_gt + jw * dq[j];
-            // Angular velocity of the link carrying joint j's axis.
-            let om_lt = omega - om_ge;
-            let s_ge = s_gt + jv * dq[j];
-            let jwd = om_lt.cross(&jw);
-            let mut jvd = om_lt.cross(&jv);
-            if revolute {
-                jvd += w.cross(&s_ge);
-            }
-            let sd_ge = sd_gt + jv * ddq[j] + jvd * dq[j];
-            let omd_ge = omd_gt + jw * ddq[j] + jwd * dq[j];
-            if let Some(d) = der.as_deref_mut() {
-                let omd_lt = omega_dot - omd_ge;
-                // J̈_v,j = d/dt J̇_v,j = ∂p̈/∂q_j.
-                let mut jvdd = omd_lt.cross(&jv) + om_lt.cross(&jvd);
-                if revolute {
-                    jvdd += jwd.cross(&s_ge) + w.cross(&sd_ge);
+        let FrameKinematics {
+            jacobian,
+            jacobian_dot,
+            ..
+        } = out;
+        self.columns(
+            dq,
+            ddq,
+            &out.motion,
+            &out.joint_axes,
+            &out.joint_origins,
+            |c| {
+                for l in 0..c.count {
+                    let j = c.j0 + l;
+                    if let Some(d) = der.as_deref_mut() {
+                        d.d_linear_velocity_dq.set_column(j, &c.jvd.lane(l));
+                        d.d_linear_acceleration_dq.set_column(j, &c.jvdd.lane(l));
+                        d.d_linear_acceleration_ddq
+                            .set_column(j, &c.d_linear_acceleration_ddq().lane(l));
+                        d.d_angular_velocity_dq.set_column(j, &c.dw_dq.lane(l));
+                        d.d_angular_acceleration_dq.set_column(j, &c.dwd_dq.lane(l));
+                        d.d_angular_acceleration_ddq
+                            .set_column(j, &c.dwd_ddq.lane(l));
+                    }
+                    set6(jacobian, j, &c.jv.lane(l), &c.jw.lane(l));
+                    set6(jacobian_dot, j, &c.jvd.lane(l), &c.jwd.lane(l));
                 }
-                let dw_dq = jw.cross(&om_gt);
-                d.d_linear_velocity_dq.set_column(j, &jvd);
-                d.d_linear_acceleration_dq.set_column(j, &jvdd);
-                d.d_linear_acceleration_ddq.set_column(j, &(jvd * 2.0));
-                d.d_angular_velocity_dq.set_column(j, &dw_dq);
-                d.d_angular_acceleration_dq
-                    .set_column(j, &(jw.cross(&omd_gt) + jwd.cross(&om_gt)));
-                d.d_angular_acceleration_ddq.set_column(j, &(dw_dq + jwd));
-            }
-            set6(&mut out.jacobian, j, &jv, &jw);
-            set6(&mut out.jacobian_dot, j, &jvd, &jwd);
-            om_gt = om_ge;
-            omd_gt = omd_ge;
-            s_gt = s_ge;
-            sd_gt = sd_ge;
-        }
+            },
+        );
         // ṗ = S_{≥0} and p̈ = Ṡ_{≥0} in exact arithmetic; the sweep's values
         // stay in `out`, so that `frame_state` agrees with this bit for bit.
+    }
+
+    /// The gradient of a scalar φ of the frame's motion with respect to
+    /// (q, q̇, q̈) into `grad_q`, `grad_dq`, `grad_ddq` (rad⁻¹, s/rad, s²/rad
+    /// times φ's unit), with `out` filled as [`Chain::forward`] but for J and
+    /// J̇: `covector` sees the motion and returns φ's partials
+    /// ([`MotionCovector`]) and whatever else the caller wants back. The chain
+    /// rule runs inside the tip -> base pass, so no derivative is stored.
+    /// Sizes are checked by the caller.
+    pub(crate) fn motion_gradient_unchecked<T>(
+        &self,
+        (q, dq, ddq): (&[f64], &[f64], &[f64]),
+        out: &mut FrameKinematics,
+        covector: impl FnOnce(&FrameState) -> (MotionCovector, T),
+        (grad_q, grad_dq, grad_ddq): (&mut [f64], &mut [f64], &mut [f64]),
+    ) -> T {
+        with_avx2(
+            #[inline(always)]
+            || {
+                self.pose_pass::<true>(q, dq, ddq, out);
+                let (c, back) = covector(&out.motion);
+                let axes = (&out.joint_axes, &out.joint_origins);
+                self.columns(dq, ddq, &out.motion, axes.0, axes.1, |d| {
+                    d.contract(&c, (&mut *grad_q, &mut *grad_dq, &mut *grad_ddq));
+                });
+                back
+            },
+        )
     }
 
     /// Pose, twist and acceleration by one base → tip sweep (module docs,

@@ -71,6 +71,7 @@
 //!   run to tell "outside the joint limits" from "unreachable".
 
 mod chain;
+mod columns;
 mod dls;
 mod error;
 mod forward;
@@ -176,6 +177,23 @@ impl std::ops::DerefMut for FrameKinematics {
     fn deref_mut(&mut self) -> &mut FrameState {
         &mut self.motion
     }
+}
+
+/// The partials of a scalar φ of the frame's motion (LOCAL_WORLD_ALIGNED,
+/// base-frame coordinates) that [`Chain::motion_gradient`] carries back to
+/// (q, q̇, q̈): φ may depend on R, ṗ, ω, p̈ and ω̇ (not on p).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct MotionCovector {
+    /// The rotation tangent: if Ṙ = S(v) R, φ changes at the rate vᵀ · this.
+    pub rotation: Vector3<f64>,
+    /// ∂φ/∂ṗ, per m/s.
+    pub linear_velocity: Vector3<f64>,
+    /// ∂φ/∂ω, per rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// ∂φ/∂p̈, per m/s².
+    pub linear_acceleration: Vector3<f64>,
+    /// ∂φ/∂ω̇, per rad/s².
+    pub angular_acceleration: Vector3<f64>,
 }
 
 /// First derivatives of [`FrameKinematics`] with respect to q, q̇ and q̈

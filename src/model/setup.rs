@@ -11,7 +11,7 @@ use super::{
     BeamAcceleration, BeamPlant, DoubleIntegrator, Dynamics, FrameMotion, JacobianPattern,
     ModelError, Pendulum, PendulumHessian, PendulumPartials, PendulumPoint, StateLayout,
 };
-use crate::kinematics::{Chain, FrameDerivatives, FrameKinematics};
+use crate::kinematics::{Chain, FrameDerivatives, FrameKinematics, FrameState, MotionCovector};
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// x = [q, θ, q̇, θ̇] (nx = 2(n+1)), u = q̈ (nu = n), ẋ = [q̇, θ̇, u, θ̈].
@@ -77,7 +77,9 @@ pub(crate) fn theta_ddot_on_chain(
 }
 
 /// θ̈ and (∂θ̈/∂θ, ∂θ̈/∂θ̇); ∂θ̈/∂q, ∂/∂q̇, ∂/∂q̈ into `ws.grad_*` (NaN on a
-/// kinematics error).
+/// kinematics error). The pendulum's partials are carried back through the
+/// kinematics in one pass ([`Chain::motion_gradient`]); `ws.derivatives` is
+/// not used.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn theta_ddot_gradient_on_chain(
     chain: &Chain,
@@ -89,16 +91,61 @@ pub(crate) fn theta_ddot_gradient_on_chain(
     theta: f64,
     theta_dot: f64,
 ) -> (f64, f64, f64) {
-    if chain
-        .forward_with_derivatives(q, dq, ddq, &mut ws.kinematics, &mut ws.derivatives)
-        .is_err()
-    {
+    let SetupWorkspace {
+        kinematics,
+        grad_q,
+        grad_dq,
+        grad_ddq,
+        ..
+    } = ws;
+    let result = chain.motion_gradient(
+        (q, dq, ddq),
+        kinematics,
+        #[inline(always)]
+        |state| pendulum_covector(pendulum, state, theta, theta_dot),
+        (grad_q, grad_dq, grad_ddq),
+    );
+    result.unwrap_or_else(|_| {
         for g in [&mut ws.grad_q, &mut ws.grad_dq, &mut ws.grad_ddq] {
             g.fill(f64::NAN);
         }
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    theta_ddot_gradient_at(pendulum, ws, theta, theta_dot)
+        (f64::NAN, f64::NAN, f64::NAN)
+    })
+}
+
+/// θ̈, its partials with respect to the motion of {b} as a
+/// [`MotionCovector`], and (∂θ̈/∂θ, ∂θ̈/∂θ̇).
+#[inline(always)]
+fn pendulum_covector(
+    pendulum: &Pendulum,
+    state: &FrameState,
+    theta: f64,
+    theta_dot: f64,
+) -> (MotionCovector, (f64, f64, f64)) {
+    let motion = FrameMotion::from_state(state, pendulum.acceleration);
+    let (value, p) = pendulum.theta_ddot_with_partials(theta, theta_dot, &motion);
+    let PendulumPartials {
+        linear_acceleration: pa,
+        angular_velocity: pw,
+        angular_acceleration: pal,
+        ..
+    } = p;
+    // Spatial: a = p̈ − ω×ṗ adds (P_a×ṗ)·δω and (ω×P_a)·δṗ.
+    let (pw, pv) = match pendulum.acceleration {
+        BeamAcceleration::Classical => (pw, Vector3::zeros()),
+        BeamAcceleration::Spatial => (
+            pw + pa.cross(&state.linear_velocity),
+            state.angular_velocity.cross(&pa),
+        ),
+    };
+    let covector = MotionCovector {
+        rotation: p.rotation_tangent(&state.rotation),
+        linear_velocity: pv,
+        angular_velocity: pw,
+        linear_acceleration: pa,
+        angular_acceleration: pal,
+    };
+    (covector, (value, p.theta, p.theta_dot))
 }
 
 /// [`theta_ddot_gradient_on_chain`] after the kinematics: the chain rule from
@@ -131,39 +178,9 @@ fn gradient_body(
         grad_ddq,
         ..
     } = ws;
-    let motion = FrameMotion::from_kinematics(kin, pendulum.acceleration);
-    let (value, p) = pendulum.theta_ddot_with_partials(theta, theta_dot, &motion);
-    let PendulumPartials {
-        linear_acceleration: pa,
-        angular_velocity: pw,
-        angular_acceleration: pal,
-        ..
-    } = p;
-    let tau = p.rotation_tangent(&kin.rotation);
-    // Spatial: a = p̈ − ω×ṗ adds (P_a×ṗ)·δω and (ω×P_a)·δṗ.
-    let (pw, pv) = match pendulum.acceleration {
-        BeamAcceleration::Classical => (pw, Vector3::zeros()),
-        BeamAcceleration::Spatial => (
-            pw + pa.cross(&kin.linear_velocity),
-            kin.angular_velocity.cross(&pa),
-        ),
-    };
-    let jac = &kin.jacobian;
-    for j in 0..grad_q.len() {
-        let jv = jac.fixed_view::<3, 1>(0, j);
-        let jw = jac.fixed_view::<3, 1>(3, j);
-        grad_q[j] = tau.dot(&jw)
-            + pa.dot(&der.d_linear_acceleration_dq.column(j))
-            + pw.dot(&der.d_angular_velocity_dq.column(j))
-            + pal.dot(&der.d_angular_acceleration_dq.column(j))
-            + pv.dot(&der.d_linear_velocity_dq.column(j));
-        grad_dq[j] = pa.dot(&der.d_linear_acceleration_ddq.column(j))
-            + pw.dot(&jw)
-            + pal.dot(&der.d_angular_acceleration_ddq.column(j))
-            + pv.dot(&jv);
-        grad_ddq[j] = pa.dot(&jv) + pal.dot(&jw);
-    }
-    (value, p.theta, p.theta_dot)
+    let (c, back) = pendulum_covector(pendulum, &kin.motion, theta, theta_dot);
+    der.motion_gradient(kin, &c, (grad_q, grad_dq, grad_ddq));
+    back
 }
 
 /// Validate a configuration and return R_b(q).
