@@ -323,8 +323,9 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
 
     fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
         let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
+        // Slice fills: a matrix's own `fill` goes entry by entry.
         out.grad.fill(0.0);
-        out.eq.fill(0.0);
+        out.eq.as_mut_slice().fill(0.0);
         for (e, &(i, _)) in self.fixed[k].iter().enumerate() {
             out.eq[(e, i)] = 1.0;
         }
@@ -363,7 +364,7 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         for i in 0..nx {
             out.grad[i] = 2.0 * self.q[i] * (x[i] - self.x0[i]);
         }
-        out.ineq.fill(0.0);
+        out.ineq.as_mut_slice().fill(0.0);
         for j in 0..nu {
             out.grad[nx + nu + j] = 2.0 * self.r[j] * u[j];
             if k >= 1 {
@@ -375,7 +376,7 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
             }
         }
         let a = &mut *out.dynamics;
-        a.fill(0.0);
+        a.as_mut_slice().fill(0.0);
         // x_{k+1} rows: [∂F/∂x 0 ∂F/∂u]; w_{k+1} rows: [0 0 I].
         if self.hws.has_curvature() {
             self.rk4.step_with_sensitivities_taped(
@@ -403,13 +404,16 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
                 &mut self.dfdu,
             );
         }
-        for i in 0..nx {
-            for c in 0..nx {
-                a[(i, c)] = self.dfdx[(i, c)];
-            }
-            for c in 0..nu {
-                a[(i, nx + nu + c)] = self.dfdu[(i, c)];
-            }
+        // Column by column (all column-major): ∂F/∂x into columns 0..nx,
+        // ∂F/∂u into nx + nu.., rows 0..nx.
+        let rows = a.nrows();
+        let (dst, fx, fu) = (a.as_mut_slice(), self.dfdx.as_slice(), self.dfdu.as_slice());
+        for (c, col) in fx.chunks_exact(nx).enumerate() {
+            dst[c * rows..c * rows + nx].copy_from_slice(col);
+        }
+        for (c, col) in fu.chunks_exact(nx).enumerate() {
+            let at = (nx + nu + c) * rows;
+            dst[at..at + nx].copy_from_slice(col);
         }
         for j in 0..nu {
             a[(nx + j, nx + nu + j)] = 1.0;
