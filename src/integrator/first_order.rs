@@ -74,7 +74,8 @@ impl Rk4 {
             RowPattern::new(nx, nx, &pattern.dfdx),
             RowPattern::new(nx, nu, &pattern.dfdu),
         );
-        let plan = Plan::new(nx, nu, &a, &b, &saturated_structure(nx, nu, &a, &b));
+        let structure = saturated_structure(nx, nu, &a, &b);
+        let plan = Plan::new(nx, nu, (&a, &b), &structure, model.double_integrator());
         let sens = vec![[0.0; 4]; nx * plan.wl];
         Rk4Workspace {
             model: model.new_workspace(),

@@ -16,6 +16,8 @@
 //! at the zeros of the allocation). The arithmetic per entry and its order are
 //! those of the dense propagation, so the values are the same.
 
+use crate::model::DoubleIntegrator;
+
 /// Four consecutive row entries.
 pub(super) type Lane = [f64; 4];
 
@@ -108,6 +110,26 @@ pub(super) struct Plan {
     entries: Vec<(bool, usize, usize)>,
     /// One row of zero lanes.
     zeros: Vec<Lane>,
+    /// The rows of a declared double integrator, in closed form (then left
+    /// out of the lists above), and the other rows.
+    arm: Option<ArmRows>,
+    lane_rows: Vec<usize>,
+}
+
+/// The rows p_j, v_j of a double integrator (ẋ[p_j] = x[v_j], ẋ[v_j] =
+/// u[i_j], coefficient one; [`crate::model::Dynamics::double_integrator`]):
+/// their only non-zeros in ∂X, ∂k and S are at the columns (p_j, v_j, i_j)
+/// and (v_j, i_j), with the same five values for every j. A stage computes
+/// the five once, by the arithmetic the lanes would do, and stores them into
+/// every j's entries, so the other rows' products still read them there.
+#[derive(Debug, Clone)]
+struct ArmRows {
+    /// Per j: the flattened positions of ∂X[p_j, p_j], ∂X[p_j, v_j],
+    /// ∂X[p_j, i_j], ∂X[v_j, v_j], ∂X[v_j, i_j].
+    at: Vec<[usize; 5]>,
+    /// A[p_0, v_0] and B[v_0, i_0] in their column-major storage.
+    a_value: usize,
+    b_value: usize,
 }
 
 /// A row with one term of A and none of B: ∂k_r = A[r, c] ∂X_c.
@@ -134,9 +156,20 @@ impl Plan {
     /// The plan for nx states, nu inputs, the Jacobian pattern `a`, `b` and
     /// the row-major nx×(nx+nu) structure `s` of S = ∂F/∂z that holds every
     /// stage's ∂X, ∂k, Σ b_i ∂k_i (for any number of substeps).
-    pub fn new(nx: usize, nu: usize, a: &RowPattern, b: &RowPattern, s: &[bool]) -> Self {
+    pub fn new(
+        nx: usize,
+        nu: usize,
+        (a, b): (&RowPattern, &RowPattern),
+        s: &[bool],
+        arm: Option<DoubleIntegrator>,
+    ) -> Self {
         let nz = nx + nu;
         let wl = lanes(nx, nu);
+        let arm = arm.filter(|arm| is_double_integrator(arm, nx, nu, (a, b), s));
+        let in_arm = |r: usize| {
+            arm.is_some_and(|d| (d.position..d.position + d.n).contains(&r))
+                || arm.is_some_and(|d| (d.velocity..d.velocity + d.n).contains(&r))
+        };
         let first_row = |c: usize| (0..nx).find(|&r| s[r * nz + c]).unwrap_or(nx);
         let mut order: Vec<usize> = (0..nz).collect();
         order.sort_by_key(|&c| first_row(c));
@@ -183,6 +216,9 @@ impl Plan {
         let (mut scaled, mut sparse, mut general, mut identity, mut entries) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (r, row) in rows.iter().enumerate() {
+            if in_arm(r) {
+                continue;
+            }
             let (at, len) = (r * wl + row.lo, row.hi - row.lo);
             let (terms, inputs) = (&terms[row.t0..row.t1], &inputs[row.i0..row.i1]);
             let flat = |p: usize| 4 * wl * r + p;
@@ -218,7 +254,6 @@ impl Plan {
         Self {
             nx,
             wl,
-            slot,
             rows,
             terms,
             inputs,
@@ -228,6 +263,19 @@ impl Plan {
             identity,
             entries,
             zeros: vec![[0.0; 4]; wl],
+            arm: arm.map(|d| ArmRows {
+                at: (0..d.n)
+                    .map(|j| {
+                        let (p, v, i) = (d.position + j, d.velocity + j, nx + d.input + j);
+                        let flat = |r: usize, c: usize| 4 * wl * r + slot[c];
+                        [flat(p, p), flat(p, v), flat(p, i), flat(v, v), flat(v, i)]
+                    })
+                    .collect(),
+                a_value: d.velocity * nx + d.position,
+                b_value: d.input * nx + d.velocity,
+            }),
+            lane_rows: (0..nx).filter(|&r| !in_arm(r)).collect(),
+            slot,
         }
     }
 
@@ -245,6 +293,97 @@ impl Plan {
         let flat = s.as_flattened_mut();
         for r in 0..self.nx {
             flat[self.offset(r, r)] = 1.0;
+        }
+    }
+}
+
+/// Whether `arm` fits the pattern: rows p_j depend on v_j alone and rows v_j
+/// on i_j alone, and S (`s`, row-major nx×(nx+nu)) has no other non-zeros
+/// in them than at (p_j, v_j, i_j) and (v_j, i_j).
+fn is_double_integrator(
+    arm: &DoubleIntegrator,
+    nx: usize,
+    nu: usize,
+    (a, b): (&RowPattern, &RowPattern),
+    s: &[bool],
+) -> bool {
+    let DoubleIntegrator {
+        n,
+        position: p,
+        velocity: v,
+        input,
+    } = *arm;
+    let nz = nx + nu;
+    let disjoint = p + n <= v || v + n <= p;
+    if n == 0 || !disjoint || p.max(v) + n > nx || input + n > nu {
+        return false;
+    }
+    (0..n).all(|j| {
+        let only = |r: usize, cols: &[usize]| (0..nz).all(|c| !s[r * nz + c] || cols.contains(&c));
+        a.row(p + j) == [v + j]
+            && b.row(p + j).is_empty()
+            && a.row(v + j).is_empty()
+            && b.row(v + j) == [input + j]
+            && only(p + j, &[p + j, v + j, nx + input + j])
+            && only(v + j, &[v + j, nx + input + j])
+    })
+}
+
+impl ArmRows {
+    /// The stage's ∂X_{i+1} = S + c ∂k and Σ b_i ∂k_i of the arm rows from
+    /// ∂X (`src`) and S, with ∂k_p = A[p, v] ∂X_v and ∂k_v = B[v, i] e_i:
+    /// entry for entry what [`sweep`] and [`sweep_sparse`] compute for them.
+    #[inline(always)]
+    fn stage(
+        &self,
+        w: Weights,
+        (a, b): (&[f64], &[f64]),
+        (src, s): (&[Lane], &[Lane]),
+        next: &mut [Lane],
+        acc: &mut [Lane],
+    ) {
+        let at0 = self.at[0];
+        let (src, s) = (src.as_flattened(), s.as_flattened());
+        let (next, acc) = (next.as_flattened_mut(), acc.as_flattened_mut());
+        let x = at0.map(|p| src[p]);
+        let scale = a[self.a_value];
+        let scaled = |v: f64| if scale == 1.0 { v } else { scale * v };
+        // ∂X_v is zero at column p.
+        let k = [
+            scaled(0.0),
+            scaled(x[3]),
+            scaled(x[4]),
+            0.0,
+            b[self.b_value],
+        ];
+        let (wb, wc) = (w.b, w.c);
+        if w.stage < 3 {
+            let n: [f64; 5] = std::array::from_fn(|e| s[at0[e]] + wc * k[e]);
+            for at in &self.at {
+                for e in 0..5 {
+                    next[at[e]] = n[e];
+                }
+            }
+        }
+        for e in 0..5 {
+            acc[at0[e]] = if w.stage == 0 {
+                k[e]
+            } else {
+                acc[at0[e]] + wb * k[e]
+            };
+        }
+    }
+
+    /// S += f · Σ b_i ∂k_i for the arm rows (as [`axpy`]).
+    #[inline(always)]
+    fn finish(&self, s: &mut [Lane], f: f64, acc: &[Lane]) {
+        let at0 = self.at[0];
+        let (s, acc) = (s.as_flattened_mut(), acc.as_flattened());
+        let v: [f64; 5] = std::array::from_fn(|e| s[at0[e]] + f * acc[at0[e]]);
+        for at in &self.at {
+            for e in 0..5 {
+                s[at[e]] = v[e];
+            }
         }
     }
 }
@@ -429,6 +568,9 @@ impl Stage<'_> {
         } = self;
         let w = Weights { stage, b, c };
         let values = (a_values, b_values);
+        if let Some(arm) = &plan.arm {
+            arm.stage(w, values, (src, s), ds_next, dacc);
+        }
         if identity {
             sparse_rows(w, plan, &plan.identity, values, s, ds_next, dacc);
             return;
@@ -499,9 +641,13 @@ pub(super) fn finish_substep(plan: &Plan, s: &mut [Lane], f: f64, dacc: &[Lane],
     #[inline(always)]
     fn body(plan: &Plan, s: &mut [Lane], f: f64, dacc: &[Lane]) {
         let wl = plan.wl;
-        for (r, row) in plan.rows.iter().enumerate() {
+        for &r in &plan.lane_rows {
+            let row = &plan.rows[r];
             let lanes = r * wl + row.lo..r * wl + row.hi;
             axpy(&mut s[lanes.clone()], f, &dacc[lanes]);
+        }
+        if let Some(arm) = &plan.arm {
+            arm.finish(s, f, dacc);
         }
     }
     #[cfg(target_arch = "x86_64")]
