@@ -26,9 +26,12 @@ pub struct SetupModel {
 /// Scratch memory of [`SetupModel`] (and of [`super::LaggedSetup`]).
 #[derive(Debug, Clone)]
 pub struct SetupWorkspace {
-    /// Kinematics of {b} at the last evaluation.
+    /// Kinematics of {b} at the last evaluation (J and J̇ only from the
+    /// paths that compute them: [`SetupModel`]'s Jacobians contract the
+    /// derivatives in the kinematics pass and leave J, J̇ as they were).
     pub kinematics: FrameKinematics,
-    /// Its derivatives at the last evaluation with Jacobians.
+    /// Its derivatives at the last evaluation with Jacobians by the models
+    /// that store them ([`super::ScenarioSetup`], [`super::SensitivitySetup`]).
     pub derivatives: FrameDerivatives,
     /// ∂θ̈/∂q, ∂θ̈/∂q̇, ∂θ̈/∂q̈ at the last evaluation with Jacobians.
     pub(crate) grad_q: Vec<f64>,
