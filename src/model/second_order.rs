@@ -67,50 +67,12 @@ impl Twist {
             w: self.w + s * o.w,
         }
     }
-
-    #[inline(always)]
-    fn sub(&self, o: &Twist) -> Twist {
-        Twist {
-            v: self.v - o.v,
-            w: self.w - o.w,
-        }
-    }
 }
 
 impl Cov {
-    const ZERO: Self = Self {
-        v: Vector3::new(0.0, 0.0, 0.0),
-        w: Vector3::new(0.0, 0.0, 0.0),
-    };
-
     #[inline(always)]
     fn dot(&self, x: &Twist) -> f64 {
         self.v.dot(&x.v) + self.w.dot(&x.w)
-    }
-
-    /// The covector ad_xᵀ c: (ad_xᵀ c)·y = c·[x, y].
-    #[inline(always)]
-    fn ad_t(&self, x: &Twist) -> Cov {
-        Cov {
-            v: self.v.cross(&x.w),
-            w: self.v.cross(&x.v) + self.w.cross(&x.w),
-        }
-    }
-
-    #[inline(always)]
-    fn add(&self, o: &Cov) -> Cov {
-        Cov {
-            v: self.v + o.v,
-            w: self.w + o.w,
-        }
-    }
-
-    #[inline(always)]
-    fn sub(&self, o: &Cov) -> Cov {
-        Cov {
-            v: self.v - o.v,
-            w: self.w - o.w,
-        }
     }
 }
 
@@ -148,6 +110,221 @@ impl Bilinear {
     }
 }
 
+/// Four joints' values of one scalar (one lane of a structure of arrays).
+type L4 = [f64; 4];
+
+/// Four 3-vectors by components, one joint per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct V4 {
+    x: L4,
+    y: L4,
+    z: L4,
+}
+
+#[inline(always)]
+fn lanes(f: impl Fn(usize) -> f64) -> L4 {
+    std::array::from_fn(f)
+}
+
+#[inline(always)]
+fn l_add(a: L4, b: L4) -> L4 {
+    lanes(|i| a[i] + b[i])
+}
+
+#[inline(always)]
+fn l_sub(a: L4, b: L4) -> L4 {
+    lanes(|i| a[i] - b[i])
+}
+
+#[inline(always)]
+fn l_mul(a: L4, b: L4) -> L4 {
+    lanes(|i| a[i] * b[i])
+}
+
+impl V4 {
+    const ZERO: Self = Self {
+        x: [0.0; 4],
+        y: [0.0; 4],
+        z: [0.0; 4],
+    };
+
+    #[inline(always)]
+    fn splat(v: &Vector3<f64>) -> Self {
+        Self {
+            x: [v.x; 4],
+            y: [v.y; 4],
+            z: [v.z; 4],
+        }
+    }
+
+    #[inline(always)]
+    fn add(&self, o: &V4) -> V4 {
+        V4 {
+            x: l_add(self.x, o.x),
+            y: l_add(self.y, o.y),
+            z: l_add(self.z, o.z),
+        }
+    }
+
+    #[inline(always)]
+    fn sub(&self, o: &V4) -> V4 {
+        V4 {
+            x: l_sub(self.x, o.x),
+            y: l_sub(self.y, o.y),
+            z: l_sub(self.z, o.z),
+        }
+    }
+
+    /// s·self, lane by lane.
+    #[inline(always)]
+    fn scale(&self, s: L4) -> V4 {
+        V4 {
+            x: l_mul(s, self.x),
+            y: l_mul(s, self.y),
+            z: l_mul(s, self.z),
+        }
+    }
+
+    /// The cross product, with nalgebra's operations (so the same values).
+    #[inline(always)]
+    fn cross(&self, b: &V4) -> V4 {
+        V4 {
+            x: l_sub(l_mul(self.y, b.z), l_mul(self.z, b.y)),
+            y: l_sub(l_mul(self.z, b.x), l_mul(self.x, b.z)),
+            z: l_sub(l_mul(self.x, b.y), l_mul(self.y, b.x)),
+        }
+    }
+
+    /// The dot product, with nalgebra's operations.
+    #[inline(always)]
+    fn dot(&self, b: &V4) -> L4 {
+        l_add(
+            l_add(l_mul(self.x, b.x), l_mul(self.y, b.y)),
+            l_mul(self.z, b.z),
+        )
+    }
+}
+
+/// Four twists or covectors (linear part, angular part), one joint per lane:
+/// the lane forms of [`Twist`] and [`Cov`] with the same operations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct S4 {
+    v: V4,
+    w: V4,
+}
+
+impl S4 {
+    const ZERO: Self = Self {
+        v: V4::ZERO,
+        w: V4::ZERO,
+    };
+
+    #[inline(always)]
+    fn splat(v: &Vector3<f64>, w: &Vector3<f64>) -> Self {
+        Self {
+            v: V4::splat(v),
+            w: V4::splat(w),
+        }
+    }
+
+    /// Lane `i` of `self` set to (v, w).
+    #[inline(always)]
+    fn set(&mut self, i: usize, v: &Vector3<f64>, w: &Vector3<f64>) {
+        (self.v.x[i], self.v.y[i], self.v.z[i]) = (v.x, v.y, v.z);
+        (self.w.x[i], self.w.y[i], self.w.z[i]) = (w.x, w.y, w.z);
+    }
+
+    /// Lane `i` of `self` in every lane.
+    #[inline(always)]
+    fn broadcast(&self, i: usize) -> Self {
+        let b = |c: &L4| [c[i]; 4];
+        Self {
+            v: V4 {
+                x: b(&self.v.x),
+                y: b(&self.v.y),
+                z: b(&self.v.z),
+            },
+            w: V4 {
+                x: b(&self.w.x),
+                y: b(&self.w.y),
+                z: b(&self.w.z),
+            },
+        }
+    }
+
+    /// Lie brackets [self, o] = (ω₁ × v₂ − ω₂ × v₁, ω₁ × ω₂).
+    #[inline(always)]
+    fn bracket(&self, o: &S4) -> S4 {
+        S4 {
+            v: self.w.cross(&o.v).sub(&o.w.cross(&self.v)),
+            w: self.w.cross(&o.w),
+        }
+    }
+
+    /// The pairing c·x of covectors `self` with twists `x`.
+    #[inline(always)]
+    fn dot(&self, x: &S4) -> L4 {
+        l_add(self.v.dot(&x.v), self.w.dot(&x.w))
+    }
+
+    /// The covectors ad_xᵀ c: (ad_xᵀ c)·y = c·[x, y].
+    #[inline(always)]
+    fn ad_t(&self, x: &S4) -> S4 {
+        S4 {
+            v: self.v.cross(&x.w),
+            w: self.v.cross(&x.v).add(&self.w.cross(&x.w)),
+        }
+    }
+
+    #[inline(always)]
+    fn add(&self, o: &S4) -> S4 {
+        S4 {
+            v: self.v.add(&o.v),
+            w: self.w.add(&o.w),
+        }
+    }
+
+    #[inline(always)]
+    fn sub(&self, o: &S4) -> S4 {
+        S4 {
+            v: self.v.sub(&o.v),
+            w: self.w.sub(&o.w),
+        }
+    }
+}
+
+impl From<&Cov> for S4 {
+    #[inline(always)]
+    fn from(c: &Cov) -> Self {
+        S4::splat(&c.v, &c.w)
+    }
+}
+
+impl From<&Twist> for S4 {
+    #[inline(always)]
+    fn from(t: &Twist) -> Self {
+        S4::splat(&t.v, &t.w)
+    }
+}
+
+impl Bilinear {
+    /// [`Bilinear::sym_cov`] of four twists.
+    #[inline(always)]
+    fn sym_cov4(&self, y: &S4) -> S4 {
+        let m = V4::splat(&self.m);
+        let mut w = y.v.cross(&m);
+        for (a, b, c) in self.terms.iter().filter(|t| t.2 != 0.0) {
+            let (a4, b4) = (V4::splat(a), V4::splat(b));
+            let t = a4.scale(b4.dot(&y.w)).add(&b4.scale(a4.dot(&y.w)));
+            w = w.add(&t.scale([*c; 4]));
+        }
+        S4 {
+            v: m.cross(&y.w),
+            w,
+        }
+    }
+}
+
 /// Where θ̈ and its second derivatives are evaluated: the beam frame's Jacobian
 /// and orientation at q, and the rest of the state and input.
 #[derive(Debug, Clone, Copy)]
@@ -170,6 +347,10 @@ pub struct PendulumPoint<'a> {
 /// Exact ∇²θ̈ of the pendulum (eq. 6) driven by a serial chain, with its scratch
 /// memory for one chain of n joints (allocated once by [`PendulumHessian::new`];
 /// evaluation allocates nothing).
+///
+/// The per-joint algebra runs four joints at a time: joint k is lane k % 4 of
+/// entry k / 4 of the `*4` arrays (the lanes past n hold zeros), and each
+/// entry of a block is one lane of a dot product with a broadcast joint.
 #[derive(Debug, Clone)]
 pub struct PendulumHessian {
     n: usize,
@@ -181,32 +362,38 @@ pub struct PendulumHessian {
     alt: Vec<Twist>,
     /// Y_k = [ξ_k, V_{<k}] = ∂V/∂q_k.
     y: Vec<Twist>,
-    /// ad_{ξ_i}ᵀ ℓ.
-    sig: Vec<Cov>,
-    /// Bs(·, ξ_i).
-    beta_xi: Vec<Cov>,
-    /// Coefficients of the q–q and q̇–q blocks (see `hessian`).
-    kappa: Vec<Cov>,
-    eta: Vec<Cov>,
-    rho_minus_beta: Vec<Cov>,
-    phi: Vec<Cov>,
+    /// Lanes of ξ_k, Y_k, V_{<k}, V_{<k+1} and A_{<k}.
+    xi4: Vec<S4>,
+    y4: Vec<S4>,
+    vlt4: Vec<S4>,
+    vnext4: Vec<S4>,
+    alt4: Vec<S4>,
+    /// Lanes of ad_{ξ_k}ᵀ ℓ and Bs(·, ξ_k).
+    sig4: Vec<S4>,
+    beta_xi4: Vec<S4>,
+    /// Lanes of the coefficients of the q–q and q̇–q blocks (see `fill`).
+    kappa4: Vec<S4>,
+    eta4: Vec<S4>,
+    rho_minus_beta4: Vec<S4>,
+    phi4: Vec<S4>,
 }
 
-/// Twists of one joint k shared by its θ-mixed entries and its blocks.
+/// Twists of four joints k (one per lane) shared by their θ-mixed entries
+/// and their blocks.
 #[derive(Clone, Copy)]
 struct JointTerms {
     /// ξ_k.
-    xi: Twist,
+    xi: S4,
     /// Y_k = [ξ_k, V_{<k}].
-    y: Twist,
+    y: S4,
     /// V_{<k}.
-    vlt: Twist,
+    vlt: S4,
     /// X_k = [ξ_k, A_{<k}].
-    x_k: Twist,
+    x_k: S4,
     /// V_{≥k} = V − V_{<k}.
-    v_ge: Twist,
+    v_ge: S4,
     /// S_k = V_{<k} − V_{>k}.
-    s_m: Twist,
+    s_m: S4,
 }
 
 /// Which index of z = (q, θ, q̇, θ̇, u) each variable has.
@@ -308,18 +495,24 @@ impl Forms {
 impl PendulumHessian {
     /// Scratch memory for a chain of `n` joints.
     pub fn new(n: usize) -> Self {
+        let lanes = vec![S4::ZERO; n.div_ceil(4)];
         Self {
             n,
             xi: vec![Twist::ZERO; n],
             vlt: vec![Twist::ZERO; n + 1],
             alt: vec![Twist::ZERO; n + 1],
             y: vec![Twist::ZERO; n],
-            sig: vec![Cov::ZERO; n],
-            beta_xi: vec![Cov::ZERO; n],
-            kappa: vec![Cov::ZERO; n],
-            eta: vec![Cov::ZERO; n],
-            rho_minus_beta: vec![Cov::ZERO; n],
-            phi: vec![Cov::ZERO; n],
+            xi4: lanes.clone(),
+            y4: lanes.clone(),
+            vlt4: lanes.clone(),
+            vnext4: lanes.clone(),
+            alt4: lanes.clone(),
+            sig4: lanes.clone(),
+            beta_xi4: lanes.clone(),
+            kappa4: lanes.clone(),
+            eta4: lanes.clone(),
+            rho_minus_beta4: lanes.clone(),
+            phi4: lanes,
         }
     }
 
@@ -479,18 +672,27 @@ impl PendulumHessian {
                 got: out.len(),
             });
         }
-        self.prefix(p);
-        let f = Forms::new(pendulum, p.rotation, p.theta);
-        let ix = Idx { n };
-        let beta_t_v = f.b_t.sym_cov(&self.vlt[n]);
-        out.fill(0.0);
-        for k in 0..n {
-            let [q_k, dq_k, u_k] = Self::theta_mixed(&f, &beta_t_v, &self.joint_terms(k));
-            out[ix.q(k)] = q_k;
-            out[ix.dq(k)] = dq_k;
-            out[ix.u(k)] = u_k;
-        }
-        out[ix.theta()] = self.theta_theta(&f);
+        crate::simd::with_avx2(
+            #[inline(always)]
+            || {
+                self.prefix(p);
+                self.pack();
+                let f = Forms::new(pendulum, p.rotation, p.theta);
+                let ix = Idx { n };
+                let beta_t_v = S4::from(&f.b_t.sym_cov(&self.vlt[n]));
+                out.fill(0.0);
+                for b in 0..self.xi4.len() {
+                    let t = self.joint_terms(b);
+                    let mixed = Self::theta_mixed(&f, &beta_t_v, &t);
+                    for (i, k) in (4 * b..n.min(4 * b + 4)).enumerate() {
+                        out[ix.q(k)] = mixed[0][i];
+                        out[ix.dq(k)] = mixed[1][i];
+                        out[ix.u(k)] = mixed[2][i];
+                    }
+                }
+                out[ix.theta()] = self.theta_theta(&f);
+            },
+        );
         Ok(())
     }
 
@@ -506,32 +708,51 @@ impl PendulumHessian {
         Ok(())
     }
 
-    /// The per-joint twists of joint k that every block needs; `prefix` has run.
+    /// The twists and prefix sums of `prefix` into lanes (ξ_k, Y_k, V_{<k},
+    /// V_{<k+1}, A_{<k}; zero past n).
     #[inline(always)]
-    fn joint_terms(&self, k: usize) -> JointTerms {
-        let (xi, y, vlt) = (self.xi[k], self.y[k], self.vlt[k]);
-        let v = self.vlt[self.n];
+    fn pack(&mut self) {
+        for k in 0..self.n {
+            let (b, i) = (k / 4, k % 4);
+            let (xi, y) = (&self.xi[k], &self.y[k]);
+            self.xi4[b].set(i, &xi.v, &xi.w);
+            self.y4[b].set(i, &y.v, &y.w);
+            let (vlt, vnext, alt) = (&self.vlt[k], &self.vlt[k + 1], &self.alt[k]);
+            self.vlt4[b].set(i, &vlt.v, &vlt.w);
+            self.vnext4[b].set(i, &vnext.v, &vnext.w);
+            self.alt4[b].set(i, &alt.v, &alt.w);
+        }
+    }
+
+    /// The per-joint twists of the four joints of lane block `b` that every
+    /// block needs; `pack` has run.
+    #[inline(always)]
+    fn joint_terms(&self, b: usize) -> JointTerms {
+        let (xi, y, vlt) = (self.xi4[b], self.y4[b], self.vlt4[b]);
+        let v = S4::from(&self.vlt[self.n]);
         JointTerms {
             xi,
             y,
             vlt,
-            x_k: xi.bracket(&self.alt[k]),
+            x_k: xi.bracket(&self.alt4[b]),
             v_ge: v.sub(&vlt),
-            s_m: vlt.sub(&v.sub(&self.vlt[k + 1])),
+            s_m: vlt.sub(&v.sub(&self.vnext4[b])),
         }
     }
 
-    /// ∂²/∂θ∂(q_k, q̇_k, u_k) of ℓ(A) + B(V, V) from joint k's terms;
+    /// ∂²/∂θ∂(q_k, q̇_k, u_k) of ℓ(A) + B(V, V) from four joints' terms;
     /// `beta_t_v` = Bs_θ(·, V).
     #[inline(always)]
-    fn theta_mixed(f: &Forms, beta_t_v: &Cov, t: &JointTerms) -> [f64; 3] {
+    fn theta_mixed(f: &Forms, beta_t_v: &S4, t: &JointTerms) -> [L4; 3] {
+        let ell_t = S4::from(&f.ell_t);
         // θ–q_k: −ℓ_θ(D_k A) − Bs_θ(Y_k, V), D_k A = X_k + [Y_k, V_{≥k}].
-        let dka = t.x_k.add_scaled(1.0, &t.y.bracket(&t.v_ge));
+        let dka = t.x_k.add(&t.y.bracket(&t.v_ge));
         // θ–q̇_k: ℓ_θ([S_k, ξ_k]) + Bs_θ(ξ_k, V); θ–u_k: ℓ_θ(ξ_k).
+        let (a, b) = (ell_t.dot(&dka), beta_t_v.dot(&t.y));
         [
-            -f.ell_t.dot(&dka) - beta_t_v.dot(&t.y),
-            f.ell_t.dot(&t.s_m.bracket(&t.xi)) + beta_t_v.dot(&t.xi),
-            f.ell_t.dot(&t.xi),
+            lanes(|i| -a[i] - b[i]),
+            l_add(ell_t.dot(&t.s_m.bracket(&t.xi)), beta_t_v.dot(&t.xi)),
+            ell_t.dot(&t.xi),
         ]
     }
 
@@ -543,7 +764,7 @@ impl PendulumHessian {
 
     /// Zero the entries of the nz×nz column-major `o` outside
     /// [`Self::pattern`] that `fill` does not write: the θ̇ row and column,
-    /// the q̇–u and u–u blocks and u_k–q_l for k > l.
+    /// the q̇–u and u–u blocks and u_k–q_l for k ≥ l.
     #[inline(always)]
     fn zero_structure(n: usize, o: &mut [f64]) {
         let ix = Idx { n };
@@ -554,13 +775,13 @@ impl PendulumHessian {
             col[th_dot] = 0.0;
         }
         for k in 0..n {
-            // Column q_k: rows u_{k+1..n}.
-            o[k * nz + ix.u(k + 1)..(k + 1) * nz].fill(0.0);
+            // Column q_k: rows u_{k..n}.
+            o[k * nz + ix.u(k)..(k + 1) * nz].fill(0.0);
             // Column q̇_k: rows θ̇ and u.
             o[ix.dq(k) * nz + th_dot..(ix.dq(k) + 1) * nz].fill(0.0);
-            // Column u_k: rows q_{0..k} and everything from q̇ on.
+            // Column u_k: rows q_{0..=k} and everything from q̇ on.
             let cu = ix.u(k) * nz;
-            o[cu..cu + k].fill(0.0);
+            o[cu..=cu + k].fill(0.0);
             o[cu + ix.dq(0)..cu + nz].fill(0.0);
         }
     }
@@ -573,7 +794,7 @@ impl PendulumHessian {
         let ix = Idx { n };
         let v = self.vlt[n];
         let beta_v = f.b.sym_cov(&v);
-        let beta_t_v = f.b_t.sym_cov(&v);
+        let beta_t_v = S4::from(&f.b_t.sym_cov(&v));
         // `check_square` made `out` nz×nz (column-major). Every entry is
         // written once (with its mirror): the structural zeros below, the rest
         // by `set`, so no pass over the whole matrix is needed.
@@ -584,10 +805,12 @@ impl PendulumHessian {
             o[c * nz + r] = scale * val;
             o[r * nz + c] = scale * val;
         };
+        self.pack();
+        let (ell, beta_v4) = (S4::from(&f.ell), S4::from(&beta_v));
 
-        // Per-joint covectors.
-        for k in 0..n {
-            let t = self.joint_terms(k);
+        // Per-joint covectors, four joints at a time.
+        for b in 0..self.xi4.len() {
+            let t = self.joint_terms(b);
             let JointTerms {
                 xi,
                 y,
@@ -596,71 +819,69 @@ impl PendulumHessian {
                 v_ge,
                 s_m,
             } = t;
-            self.sig[k] = f.ell.ad_t(&xi);
-            self.beta_xi[k] = f.b.sym_cov(&xi);
-            let rho = f.ell.ad_t(&y);
-            let beta_y = f.b.sym_cov(&y);
-            self.eta[k] = rho.add(&beta_y);
-            self.rho_minus_beta[k] = rho.sub(&beta_y);
+            let sig = ell.ad_t(&xi);
+            self.sig4[b] = sig;
+            self.beta_xi4[b] = f.b.sym_cov4(&xi);
+            let rho = ell.ad_t(&y);
+            let beta_y = f.b.sym_cov4(&y);
+            self.eta4[b] = rho.add(&beta_y);
+            self.rho_minus_beta4[b] = rho.sub(&beta_y);
             // ∂²/∂q_k∂q_l, l ≥ k: ℓ([ξ_l, X_k]) + ℓ([[ξ_l, Y_k], V_{≥k}])
             //   + ℓ([Y_k, [ξ_l, V_{[k,l)}]]) + Bs([ξ_l, Y_k], V) + Bs(Y_k, Y_l),
             // X_k = [ξ_k, A_{<k}], rewritten as κ_k·ξ_l + η_k·Y_l.
-            let mu = f.ell.ad_t(&v_ge).ad_t(&y);
-            let lambda = f.ell.ad_t(&x_k);
-            let nu = beta_v.ad_t(&y);
+            let mu = ell.ad_t(&v_ge).ad_t(&y);
+            let lambda = ell.ad_t(&x_k);
+            let nu = beta_v4.ad_t(&y);
             let tau = rho.ad_t(&vlt);
-            self.kappa[k] = mu.sub(&lambda).sub(&nu).add(&tau);
+            self.kappa4[b] = mu.sub(&lambda).sub(&nu).add(&tau);
             // ∂²/∂q̇_m∂q_k, k > m: φ_m·ξ_k + (ρ_k − Bs(·, Y_k))·ξ_m.
-            let z_m = vlt.add_scaled(1.0, &self.vlt[k + 1]);
-            let pi = self.sig[k].ad_t(&z_m);
-            let chi = f.ell.ad_t(&s_m).ad_t(&xi);
-            let psi = beta_v.ad_t(&xi);
-            self.phi[k] = chi.add(&psi).sub(&pi);
+            let z_m = vlt.add(&self.vnext4[b]);
+            let pi = sig.ad_t(&z_m);
+            let chi = ell.ad_t(&s_m).ad_t(&xi);
+            let psi = beta_v4.ad_t(&xi);
+            self.phi4[b] = chi.add(&psi).sub(&pi);
 
             let [q_k, dq_k, u_k] = Self::theta_mixed(f, &beta_t_v, &t);
-            set(ix.theta(), ix.q(k), q_k);
-            set(ix.theta(), ix.dq(k), dq_k);
-            set(ix.theta(), ix.u(k), u_k);
+            for (i, k) in (4 * b..n.min(4 * b + 4)).enumerate() {
+                set(ix.theta(), ix.q(k), q_k[i]);
+                set(ix.theta(), ix.dq(k), dq_k[i]);
+                set(ix.theta(), ix.u(k), u_k[i]);
+            }
         }
         set(ix.theta(), ix.theta(), self.theta_theta(f));
 
-        // Slices of length n, so that indexing by k, l, m < n needs no checks.
-        let (xi, y, sig, beta_xi) = (
-            &self.xi[..n],
-            &self.y[..n],
-            &self.sig[..n],
-            &self.beta_xi[..n],
-        );
-        let (kappa, eta, phi, rho_minus_beta) = (
-            &self.kappa[..n],
-            &self.eta[..n],
-            &self.phi[..n],
-            &self.rho_minus_beta[..n],
-        );
-
+        // Column k of each block as lanes over the other joint (l or m),
+        // joint k broadcast.
         for k in 0..n {
-            // l = k: the bracket of q̇–q̇ and u_k–q_k vanish.
-            let val = kappa[k].dot(&xi[k]) + eta[k].dot(&y[k]);
-            set(ix.q(k), ix.q(k), val);
-            set(ix.dq(k), ix.dq(k), beta_xi[k].dot(&xi[k]));
-            set(ix.u(k), ix.q(k), 0.0);
-            for l in k + 1..n {
-                // q–q.
-                let val = kappa[k].dot(&xi[l]) + eta[k].dot(&y[l]);
-                set(ix.q(k), ix.q(l), val);
-                // q̇–q̇: ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l).
-                let c_kl = sig[k].dot(&xi[l]);
-                set(ix.dq(k), ix.dq(l), c_kl + beta_xi[l].dot(&xi[k]));
-                // u_k–q_l: ℓ([ξ_k, ξ_l]) for k < l.
-                set(ix.u(k), ix.q(l), c_kl);
-            }
-            // q̇_m–q_k.
-            for m in 0..k {
-                let val = phi[m].dot(&xi[k]) + rho_minus_beta[k].dot(&xi[m]);
-                set(ix.dq(m), ix.q(k), val);
-            }
-            for (m, xi_m) in xi.iter().enumerate().skip(k) {
-                set(ix.dq(m), ix.q(k), -eta[k].dot(xi_m));
+            let (kb, ki) = (k / 4, k % 4);
+            let xi_k = self.xi4[kb].broadcast(ki);
+            let kappa_k = self.kappa4[kb].broadcast(ki);
+            let eta_k = self.eta4[kb].broadcast(ki);
+            let rmb_k = self.rho_minus_beta4[kb].broadcast(ki);
+            let sig_k = self.sig4[kb].broadcast(ki);
+            for b in 0..self.xi4.len() {
+                let (xi, y) = (&self.xi4[b], &self.y4[b]);
+                // q–q (l ≥ k).
+                let qq = l_add(kappa_k.dot(xi), eta_k.dot(y));
+                // q̇_m–q_k: φ_m·ξ_k + (ρ_k − Bs(·, Y_k))·ξ_m for m < k, −η_k·ξ_m else.
+                let before = l_add(self.phi4[b].dot(&xi_k), rmb_k.dot(xi));
+                let after = eta_k.dot(xi);
+                // u_m–q_k: ℓ([ξ_m, ξ_k]) for m < k.
+                let uq = self.sig4[b].dot(&xi_k);
+                // q̇_k–q̇_l (l ≥ k): ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l), the bracket 0 at l = k.
+                let c_kl = sig_k.dot(xi);
+                let b_kl = self.beta_xi4[b].dot(&xi_k);
+                for (i, l) in (4 * b..n.min(4 * b + 4)).enumerate() {
+                    if l >= k {
+                        set(ix.q(k), ix.q(l), qq[i]);
+                        set(ix.dq(l), ix.q(k), -after[i]);
+                        let dd = if l > k { c_kl[i] + b_kl[i] } else { b_kl[i] };
+                        set(ix.dq(k), ix.dq(l), dd);
+                    } else {
+                        set(ix.dq(l), ix.q(k), before[i]);
+                        set(ix.u(l), ix.q(k), uq[i]);
+                    }
+                }
             }
         }
     }
