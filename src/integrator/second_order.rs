@@ -643,13 +643,14 @@ fn padded(nz: usize) -> usize {
 fn add_lower(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
     let nz = out.nrows();
     let o = out.as_mut_slice();
-    for c in 0..nz {
-        for r in c..nz {
-            let v = acc[c * stride + r];
-            o[c * nz + r] += v;
-            if r != c {
-                o[r * nz + c] += v;
-            }
+    for (c, a) in acc.chunks(stride).take(nz).enumerate() {
+        let a = &a[c..nz];
+        // Column c from the diagonal down, then its mirror along row c.
+        for (x, &v) in o[c * nz + c..(c + 1) * nz].iter_mut().zip(a) {
+            *x += v;
+        }
+        for (col, &v) in o.chunks_exact_mut(nz).skip(c + 1).zip(&a[1..]) {
+            col[c] += v;
         }
     }
 }
@@ -767,16 +768,17 @@ impl ArmProduct<'_> {
         let lane = |m: &[f64], at: usize| -> [f64; 4] {
             m[at..at + 4].try_into().expect("a lane has four entries")
         };
-        for c in 0..nz {
-            for o in 0..others.len() {
-                let (y, h) = (&yo[o * ld..(o + 1) * ld], &ho[o * ld..(o + 1) * ld]);
+        for o in 0..others.len() {
+            let (y, h) = (&yo[o * ld..(o + 1) * ld], &ho[o * ld..(o + 1) * ld]);
+            for c in 0..nz {
                 let (yc, hc) = (y[c], h[c]);
-                for r in (c / 4 * 4..ld).step_by(4) {
-                    let (yl, hl, mut x) = (lane(y, r), lane(h, r), lane(acc, c * ld + r));
+                for l in c / 4..ld / 4 {
+                    let (r, at) = (4 * l, c * ld + 4 * l);
+                    let (yl, hl, mut x) = (lane(y, r), lane(h, r), lane(acc, at));
                     for q in 0..4 {
                         x[q] += yl[q] * hc + hl[q] * yc;
                     }
-                    acc[c * ld + r..c * ld + r + 4].copy_from_slice(&x);
+                    acc[at..at + 4].copy_from_slice(&x);
                 }
             }
         }
