@@ -467,12 +467,15 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         if !ok {
             return false;
         }
-        // (x, u) → (x, w, u): u moves from column nx to nx + nu.
-        let at = |i: usize| if i < nx { i } else { i + nu };
-        for i in 0..nx + nu {
-            for j in 0..nx + nu {
-                hess[(at(i), at(j))] = self.h_xu[(i, j)];
-            }
+        // (x, u) → (x, w, u): u moves from column nx to nx + nu (and so do
+        // its rows); the w rows and columns stay zero.
+        let (nz, rows) = (nx + nu, hess.nrows());
+        let dst = hess.as_mut_slice();
+        for (j, src) in self.h_xu.as_slice().chunks_exact(nz).enumerate() {
+            let c = if j < nx { j } else { j + nu };
+            let col = &mut dst[c * rows..(c + 1) * rows];
+            col[..nx].copy_from_slice(&src[..nx]);
+            col[nz..nz + nu].copy_from_slice(&src[nx..]);
         }
         for i in 0..nx {
             hess[(i, i)] += 2.0 * sigma * self.q[i];
