@@ -764,25 +764,22 @@ impl PendulumHessian {
 
     /// Zero the entries of the nz×nz column-major `o` outside
     /// [`Self::pattern`] that `fill` does not write: the θ̇ row and column,
-    /// the q̇–u and u–u blocks and u_k–q_l for k ≥ l.
+    /// the q̇–u and u–u blocks and u_k–q_l for k ≥ l. The θ̇ and u columns
+    /// are contiguous and cleared whole (`fill` then writes their u_k–q_l
+    /// and θ–u_k entries), so few, short clearings remain.
     #[inline(always)]
     fn zero_structure(n: usize, o: &mut [f64]) {
         let ix = Idx { n };
         let nz = 3 * n + 2;
         let th_dot = ix.dq(n - 1) + 1;
-        o[th_dot * nz..(th_dot + 1) * nz].fill(0.0);
-        for col in o.chunks_exact_mut(nz) {
+        o[th_dot * nz..].fill(0.0);
+        for col in o.chunks_exact_mut(nz).take(th_dot) {
             col[th_dot] = 0.0;
         }
         for k in 0..n {
-            // Column q_k: rows u_{k..n}.
+            // Column q_k: rows u_{k..n}; column q̇_k: rows u.
             o[k * nz + ix.u(k)..(k + 1) * nz].fill(0.0);
-            // Column q̇_k: rows θ̇ and u.
-            o[ix.dq(k) * nz + th_dot..(ix.dq(k) + 1) * nz].fill(0.0);
-            // Column u_k: rows q_{0..=k} and everything from q̇ on.
-            let cu = ix.u(k) * nz;
-            o[cu..=cu + k].fill(0.0);
-            o[cu + ix.dq(0)..cu + nz].fill(0.0);
+            o[ix.dq(k) * nz + ix.u(0)..(ix.dq(k) + 1) * nz].fill(0.0);
         }
     }
 
