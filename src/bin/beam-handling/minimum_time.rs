@@ -4,6 +4,7 @@
 
 use crate::args::{RobustFlags, SolverFlags, SpaceArg, TaskArg};
 use crate::error::CliResult;
+use crate::progress;
 use beam_handling::evaluation::{
     BandCriterion, MotionMethod, ShapingSpace, aocp_reference, minimum_robust_times,
 };
@@ -87,7 +88,12 @@ pub fn run(a: &MinimumTimeArgs) -> CliResult {
     );
     // The methods' searches run side by side (in parallel on the Riccati
     // backend); their lines are printed in the order asked.
+    let spin = progress::spinner(format!(
+        "bisection on N for {} method(s) side by side",
+        methods.len()
+    ));
     let results = minimum_robust_times(&planner, &task, &methods, &criterion, space, lower, upper);
+    spin.finish_and_clear();
     for (method, result) in methods.into_iter().zip(results) {
         match result {
             Ok(m) => {
