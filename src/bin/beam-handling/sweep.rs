@@ -116,10 +116,16 @@ pub fn run(a: &SweepArgs) -> CliResult {
     println!("\nshortest feasible t_f (bisection on N, h = {h} s):");
     // Both models' bisections run side by side (in parallel on the Riccati
     // backend); their lines are printed in order.
-    let models = [PlanModel::Beam, PlanModel::RigidArm];
-    let searches: Vec<_> = models
+    // One bracket per model (None: nothing to search), decided once. The
+    // bisections run side by side (in parallel on the Riccati backend) and
+    // their results come back in the order of the searches.
+    let brackets: Vec<_> = [PlanModel::Beam, PlanModel::RigidArm]
+        .into_iter()
+        .map(|m| (m, bracket(&parallel, m)))
+        .collect();
+    let searches: Vec<_> = brackets
         .iter()
-        .filter_map(|&m| bracket(&parallel, m).map(|(lo, hi)| (m, lo, hi)))
+        .filter_map(|&(m, b)| b.map(|(lo, hi)| (m, lo, hi)))
         .collect();
     let spin = progress::spinner(format!(
         "shortest feasible t_f: bisection on N for {}",
@@ -131,15 +137,15 @@ pub fn run(a: &SweepArgs) -> CliResult {
     ));
     let mut found = minimum_travel_times(&planner, &task, &searches).into_iter();
     spin.finish_and_clear();
-    for model in models {
-        if !searches.iter().any(|&(m, ..)| m == model) {
+    for (model, bracket) in brackets {
+        let Some(m) = bracket.and_then(|_| found.next()) else {
             println!(
                 "  {:<4}: no feasible point on the grid (or at its first point only with N = 3); widen --from/--to",
                 model_name(model)
             );
             continue;
-        }
-        let m = found.next().expect("one result per search")?;
+        };
+        let m = m?;
         println!(
             "  {:<4}: t_f = {:.2} s (N = {}; N − 1 {}), {} solves in {:.2} s: {:?}",
             model_name(model),
