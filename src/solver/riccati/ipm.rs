@@ -515,27 +515,52 @@ impl Stage {
     /// Call `f(multiplier, distance)` for every finite bound of z (from
     /// component `first` on) and of the slacks.
     fn complementarity_pairs(&self, first: usize, f: &mut impl FnMut(f64, f64)) {
-        for i in first..self.d.nz() {
-            if finite(self.lo[i]) {
-                f(self.zl[i], self.z[i] - self.lo[i]);
-            }
-            if finite(self.hi[i]) {
-                f(self.zu[i], self.hi[i] - self.z[i]);
-            }
-        }
-        for i in 0..self.d.ng {
-            if finite(self.glo[i]) {
-                f(self.sl[i], self.s[i] - self.glo[i]);
-            }
-            if finite(self.ghi[i]) {
-                f(self.su[i], self.ghi[i] - self.s[i]);
-            }
-        }
+        let mut block =
+            |first: usize, v: &[f64], (lo, hi): (&[f64], &[f64]), (ml, mh): (&[f64], &[f64])| {
+                for i in first..v.len() {
+                    if finite(lo[i]) {
+                        f(ml[i], v[i] - lo[i]);
+                    }
+                    if finite(hi[i]) {
+                        f(mh[i], hi[i] - v[i]);
+                    }
+                }
+            };
+        block(
+            first,
+            self.z.as_slice(),
+            (self.lo.as_slice(), self.hi.as_slice()),
+            (self.zl.as_slice(), self.zu.as_slice()),
+        );
+        block(
+            0,
+            self.s.as_slice(),
+            (self.glo.as_slice(), self.ghi.as_slice()),
+            (self.sl.as_slice(), self.su.as_slice()),
+        );
     }
 }
 
 fn finite(v: f64) -> bool {
     v.is_finite()
+}
+
+/// Whether every entry of `v` is finite: the sum of v_i·0 is NaN exactly
+/// when some v_i is NaN or ±∞, and summed in four lanes without branches
+/// it vectorises (the callbacks' outputs are checked on every pass).
+fn all_finite(v: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let mut tail = 0.0;
+    for x in chunks.remainder() {
+        tail += x * 0.0;
+    }
+    for c in chunks {
+        for (l, x) in lanes.iter_mut().zip(c) {
+            *l += x * 0.0;
+        }
+    }
+    lanes.iter().sum::<f64>() + tail == 0.0
 }
 
 /// A stagewise interior-point solver; all its memory is allocated by
@@ -737,15 +762,11 @@ impl IpmSolver {
                 ineq: g.as_mut_slice(),
                 eq: c.as_mut_slice(),
             };
-            if !problem.evaluate(k, z.as_slice(), out) {
-                return false;
-            }
-            if !cost.is_finite()
-                || next
-                    .iter()
-                    .chain(g.iter())
-                    .chain(c.iter())
-                    .any(|v| !v.is_finite())
+            if !problem.evaluate(k, z.as_slice(), out)
+                || !cost.is_finite()
+                || !all_finite(next.as_slice())
+                || !all_finite(g.as_slice())
+                || !all_finite(c.as_slice())
             {
                 return false;
             }
@@ -764,14 +785,11 @@ impl IpmSolver {
                 ineq: &mut s.jg,
                 eq: &mut s.jc,
             };
-            if !problem.derivatives(k, s.z.as_slice(), out) {
-                return false;
-            }
-            let bad = |v: &f64| !v.is_finite();
-            if s.grad.iter().any(bad)
-                || q.dynamics.iter().any(bad)
-                || s.jc.iter().any(bad)
-                || s.jg.iter().any(bad)
+            if !problem.derivatives(k, s.z.as_slice(), out)
+                || !all_finite(s.grad.as_slice())
+                || !all_finite(q.dynamics.as_slice())
+                || !all_finite(s.jc.as_slice())
+                || !all_finite(s.jg.as_slice())
             {
                 return false;
             }
@@ -794,8 +812,7 @@ impl IpmSolver {
                 ineq: s.y.as_slice(),
                 eq: s.mu.as_slice(),
             };
-            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess)
-                || s.hess.iter().any(|v| !v.is_finite())
+            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess) || !all_finite(s.hess.as_slice())
             {
                 return false;
             }
@@ -814,9 +831,10 @@ impl IpmSolver {
             let s = &mut head[k];
             let q = &self.qm[k];
             let nx = s.d.nx;
-            s.tmp.copy_from(&s.grad);
-            s.tmp -= &s.zl;
-            s.tmp += &s.zu;
+            let parts = s.grad.iter().zip(s.zl.iter().zip(s.zu.iter()));
+            for (r, (g, (zl, zu))) in s.tmp.as_mut_slice().iter_mut().zip(parts) {
+                *r = g - zl + zu;
+            }
             s.tmp.gemv_tr(1.0, &s.jg, &s.y, 1.0);
             s.tmp.gemv_tr(1.0, &s.jc, &s.mu, 1.0);
             if let Some(t) = tail.first() {
@@ -826,25 +844,27 @@ impl IpmSolver {
                 }
             }
             let first = if k == 0 { nx } else { 0 };
-            for i in 0..nx {
-                s.tmp[i] -= s.lam[i];
+            let tmp = s.tmp.as_mut_slice();
+            for (r, l) in tmp.iter_mut().zip(s.lam.iter()) {
+                *r -= l;
             }
-            for i in first..s.d.nz() {
-                dual = dual.max(s.tmp[i].abs());
-            }
+            dual = tmp[first..].iter().fold(dual, |d, r| d.max(r.abs()));
+            let (y, sl, su) = (s.y.as_slice(), s.sl.as_slice(), s.su.as_slice());
+            let (g, sv) = (s.g.as_slice(), s.s.as_slice());
             for i in 0..s.d.ng {
-                dual = dual.max((s.y[i] + s.sl[i] - s.su[i]).abs());
-                primal = primal.max((s.g[i] - s.s[i]).abs());
+                dual = dual.max((y[i] + sl[i] - su[i]).abs());
+                primal = primal.max((g[i] - sv[i]).abs());
             }
-            primal = primal.max(s.c.amax());
+            primal = s.c.iter().fold(primal, |p, c| p.max(c.abs()));
             let mut comp = |m: f64, dist: f64| {
                 compl = compl.max((m * dist).abs());
                 compl_mu = compl_mu.max((m * dist - mu).abs());
             };
             s.complementarity_pairs(first, &mut comp);
-            let bm = s.zl.lp_norm(1) + s.zu.lp_norm(1) + s.sl.lp_norm(1) + s.su.lp_norm(1);
+            let l1 = |v: &DVector<f64>| v.as_slice().iter().fold(0.0, |a, x| a + x.abs());
+            let bm = l1(&s.zl) + l1(&s.zu) + l1(&s.sl) + l1(&s.su);
             sum_z += bm;
-            sum_mult += bm + s.y.lp_norm(1) + s.mu.lp_norm(1) + s.lam.lp_norm(1);
+            sum_mult += bm + l1(&s.y) + l1(&s.mu) + l1(&s.lam);
             count += s.d.nz() + s.d.ng * 2 + s.d.ne + nx;
             count_z += s.d.nz() + s.d.ng;
         }
@@ -885,24 +905,31 @@ impl IpmSolver {
             } else {
                 (&s.z, &s.s, s.cost, &s.next, &s.g, &s.c)
             };
+            let (z, sl, next, g) = (z.as_slice(), sl.as_slice(), next.as_slice(), g.as_slice());
+            let (lo, hi, glo, ghi) = (
+                s.lo.as_slice(),
+                s.hi.as_slice(),
+                s.glo.as_slice(),
+                s.ghi.as_slice(),
+            );
             phi += cost;
             let first = if k == 0 { s.d.nx } else { 0 };
             for i in first..s.d.nz() {
-                phi -= barrier(mu, z[i], s.lo[i], s.hi[i]);
+                phi -= barrier(mu, z[i], lo[i], hi[i]);
             }
             for i in 0..s.d.ng {
-                phi -= barrier(mu, sl[i], s.glo[i], s.ghi[i]);
+                phi -= barrier(mu, sl[i], glo[i], ghi[i]);
                 theta += (g[i] - sl[i]).abs();
             }
-            theta += c.lp_norm(1);
+            theta += c.as_slice().iter().fold(0.0, |a, x| a + x.abs());
             if k < n {
                 let zn = if trial {
                     &self.st[k + 1].zt
                 } else {
                     &self.st[k + 1].z
                 };
-                for i in 0..next.len() {
-                    theta += (next[i] - zn[i]).abs();
+                for (f, x) in next.iter().zip(zn.as_slice()) {
+                    theta += (f - x).abs();
                 }
             }
         }
@@ -917,42 +944,56 @@ impl IpmSolver {
     fn assemble(&mut self, stiff: f64) {
         for (k, (s, q)) in self.st.iter_mut().zip(&mut self.qm).enumerate() {
             let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
-            q.hess.copy_from(&s.hess);
-            let scale = (0..nz).fold(1.0f64, |m, i| m.max(s.hess[(i, i)].abs()));
+            // Column-major storage: entry (r, c) of an m-row matrix at c·m + r.
+            let rows = q.eq.nrows();
+            let hess = q.hess.as_mut_slice();
+            hess.copy_from_slice(s.hess.as_slice());
+            let scale = (0..nz).fold(1.0f64, |m, i| m.max(hess[i * (nz + 1)].abs()));
             let limit = stiff * scale;
-            q.eq.rows_mut(0, ne).copy_from(&s.jc);
-            q.eq_reg.rows_mut(0, ne).fill(0.0);
-            q.eq_reg.rows_mut(ne, ng + nz).fill(f64::INFINITY);
-            s.sig_z.fill(0.0);
+            let (eq, jc, jg) = (q.eq.as_mut_slice(), s.jc.as_slice(), s.jg.as_slice());
+            for c in 0..nz {
+                eq[c * rows..c * rows + ne].copy_from_slice(&jc[c * ne..(c + 1) * ne]);
+            }
+            let reg = q.eq_reg.as_mut_slice();
+            reg[..ne].fill(0.0);
+            reg[ne..].fill(f64::INFINITY);
+            let sig_z = s.sig_z.as_mut_slice();
+            sig_z.fill(0.0);
             let first = if k == 0 { s.d.nx } else { 0 };
             for i in first..nz {
                 let sig = sigma(s.z[i], (s.lo[i], s.hi[i]), (s.zl[i], s.zu[i]));
-                s.sig_z[i] = sig;
+                sig_z[i] = sig;
                 if sig > limit {
                     // ν = Σ dz_i + β: dz_i + β/Σ = ν/Σ.
-                    q.eq_reg[ne + ng + i] = 1.0 / sig;
+                    reg[ne + ng + i] = 1.0 / sig;
                 } else {
-                    q.hess[(i, i)] += sig;
+                    hess[i * (nz + 1)] += sig;
                 }
             }
+            let row = s.tmp.as_mut_slice();
             for i in 0..ng {
                 let sig = sigma(s.s[i], (s.glo[i], s.ghi[i]), (s.sl[i], s.su[i]));
                 s.sig_s[i] = sig;
-                let norm2 = s.jg.row(i).norm_squared();
+                for (c, g) in row.iter_mut().enumerate() {
+                    *g = jg[c * ng + i];
+                }
+                let norm2 = row.iter().fold(0.0, |n, g| n + g * g);
                 if sig * norm2 > limit {
                     // y⁺ = Σ_s(G dz + g − s) + ζ: G dz + g − s + ζ/Σ_s = y⁺/Σ_s.
-                    let r = ne + i;
-                    q.eq.row_mut(r).copy_from(&s.jg.row(i));
-                    q.eq_reg[r] = 1.0 / sig;
+                    for (c, &g) in row.iter().enumerate() {
+                        eq[c * rows + ne + i] = g;
+                    }
+                    reg[ne + i] = 1.0 / sig;
                 } else {
-                    // H += Σ_s G_iᵀG_i (no temporary matrix).
-                    for a in 0..nz {
-                        let ga = s.jg[(i, a)];
+                    // H += Σ_s G_iᵀG_i over the row's nonzeros (no temporary
+                    // matrix).
+                    for (a, &ga) in row.iter().enumerate() {
                         if ga == 0.0 {
                             continue;
                         }
-                        for b in 0..nz {
-                            q.hess[(a, b)] += sig * ga * s.jg[(i, b)];
+                        let sga = sig * ga;
+                        for (b, &gb) in row.iter().enumerate() {
+                            hess[b * nz + a] += sga * gb;
                         }
                     }
                 }
@@ -971,43 +1012,59 @@ impl IpmSolver {
         for k in 0..=n {
             let (head, tail) = self.st.split_at_mut(k + 1);
             let s = &mut head[k];
-            let (q, v) = (&self.qm[k], &mut self.qv.stages[k]);
+            let (reg, v) = (self.qm[k].eq_reg.as_slice(), &mut self.qv.stages[k]);
             let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
-            v.eq.rows_mut(0, ne).copy_from(&s.c);
-            v.eq.rows_mut(ne, ng + nz).fill(0.0);
-            s.bgrad.copy_from(&s.grad);
-            v.grad.copy_from(&s.grad);
+            let (veq, vgrad) = (v.eq.as_mut_slice(), v.grad.as_mut_slice());
+            veq[..ne].copy_from_slice(s.c.as_slice());
+            veq[ne..].fill(0.0);
+            let bgrad = s.bgrad.as_mut_slice();
+            bgrad.copy_from_slice(s.grad.as_slice());
+            vgrad.copy_from_slice(s.grad.as_slice());
             // The target of one bound: μ, less Δd Δm for the corrector.
             let target = |c: f64| if corrected { mu - c } else { mu };
             let first = if k == 0 { s.d.nx } else { 0 };
+            let (z, lo, hi) = (s.z.as_slice(), s.lo.as_slice(), s.hi.as_slice());
+            let (cl, cu, sig_z) = (s.cl.as_slice(), s.cu.as_slice(), s.sig_z.as_slice());
             for i in first..nz {
-                let targets = (target(s.cl[i]), target(s.cu[i]));
-                let (beta, beta_t) = barrier_slopes(s.z[i], (s.lo[i], s.hi[i]), mu, targets);
-                s.bgrad[i] += beta;
+                let targets = (target(cl[i]), target(cu[i]));
+                let (beta, beta_t) = barrier_slopes(z[i], (lo[i], hi[i]), mu, targets);
+                bgrad[i] += beta;
                 let r = ne + ng + i;
-                if q.eq_reg[r] < f64::INFINITY {
-                    v.eq[r] = beta_t / s.sig_z[i];
+                if reg[r] < f64::INFINITY {
+                    veq[r] = beta_t / sig_z[i];
                 } else {
-                    v.grad[i] += beta_t;
+                    vgrad[i] += beta_t;
                 }
             }
+            let (sl, glo, ghi) = (s.s.as_slice(), s.glo.as_slice(), s.ghi.as_slice());
+            let (csl, csu, sig_s) = (s.csl.as_slice(), s.csu.as_slice(), s.sig_s.as_slice());
+            let (zeta, zeta_t) = (s.zeta.as_mut_slice(), s.zeta_t.as_mut_slice());
+            let g = s.g.as_slice();
+            let ws = s.ws.as_mut_slice();
             for i in 0..ng {
-                let targets = (target(s.csl[i]), target(s.csu[i]));
-                let (zeta, zeta_t) = barrier_slopes(s.s[i], (s.glo[i], s.ghi[i]), mu, targets);
-                s.zeta[i] = zeta;
-                s.zeta_t[i] = zeta_t;
-                let (sig, r) = (s.sig_s[i], ne + i);
-                if q.eq_reg[r] < f64::INFINITY {
-                    s.ws[i] = 0.0;
-                    v.eq[r] = s.g[i] - s.s[i] + zeta_t / sig;
+                let targets = (target(csl[i]), target(csu[i]));
+                let (zi, zi_t) = barrier_slopes(sl[i], (glo[i], ghi[i]), mu, targets);
+                zeta[i] = zi;
+                zeta_t[i] = zi_t;
+                let (sig, r) = (sig_s[i], ne + i);
+                if reg[r] < f64::INFINITY {
+                    ws[i] = 0.0;
+                    veq[r] = g[i] - sl[i] + zi_t / sig;
                 } else {
-                    s.ws[i] = sig * (s.g[i] - s.s[i]) + zeta_t;
+                    ws[i] = sig * (g[i] - sl[i]) + zi_t;
                 }
             }
             v.grad.gemv_tr(1.0, &s.jg, &s.ws, 1.0);
             if let Some(t) = tail.first() {
-                v.dynamics.copy_from(&s.next);
-                v.dynamics -= &t.z.rows(0, t.d.nx);
+                let (next, zn) = (s.next.as_slice(), t.z.as_slice());
+                for (b, (f, x)) in v
+                    .dynamics
+                    .as_mut_slice()
+                    .iter_mut()
+                    .zip(next.iter().zip(zn))
+                {
+                    *b = f - x;
+                }
             }
         }
         self.qv.x0.fill(0.0);
@@ -1513,15 +1570,16 @@ impl IpmSolver {
             }
             slope += s.bgrad.dot(&p.dz) + s.zeta.dot(&p.ds);
             let target = |c: f64| if corrected { mu - c } else { mu };
-            let bounds = |v: &DVector<f64>,
-                          dv: &DVector<f64>,
-                          (lo, hi): (&DVector<f64>, &DVector<f64>),
-                          (ml, mh): (&DVector<f64>, &DVector<f64>),
-                          (cl, ch): (&DVector<f64>, &DVector<f64>),
-                          dml: &mut DVector<f64>,
-                          dmh: &mut DVector<f64>,
-                          ap: &mut f64,
-                          ad: &mut f64| {
+            // The multiplier steps of the bounds (lo, hi) of v, with their
+            // second-order terms (cl, ch), and the largest primal and dual
+            // steps they allow.
+            let bounds = |v: &[f64],
+                          dv: &[f64],
+                          (lo, hi): (&[f64], &[f64]),
+                          (ml, mh): (&[f64], &[f64]),
+                          (cl, ch): (&[f64], &[f64]),
+                          (dml, dmh): (&mut [f64], &mut [f64]),
+                          (ap, ad): (&mut f64, &mut f64)| {
                 for i in 0..v.len() {
                     dml[i] = 0.0;
                     dmh[i] = 0.0;
@@ -1548,26 +1606,22 @@ impl IpmSolver {
                 }
             };
             bounds(
-                &s.z,
-                &p.dz,
-                (&s.lo, &s.hi),
-                (&s.zl, &s.zu),
-                (&s.cl, &s.cu),
-                &mut p.dzl,
-                &mut p.dzu,
-                &mut ap,
-                &mut ad,
+                s.z.as_slice(),
+                p.dz.as_slice(),
+                (s.lo.as_slice(), s.hi.as_slice()),
+                (s.zl.as_slice(), s.zu.as_slice()),
+                (s.cl.as_slice(), s.cu.as_slice()),
+                (p.dzl.as_mut_slice(), p.dzu.as_mut_slice()),
+                (&mut ap, &mut ad),
             );
             bounds(
-                &s.s,
-                &p.ds,
-                (&s.glo, &s.ghi),
-                (&s.sl, &s.su),
-                (&s.csl, &s.csu),
-                &mut p.dsl,
-                &mut p.dsu,
-                &mut ap,
-                &mut ad,
+                s.s.as_slice(),
+                p.ds.as_slice(),
+                (s.glo.as_slice(), s.ghi.as_slice()),
+                (s.sl.as_slice(), s.su.as_slice()),
+                (s.csl.as_slice(), s.csu.as_slice()),
+                (p.dsl.as_mut_slice(), p.dsu.as_mut_slice()),
+                (&mut ap, &mut ad),
             );
         }
         (ap, ad, slope)
@@ -1603,32 +1657,44 @@ impl IpmSolver {
         for (k, s) in self.st.iter_mut().enumerate() {
             let p = &s.step;
             let first = if k == 0 { s.d.nx } else { 0 };
-            for i in first..s.d.nz() {
-                let (l, h) = pairs(
-                    s.z[i],
-                    p.dz[i],
-                    (s.lo[i], s.hi[i]),
-                    (s.zl[i], s.zu[i]),
-                    (p.dzl[i], p.dzu[i]),
-                );
-                if keep {
-                    s.cl[i] = l;
-                    s.cu[i] = h;
+            // One block of bounds: values v with steps dv, bounds, their
+            // multipliers with steps, and where to keep the products.
+            let mut block = |first: usize,
+                             (v, dv): (&[f64], &[f64]),
+                             (lo, hi): (&[f64], &[f64]),
+                             (ml, mh): (&[f64], &[f64]),
+                             (dml, dmh): (&[f64], &[f64]),
+                             (cl, ch): (&mut [f64], &mut [f64])| {
+                for i in first..v.len() {
+                    let (l, h) = pairs(
+                        v[i],
+                        dv[i],
+                        (lo[i], hi[i]),
+                        (ml[i], mh[i]),
+                        (dml[i], dmh[i]),
+                    );
+                    if keep {
+                        cl[i] = l;
+                        ch[i] = h;
+                    }
                 }
-            }
-            for i in 0..s.d.ng {
-                let (l, h) = pairs(
-                    s.s[i],
-                    p.ds[i],
-                    (s.glo[i], s.ghi[i]),
-                    (s.sl[i], s.su[i]),
-                    (p.dsl[i], p.dsu[i]),
-                );
-                if keep {
-                    s.csl[i] = l;
-                    s.csu[i] = h;
-                }
-            }
+            };
+            block(
+                first,
+                (s.z.as_slice(), p.dz.as_slice()),
+                (s.lo.as_slice(), s.hi.as_slice()),
+                (s.zl.as_slice(), s.zu.as_slice()),
+                (p.dzl.as_slice(), p.dzu.as_slice()),
+                (s.cl.as_mut_slice(), s.cu.as_mut_slice()),
+            );
+            block(
+                0,
+                (s.s.as_slice(), p.ds.as_slice()),
+                (s.glo.as_slice(), s.ghi.as_slice()),
+                (s.sl.as_slice(), s.su.as_slice()),
+                (p.dsl.as_slice(), p.dsu.as_slice()),
+                (s.csl.as_mut_slice(), s.csu.as_mut_slice()),
+            );
         }
         let c = count.max(1) as f64;
         (now / c, after / c)
