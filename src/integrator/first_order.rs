@@ -32,6 +32,12 @@ pub struct Rk4Workspace<W> {
     dacc: Vec<Lane>,
     dk: Vec<Lane>,
     plan: Plan,
+    /// The structural non-zeros of S = ∂F/∂(x, u) (for any M) as (index in
+    /// ∂F/∂x or ∂F/∂u column-major, index in S's flattened lanes), ∂F/∂x's
+    /// first: the other entries of the outputs are zero.
+    outputs: Vec<(usize, usize)>,
+    /// Where ∂F/∂u's entries start in `outputs`.
+    outputs_u: usize,
     /// AVX2 + FMA available (detected once).
     pub(super) simd: bool,
 }
@@ -77,6 +83,17 @@ impl Rk4 {
         let structure = saturated_structure(nx, nu, &a, &b);
         let plan = Plan::new(nx, nu, (&a, &b), &structure, model.double_integrator());
         let sens = vec![[0.0; 4]; nx * plan.wl];
+        // Column by column, as the outputs are stored.
+        let nz = nx + nu;
+        let mut outputs: Vec<(usize, usize)> = (0..nz)
+            .flat_map(|c| (0..nx).map(move |r| (r, c)))
+            .filter(|&(r, c)| structure[r * nz + c])
+            .map(|(r, c)| (c * nx + r, plan.offset(r, c)))
+            .collect();
+        let outputs_u = outputs.partition_point(|&(dst, _)| dst < nx * nx);
+        for o in &mut outputs[outputs_u..] {
+            o.0 -= nx * nx;
+        }
         Rk4Workspace {
             model: model.new_workspace(),
             nx,
@@ -93,6 +110,8 @@ impl Rk4 {
             dacc: sens,
             dk: vec![[0.0; 4]; plan.wl],
             plan,
+            outputs,
+            outputs_u,
             simd: crate::simd::available(),
         }
     }
@@ -139,18 +158,15 @@ impl Rk4 {
         );
         self.propagate(model, ws, x, u, record);
         x_next.copy_from_slice(&ws.x);
-        // Row-major S → column-major outputs.
-        let (s, plan) = (ws.s.as_flattened(), &ws.plan);
-        let entry = |r: usize, c: usize| s[plan.offset(r, c)];
-        for (c, col) in dfdx.as_mut_slice().chunks_exact_mut(nx).enumerate() {
-            col.iter_mut()
-                .enumerate()
-                .for_each(|(r, v)| *v = entry(r, c));
-        }
-        for (c, col) in dfdu.as_mut_slice().chunks_exact_mut(nx).enumerate() {
-            col.iter_mut()
-                .enumerate()
-                .for_each(|(r, v)| *v = entry(r, nx + c));
+        // Row-major S → column-major outputs: zeros, then the structural
+        // non-zeros (S is structurally zero elsewhere).
+        let (s, (x_part, u_part)) = (ws.s.as_flattened(), ws.outputs.split_at(ws.outputs_u));
+        for (out, part) in [(dfdx, x_part), (dfdu, u_part)] {
+            let out = out.as_mut_slice();
+            out.fill(0.0);
+            for &(dst, src) in part {
+                out[dst] = s[src];
+            }
         }
     }
 

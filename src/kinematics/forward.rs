@@ -226,6 +226,7 @@ impl Chain {
             &out.motion,
             &out.joint_axes,
             &out.joint_origins,
+            #[inline(always)]
             |c| {
                 for l in 0..c.count {
                     let j = c.j0 + l;
@@ -268,9 +269,17 @@ impl Chain {
                 self.pose_pass::<true>(q, dq, ddq, out);
                 let (c, back) = covector(&out.motion);
                 let axes = (&out.joint_axes, &out.joint_origins);
-                self.columns(dq, ddq, &out.motion, axes.0, axes.1, |d| {
-                    d.contract(&c, (&mut *grad_q, &mut *grad_dq, &mut *grad_ddq));
-                });
+                // Inlined into the AVX2 copy (as a called closure it would be
+                // built for the baseline target).
+                self.columns(
+                    dq,
+                    ddq,
+                    &out.motion,
+                    axes.0,
+                    axes.1,
+                    #[inline(always)]
+                    |d| d.contract(&c, (&mut *grad_q, &mut *grad_dq, &mut *grad_ddq)),
+                );
                 back
             },
         )

@@ -327,21 +327,24 @@ impl Dynamics for SetupModel {
             theta_dot,
         );
         xdot[r] = value;
-        dfdx.as_mut_slice().fill(0.0);
-        dfdu.as_mut_slice().fill(0.0);
+        // Column-major slices: the matrices' own indexing checks every entry.
+        let (nx, n, dq0) = (s.nx(), s.n, s.dq());
+        let (fx, fu) = (dfdx.as_mut_slice(), dfdu.as_mut_slice());
+        fx.fill(0.0);
+        fu.fill(0.0);
         // d(q, θ)/dt = (q̇, θ̇): the first n + 1 rows pick the velocity block.
-        let dq0 = s.dq();
-        for i in 0..=s.n {
-            dfdx[(i, dq0 + i)] = 1.0;
+        for i in 0..=n {
+            fx[(dq0 + i) * nx + i] = 1.0;
         }
-        for j in 0..s.n {
-            dfdu[(dq0 + j, j)] = 1.0;
-            dfdx[(r, j)] = ws.grad_q[j];
-            dfdx[(r, dq0 + j)] = ws.grad_dq[j];
-            dfdu[(r, j)] = ws.grad_ddq[j];
+        let (gq, gdq, gddq) = (&ws.grad_q[..n], &ws.grad_dq[..n], &ws.grad_ddq[..n]);
+        for j in 0..n {
+            fx[j * nx + r] = gq[j];
+            fx[(dq0 + j) * nx + r] = gdq[j];
+            fu[j * nx + r] = gddq[j];
+            fu[j * nx + dq0 + j] = 1.0;
         }
-        dfdx[(r, it)] = d_theta;
-        dfdx[(r, r)] = d_theta_dot;
+        fx[it * nx + r] = d_theta;
+        fx[r * nx + r] = d_theta_dot;
     }
     /// Ideal tracking: q̇ stays at q̇(t) with u = 0.
     fn at_rest(&self, x: &[f64], horizon: f64, _dt: f64) -> Option<super::RestingBeam> {
