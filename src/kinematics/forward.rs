@@ -98,7 +98,12 @@ impl Chain {
         ddq: &[f64],
         mut axis: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>),
     ) -> FrameState {
-        let mut rot = Matrix3::<f64>::identity();
+        // The running rotation by its columns, held in locals (a matrix read
+        // at a run-time column index would be kept in memory); products with
+        // general placements go through nalgebra's, so every value is the
+        // same as with the matrix.
+        let mut rot = [Vector3::x(), Vector3::y(), Vector3::z()];
+        let matrix = |rot: &[Vector3<f64>; 3]| Matrix3::from_columns(rot);
         let mut pos = Vector3::<f64>::zeros();
         let mut vel = Vector3::<f64>::zeros();
         let mut acc = Vector3::<f64>::zeros();
@@ -122,18 +127,21 @@ impl Chain {
         let (mut sines, mut cosines) = ([0.0; 4], [0.0; 4]);
         for (j, joint) in self.joints.iter().enumerate() {
             if j % 4 == 0 {
-                let mut angles = [0.0; 4];
-                for (a, q) in angles.iter_mut().zip(&q[j..]) {
-                    *a = *q;
-                }
+                // Lanes past the last joint at zero (a fixed-length read, no copy call).
+                let angles: [f64; 4] =
+                    std::array::from_fn(|l| q.get(j + l).copied().unwrap_or(0.0));
                 (sines, cosines) = sin_cos4(angles);
             }
             let r = match joint.offset {
                 Offset::Zero => None,
-                Offset::Along { axis, length } => {
-                    Some(rot.fixed_view::<3, 1>(0, axis).into_owned() * length)
-                }
-                Offset::General => Some(rot * joint.placement.trans),
+                Offset::Along { axis, length } => Some(
+                    match axis {
+                        0 => rot[0],
+                        1 => rot[1],
+                        _ => rot[2],
+                    } * length,
+                ),
+                Offset::General => Some(matrix(&rot) * joint.placement.trans),
             };
             if let Some(r) = r {
                 shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
@@ -141,27 +149,22 @@ impl Chain {
             match joint.turn {
                 Turn::Identity => {}
                 Turn::AboutX { c, s } => {
-                    let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
-                    let c2: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
-                    rot.fixed_view_mut::<3, 1>(0, 1)
-                        .copy_from(&(c1 * c + c2 * s));
-                    rot.fixed_view_mut::<3, 1>(0, 2)
-                        .copy_from(&(c2 * c - c1 * s));
+                    let [c0, c1, c2] = rot;
+                    rot = [c0, c1 * c + c2 * s, c2 * c - c1 * s];
                 }
-                Turn::General => rot *= joint.placement.rot,
+                Turn::General => {
+                    let m = matrix(&rot) * joint.placement.rot;
+                    rot = [m.column(0).into(), m.column(1).into(), m.column(2).into()];
+                }
             }
-            let w: Vector3<f64> = rot.fixed_view::<3, 1>(0, 2).into_owned();
+            let w: Vector3<f64> = rot[2];
             axis(j, &w, &pos);
             match joint.kind {
                 JointType::Revolute => {
                     // rot ← rot · Rz(q_j)
                     let (s, c) = (sines[j % 4], cosines[j % 4]);
-                    let c0: Vector3<f64> = rot.fixed_view::<3, 1>(0, 0).into_owned();
-                    let c1: Vector3<f64> = rot.fixed_view::<3, 1>(0, 1).into_owned();
-                    rot.fixed_view_mut::<3, 1>(0, 0)
-                        .copy_from(&(c0 * c + c1 * s));
-                    rot.fixed_view_mut::<3, 1>(0, 1)
-                        .copy_from(&(c1 * c - c0 * s));
+                    let [c0, c1, c2] = rot;
+                    rot = [c0 * c + c1 * s, c1 * c - c0 * s, c2];
                     if VEL {
                         // ω̇ += J̇_ω,j q̇_j + J_ω,j q̈_j with J̇_ω,j = ω_{<j} × z_j.
                         omega_dot += omega.cross(&w) * dq[j] + w * ddq[j];
@@ -177,6 +180,7 @@ impl Chain {
                 }
             }
         }
+        let rot = matrix(&rot);
         let r = rot * self.tip.trans;
         shift(&mut pos, &mut vel, &mut acc, &omega, &omega_dot, r);
         FrameState {
