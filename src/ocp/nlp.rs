@@ -153,6 +153,15 @@ enum HessianPart {
 /// is only computed by sinks that want it.
 trait Sink {
     fn put(&mut self, row: usize, col: usize, value: impl FnOnce() -> f64);
+
+    /// Entries (row, col0 + i) = values[i], in that order; a [`Values`] sink
+    /// copies the run at once.
+    #[inline(always)]
+    fn put_run(&mut self, row: usize, col0: usize, values: &[f64]) {
+        for (i, &v) in values.iter().enumerate() {
+            self.put(row, col0 + i, || v);
+        }
+    }
 }
 
 /// Counts the entries (the number of structural non-zeros).
@@ -190,6 +199,12 @@ impl Sink for Values<'_> {
     fn put(&mut self, _: usize, _: usize, value: impl FnOnce() -> f64) {
         self.values[self.e] = value();
         self.e += 1;
+    }
+
+    #[inline(always)]
+    fn put_run(&mut self, _: usize, _: usize, values: &[f64]) {
+        self.values[self.e..self.e + values.len()].copy_from_slice(values);
+        self.e += values.len();
     }
 }
 
@@ -688,7 +703,8 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         let (nx, n_int) = (l.nx(), l.intervals);
         for k in 0..n_int {
             let h = &mut self.stage_h[k];
-            h.fill(0.0);
+            // A slice fill: the matrix's own goes entry by entry.
+            h.as_mut_slice().fill(0.0);
             let lk = &lambda[l.defect_row(k)..l.defect_row(k) + nx];
             if !self
                 .rk4
@@ -821,11 +837,17 @@ impl<D: Dynamics> OcpNlp<D> {
                 }
             };
             for r in 0..nz {
-                for c in 0..=r {
-                    sink.put(off + r, off + c, || match part {
-                        HessianPart::Constraints => h[(r, c)],
-                        HessianPart::Objective => only(r == c, cost(r)),
-                    });
+                match part {
+                    // h is exactly symmetric (its triangles are mirrored), so
+                    // row r up to the diagonal is column r's head, contiguous.
+                    HessianPart::Constraints => {
+                        sink.put_run(off + r, off, &h.as_slice()[r * nz..r * nz + r + 1]);
+                    }
+                    HessianPart::Objective => {
+                        for c in 0..=r {
+                            sink.put(off + r, off + c, || only(r == c, cost(r)));
+                        }
+                    }
                 }
             }
             if k >= 1 {

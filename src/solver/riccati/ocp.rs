@@ -492,7 +492,8 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         hess: &mut DMatrix<f64>,
     ) -> bool {
         let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
-        hess.fill(0.0);
+        // Slice fills: a matrix's own `fill` goes entry by entry.
+        hess.as_mut_slice().fill(0.0);
         let sigma = m.objective;
         if k == big_n {
             if self.pose_rows() > 0 {
@@ -519,7 +520,7 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
             return true;
         }
         let (x, u) = (&z[..nx], &z[nx + nu..]);
-        self.h_xu.fill(0.0);
+        self.h_xu.as_mut_slice().fill(0.0);
         let at = &self.taped_at[k * (nx + nu)..(k + 1) * (nx + nu)];
         let taped = self.taped[k] && at[..nx] == *x && at[nx..] == *u;
         let lambda = &m.dynamics[..nx];
