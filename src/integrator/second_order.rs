@@ -510,26 +510,30 @@ impl Rk4 {
         for m in (0..self.substeps).rev() {
             let base = 4 * m;
             for s in 0..4 {
-                for i in 0..nx {
-                    ws.kbar[base + s][i] = hs / 6.0 * rk4::WEIGHTS[s] * ws.xbar[i];
+                let c = hs / 6.0 * rk4::WEIGHTS[s];
+                for (k, &x) in ws.kbar[base + s].iter_mut().zip(&ws.xbar) {
+                    *k = c * x;
                 }
             }
             for s in (0..4).rev() {
                 let j = base + s;
                 // ȳ_j = A_jᵀ k̄_j
                 ws.ybar.fill(0.0);
+                let (before, rest) = ws.kbar.split_at_mut(j);
+                let kbar = &rest[0];
                 for (&(r, c), &av) in st.a_entries.iter().zip(&tape.a[j]) {
-                    let kb = ws.kbar[j][r];
+                    let kb = kbar[r];
                     if kb != 0.0 {
                         ws.ybar[c] += av * kb;
                     }
                 }
-                for i in 0..nx {
-                    ws.xbar[i] += ws.ybar[i];
+                for (x, &y) in ws.xbar.iter_mut().zip(&ws.ybar) {
+                    *x += y;
                 }
                 if s > 0 {
-                    for i in 0..nx {
-                        ws.kbar[j - 1][i] += hs * rk4::NODES[s] * ws.ybar[i];
+                    let c = hs * rk4::NODES[s];
+                    for (k, &y) in before[j - 1].iter_mut().zip(&ws.ybar) {
+                        *k += c * y;
                     }
                 }
             }
@@ -765,20 +769,20 @@ impl ArmProduct<'_> {
         }
         // By whole lanes from the one holding row c (the rows above c in it
         // are upper-triangle entries, never read).
-        let lane = |m: &[f64], at: usize| -> [f64; 4] {
-            m[at..at + 4].try_into().expect("a lane has four entries")
-        };
         for o in 0..others.len() {
             let (y, h) = (&yo[o * ld..(o + 1) * ld], &ho[o * ld..(o + 1) * ld]);
-            for c in 0..nz {
+            for (c, col) in acc.chunks_exact_mut(ld).take(nz).enumerate() {
                 let (yc, hc) = (y[c], h[c]);
-                for l in c / 4..ld / 4 {
-                    let (r, at) = (4 * l, c * ld + 4 * l);
-                    let (yl, hl, mut x) = (lane(y, r), lane(h, r), lane(acc, at));
-                    for q in 0..4 {
-                        x[q] += yl[q] * hc + hl[q] * yc;
-                    }
-                    acc[at..at + 4].copy_from_slice(&x);
+                let from = 4 * (c / 4);
+                let rows = col[from..].as_chunks_mut::<4>().0.iter_mut().zip(
+                    y[from..]
+                        .as_chunks::<4>()
+                        .0
+                        .iter()
+                        .zip(h[from..].as_chunks::<4>().0),
+                );
+                for (x, (yl, hl)) in rows {
+                    *x = std::array::from_fn(|q| x[q] + (yl[q] * hc + hl[q] * yc));
                 }
             }
         }
