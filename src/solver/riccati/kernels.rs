@@ -98,6 +98,57 @@ impl<'a> Block<'a> {
             *yc += dot(self.col(c), x);
         }
     }
+
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns, y
+    /// summed as by [`Block::tr_mul_add`].
+    #[inline(always)]
+    pub(super) fn tr_mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        for (c, (yc, wc)) in y.iter_mut().zip(w).enumerate() {
+            let col = &self.col(c)[..x.len()];
+            let (mut s, mut a) = (0.0, 0.0);
+            for (m, xi) in col.iter().zip(x) {
+                s += m * xi;
+                a += m.abs() * xi.abs();
+            }
+            *yc += s;
+            *wc += a;
+        }
+    }
+
+    /// y ← y + M x and w ← w + |M| |x| over the first x.len() columns, y
+    /// summed as by [`Block::mul_add`] with a = 1.
+    #[inline(always)]
+    pub(super) fn mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        let n = y.len();
+        let w = &mut w[..n];
+        let mut quads = x.chunks_exact(4);
+        let mut c = 0;
+        for xs in &mut quads {
+            let cols = [
+                self.col(c),
+                self.col(c + 1),
+                self.col(c + 2),
+                self.col(c + 3),
+            ];
+            let (c0, c1, c2, c3) = (&cols[0][..n], &cols[1][..n], &cols[2][..n], &cols[3][..n]);
+            let a = [xs[0].abs(), xs[1].abs(), xs[2].abs(), xs[3].abs()];
+            for i in 0..n {
+                y[i] = (((y[i] + xs[0] * c0[i]) + xs[1] * c1[i]) + xs[2] * c2[i]) + xs[3] * c3[i];
+                w[i] += a[0] * c0[i].abs()
+                    + a[1] * c1[i].abs()
+                    + a[2] * c2[i].abs()
+                    + a[3] * c3[i].abs();
+            }
+            c += 4;
+        }
+        for (q, &xc) in quads.remainder().iter().enumerate() {
+            let (col, a) = (&self.col(c + q)[..n], xc.abs());
+            for i in 0..n {
+                y[i] += xc * col[i];
+                w[i] += a * col[i].abs();
+            }
+        }
+    }
 }
 
 /// Rows r0..r0 + rows of column c of `m`, writable.
@@ -174,6 +225,34 @@ impl SparseColumns {
         for (j, yj) in y.iter_mut().enumerate() {
             let (rows, vals) = self.col(j);
             *yj += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
+        }
+    }
+
+    /// y ← y + M x and w ← w + |M| |x|.
+    #[inline(always)]
+    pub(super) fn mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        for (j, &xj) in x.iter().enumerate() {
+            let (rows, vals) = self.col(j);
+            let a = xj.abs();
+            for (&i, &v) in rows.iter().zip(vals) {
+                y[i] += v * xj;
+                w[i] += v.abs() * a;
+            }
+        }
+    }
+
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
+    #[inline(always)]
+    pub(super) fn tr_mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        for (j, (yj, wj)) in y.iter_mut().zip(w).enumerate() {
+            let (rows, vals) = self.col(j);
+            let (mut s, mut a) = (0.0, 0.0);
+            for (&i, &v) in rows.iter().zip(vals) {
+                s += v * x[i];
+                a += v.abs() * x[i].abs();
+            }
+            *yj += s;
+            *wj += a;
         }
     }
 

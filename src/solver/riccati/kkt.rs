@@ -259,55 +259,66 @@ impl Elimination {
     }
 
     /// v ← E v (rows of the stacked system).
-    fn apply_e(&self, v: &mut DVector<f64>) {
+    #[inline(always)]
+    fn apply_e(&self, v: &mut [f64]) {
+        let (ld, l, rows) = (self.l.nrows(), self.l.as_slice(), self.rows);
         for j in 0..self.pivots() {
-            v.swap_rows(j, self.swaps[j]);
-            let vj = v[j];
-            for i in j + 1..self.rows {
-                v[i] -= self.l[(i, j)] * vj;
+            v.swap(j, self.swaps[j]);
+            let (head, tail) = v[..rows].split_at_mut(j + 1);
+            let vj = head[j];
+            for (vi, &f) in tail.iter_mut().zip(&l[j * ld + j + 1..j * ld + rows]) {
+                *vi -= f * vj;
             }
         }
     }
 
     /// v ← Eᵀ v.
-    fn apply_et(&self, v: &mut DVector<f64>) {
+    #[inline(always)]
+    fn apply_et(&self, v: &mut [f64]) {
+        let (ld, l, rows) = (self.l.nrows(), self.l.as_slice(), self.rows);
         for j in (0..self.pivots()).rev() {
             let mut s = v[j];
-            for i in j + 1..self.rows {
-                s -= self.l[(i, j)] * v[i];
+            for (&vi, &f) in v[j + 1..rows].iter().zip(&l[j * ld + j + 1..j * ld + rows]) {
+                s -= f * vi;
             }
             v[j] = s;
-            v.swap_rows(j, self.swaps[j]);
+            v.swap(j, self.swaps[j]);
         }
     }
 
     /// Solve the pivot rows U u + c = 0 for the pivot controls of `u`,
     /// keeping its free entries; `c(i)` is the constant of pivot row i.
-    fn back_substitute(&self, u: &mut DVector<f64>, c: impl Fn(usize) -> f64) {
+    #[inline(always)]
+    fn back_substitute(&self, u: &mut [f64], c: impl Fn(usize) -> f64) {
+        let (ld, w) = (self.w.nrows(), self.w.as_slice());
         for i in 0..self.rank_u {
             u[self.pivcol[i]] = 0.0;
         }
         for i in (0..self.rank_u).rev() {
+            let pc = self.pivcol[i];
             let mut s = c(i);
-            for col in 0..self.nu {
-                if col != self.pivcol[i] {
-                    s += self.w[(i, col)] * u[col];
+            for (col, &uc) in u[..self.nu].iter().enumerate() {
+                if col != pc {
+                    s += w[col * ld + i] * uc;
                 }
             }
-            u[self.pivcol[i]] = -s / self.w[(i, self.pivcol[i])];
+            u[pc] = -s / w[pc * ld + i];
         }
     }
 
     /// Solve U_1ᵀ ω_1 = −g over the pivot columns into the first ρ entries
     /// of `omega`.
-    fn multipliers(&self, g: &DVector<f64>, omega: &mut DVector<f64>) {
+    #[inline(always)]
+    fn multipliers(&self, g: &[f64], omega: &mut [f64]) {
+        let (ld, w) = (self.w.nrows(), self.w.as_slice());
         for j in 0..self.rank_u {
             let c = self.pivcol[j];
+            let col = &w[c * ld..c * ld + j + 1];
             let mut acc = -g[c];
-            for i in 0..j {
-                acc -= self.w[(i, c)] * omega[i];
+            for (&wi, &oi) in col[..j].iter().zip(&omega[..j]) {
+                acc -= wi * oi;
             }
-            omega[j] = acc / self.w[(j, c)];
+            omega[j] = acc / col[j];
         }
     }
 }
@@ -465,6 +476,8 @@ pub struct RiccatiKkt {
     stages: Vec<StageWork>,
     delta: f64,
     residual: KktVectors,
+    /// |K|·|sol| + |v| of the last residual.
+    scale: KktVectors,
     correction: KktPoint,
     /// Maximum iterative-refinement steps per solve.
     pub refinement_steps: usize,
@@ -484,6 +497,7 @@ impl RiccatiKkt {
                 .collect(),
             delta: 0.0,
             residual: KktVectors::zeros(dims),
+            scale: KktVectors::zeros(dims),
             correction: KktPoint::zeros(dims),
             refinement_steps: 10,
             deferral: 1e-3,
@@ -561,11 +575,14 @@ impl RiccatiKkt {
     }
 
     /// Solve the factorised system for the vectors `v` into `sol`, with
-    /// iterative refinement (while a step cuts the residual by at least 10 %,
-    /// up to `refinement_steps`: with deferred rows the factorisation is of a
-    /// nearby matrix, so refinement converges linearly and may need several
-    /// slow steps); returns the final residual ‖K·sol + v‖_∞
-    /// relative to max(1, ‖v‖_∞). Call after a successful
+    /// iterative refinement: with deferred rows and stiff rows the
+    /// factorisation is of a nearby matrix, so refinement converges linearly
+    /// and may need several slow steps. It stops at the round-off floor, when
+    /// the normwise backward error ‖K·sol + v‖_∞ / ‖|K|·|sol| + |v|‖_∞ is at
+    /// most the unit round-off ε/2 (the residual against the terms it sums,
+    /// which scales with the system however small v is), when a step cuts
+    /// the residual by less than 10 %, or after `refinement_steps`. Returns the final residual
+    /// ‖K·sol + v‖_∞ relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices (the solve takes
     /// [A_k B_k] from what the factorisation gathered).
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
@@ -591,34 +608,31 @@ impl RiccatiKkt {
     #[inline(always)]
     fn refined_solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
         let delta = self.delta;
-        solve_once(&mut self.stages, m, delta, v, sol);
-        let scale = v.norm_inf().max(1.0);
-        let mut res = residual_with(m, &self.stages[..], delta, v, sol, &mut self.residual) / scale;
+        let (st, out, size) = (&mut self.stages, &mut self.residual, &mut self.scale);
+        solve_once(st, m, delta, v, sol);
+        let (mut res, mut terms) = residual_with(m, &st[..], delta, v, sol, out, size);
         for _ in 0..self.refinement_steps {
-            if res <= 1e-15 {
+            // A residual within the unit round-off u = ε/2 of the terms it
+            // sums (LAPACK's stop) is what an exact solve would leave: a
+            // further step only stirs round-off.
+            if res <= 0.5 * f64::EPSILON * terms {
                 break;
             }
-            solve_once(
-                &mut self.stages,
-                m,
-                delta,
-                &self.residual,
-                &mut self.correction,
-            );
-            let c = &self.correction;
+            let c = &mut self.correction;
+            solve_once(st, m, delta, out, c);
             for k in 0..sol.z.len() {
                 axpy(sol.z[k].as_mut_slice(), 1.0, c.z[k].as_slice());
                 axpy(sol.lambda[k].as_mut_slice(), 1.0, c.lambda[k].as_slice());
                 axpy(sol.mu[k].as_mut_slice(), 1.0, c.mu[k].as_slice());
             }
-            let new = residual_with(m, &self.stages[..], delta, v, sol, &mut self.residual) / scale;
+            let (new, t) = residual_with(m, &st[..], delta, v, sol, out, size);
             let stalled = new >= 0.9 * res;
-            res = new;
+            (res, terms) = (new, t);
             if stalled {
                 break;
             }
         }
-        res
+        res / v.norm_inf().max(1.0)
     }
 
     /// The primal regularisation δ_w of the last factorisation.
@@ -745,13 +759,13 @@ fn factor_stage(
         for q in 0..nf {
             s.vu.fill(0.0);
             s.vu[s.free[q]] = 1.0;
-            s.el.back_substitute(&mut s.vu, |_| 0.0);
+            s.el.back_substitute(s.vu.as_mut_slice(), |_| 0.0);
             s.t.set_column(q, &s.vu);
         }
         for j in 0..nx {
             s.vu.fill(0.0);
             let w = &s.el.w;
-            s.el.back_substitute(&mut s.vu, |i| w[(i, nu + j)]);
+            s.el.back_substitute(s.vu.as_mut_slice(), |i| w[(i, nu + j)]);
             s.k0.set_column(j, &s.vu);
         }
         // H_v = Tᵀ Ĥ_uu T, H_vx = Tᵀ(Ĥ_uu K₀ + Ĥ_ux).
@@ -826,58 +840,82 @@ fn factor_stage(
 /// Products with the stages' [A_k B_k] and [C_k D_k], from the matrices
 /// themselves or from what a factorisation gathered: [A B] by its non-zeros
 /// and only the rows of [C D] with finite R (the others have μ = 0 in the
-/// solve's points and no residual, so skipping them changes no sum).
+/// solve's points and no residual, so skipping them changes no sum). Each
+/// also adds the product of the absolute values into `w`, the scale of the
+/// residual's rows (see [`residual_with`]).
 trait StageProducts {
-    /// y ← y + [A_k B_k] x.
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
-    /// y ← y + [A_k B_k]ᵀ x over the first y.len() columns.
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]);
-    /// y ← y + [C_k D_k] z (y has ne_k entries).
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]);
-    /// y ← y + [C_k D_k]ᵀ μ over the first y.len() columns.
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]);
+    /// y ← y + [A_k B_k] x, w ← w + |[A_k B_k]| |x|.
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    /// y ← y + [A_k B_k]ᵀ x, w ← w + |[A_k B_k]|ᵀ |x| over the first
+    /// y.len() columns.
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    /// y ← y + [C_k D_k] z, w ← w + |[C_k D_k]| |z| (y, w have ne_k entries).
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
+    /// y ← y + [C_k D_k]ᵀ μ, w ← w + |[C_k D_k]|ᵀ |μ| over the first y.len()
+    /// columns.
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
 }
 
 impl StageProducts for [StageMatrices] {
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        Block::all(&self[k].dynamics).mul_add(1.0, x, y);
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).mul_add_abs(x, y, w);
     }
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        Block::all(&self[k].dynamics).tr_mul_add(x, y);
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).tr_mul_add_abs(x, y, w);
     }
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]) {
-        Block::all(&self[k].eq).mul_add(1.0, z, y);
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).mul_add_abs(z, y, w);
     }
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]) {
-        Block::all(&self[k].eq).tr_mul_add(mu, y);
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).tr_mul_add_abs(mu, y, w);
     }
 }
 
 impl StageProducts for [StageWork] {
     #[inline(always)]
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        self[k].ab.mul_add(x, y);
+    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.mul_add_abs(x, y, w);
     }
     #[inline(always)]
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64]) {
-        self[k].ab.tr_mul_add(x, y);
+    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.tr_mul_add_abs(x, y, w);
     }
     #[inline(always)]
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64]) {
+    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, &zc) in z.iter().enumerate() {
+            let a = zc.abs();
             for (&i, &ec) in s.hard[..s.ne_h].iter().zip(e.col(c)) {
                 y[i] += zc * ec;
+                w[i] += a * ec.abs();
             }
         }
     }
     #[inline(always)]
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64]) {
+    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
+        for (c, (yc, wc)) in y.iter_mut().zip(w).enumerate() {
+            let (mut acc, mut a) = (0.0, 0.0);
+            for (&i, &ec) in s.hard[..s.ne_h].iter().zip(e.col(c)) {
+                acc += ec * mu[i];
+                a += ec.abs() * mu[i].abs();
+            }
+            *yc += acc;
+            *wc += a;
+        }
+    }
+}
+
+impl StageWork {
+    /// y ← y + [C D]ᵀ μ over the rows of finite R and the first y.len()
+    /// columns.
+    #[inline(always)]
+    fn eq_tr_mul_add(&self, mu: &[f64], y: &mut [f64]) {
+        let e = Block::of(&self.eq_hard, 0, 0, self.ne_h);
         for (c, yc) in y.iter_mut().enumerate() {
-            *yc += s.hard[..s.ne_h]
+            *yc += self.hard[..self.ne_h]
                 .iter()
                 .zip(e.col(c))
                 .fold(0.0, |acc, (&i, &ec)| acc + ec * mu[i]);
@@ -903,7 +941,7 @@ fn solve_once(
         let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
         let vk = &v.stages[k];
         s.hvec.as_mut_slice().copy_from_slice(vk.grad.as_slice());
-        s.mvec.fill(0.0);
+        s.mvec.as_mut_slice().fill(0.0);
         for (r, &i) in s.hard[..ne].iter().enumerate() {
             s.mvec[r] = vk.eq[i];
         }
@@ -917,7 +955,7 @@ fn solve_once(
             mv.copy_from_slice(&t.mvec.as_slice()[t.el.rank_u..t.el.rank_u + mn]);
             Block::of(&t.el.w, t.el.rank_u, t.nu, mn).mul_add(1.0, b, mv);
         }
-        s.el.apply_e(&mut s.mvec);
+        s.el.apply_e(s.mvec.as_mut_slice());
         let hvec = s.hvec.as_slice();
         if nu == 0 {
             s.pvec.as_mut_slice().copy_from_slice(&hvec[..nx]);
@@ -933,9 +971,9 @@ fn solve_once(
         if rank_u == 0 {
             vf.copy_from_slice(&hvec[nx..]);
         } else {
-            s.k0v.fill(0.0);
+            s.k0v.as_mut_slice().fill(0.0);
             let mv = &s.mvec;
-            s.el.back_substitute(&mut s.k0v, |i| mv[i]);
+            s.el.back_substitute(s.k0v.as_mut_slice(), |i| mv[i]);
             s.vu.as_mut_slice().copy_from_slice(&hvec[nx..]);
             huu.mul_add(1.0, s.k0v.as_slice(), s.vu.as_mut_slice());
             vf.fill(0.0);
@@ -961,13 +999,13 @@ fn solve_once(
         Block::of(&s.kk, 0, 0, nu).tr_mul_add(vu, pvec);
     }
     // Forward: primal, then the stacked multipliers ω = Eᵀ(ω̃₁, ν_k, 0).
-    sol.z[0].rows_mut(0, st[0].nx).copy_from(&v.x0);
-    st[0].nu_x.fill(0.0);
+    sol.z[0].as_mut_slice()[..st[0].nx].copy_from_slice(v.x0.as_slice());
+    st[0].nu_x.as_mut_slice().fill(0.0);
     for k in 0..=n {
         let (head, tail) = st.split_at_mut(k + 1);
         let s = &mut head[k];
         let (nx, nu, ne) = (s.nx, s.nu, s.ne_h);
-        s.omega.fill(0.0);
+        s.omega.as_mut_slice().fill(0.0);
         if nu > 0 {
             let z = sol.z[k].as_mut_slice();
             let (xs, us) = z.split_at_mut(nx);
@@ -977,20 +1015,19 @@ fn solve_once(
             let vu = s.vu.as_mut_slice();
             vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
             Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
-            s.el.multipliers(&s.vu, &mut s.omega);
+            s.el.multipliers(s.vu.as_slice(), s.omega.as_mut_slice());
         }
-        let r = s.el.rank_u;
-        for i in 0..s.el.rows_x {
-            s.omega[r + i] = s.nu_x[i];
-        }
-        s.el.apply_et(&mut s.omega);
-        sol.mu[k].fill(0.0);
+        let (r, mx) = (s.el.rank_u, s.el.rows_x);
+        s.omega.as_mut_slice()[r..r + mx].copy_from_slice(&s.nu_x.as_slice()[..mx]);
+        s.el.apply_et(s.omega.as_mut_slice());
+        let mu = sol.mu[k].as_mut_slice();
+        mu.fill(0.0);
         for (r, &i) in s.hard[..ne].iter().enumerate() {
-            sol.mu[k][i] = s.omega[r];
+            mu[i] = s.omega[r];
         }
         if let Some(t) = tail.first_mut() {
             let mn = t.el.rows_x;
-            t.nu_x.rows_mut(0, mn).copy_from(&s.omega.rows(ne, mn));
+            t.nu_x.as_mut_slice()[..mn].copy_from_slice(&s.omega.as_slice()[ne..ne + mn]);
             let (a, b) = sol.z.split_at_mut(k + 1);
             let xn = &mut b[0].as_mut_slice()[..t.nx];
             xn.copy_from_slice(v.stages[k].dynamics.as_slice());
@@ -1006,9 +1043,9 @@ fn solve_once(
         lam.copy_from_slice(&v.stages[k].grad.as_slice()[..nx]);
         Block::of(&mk.hess, 0, 0, nx).mul_add(1.0, z, lam);
         axpy(lam, delta, &z[..nx]);
-        st.eq_tr_mul_add(k, sol.mu[k].as_slice(), lam);
+        st[k].eq_tr_mul_add(sol.mu[k].as_slice(), lam);
         if let Some(ln) = tail.first() {
-            st.dynamics_tr_mul_add(k, ln.as_slice(), lam);
+            st[k].ab.tr_mul_add(ln.as_slice(), lam);
         }
     }
 }
@@ -1022,10 +1059,14 @@ pub fn residual(
     sol: &KktPoint,
     out: &mut KktVectors,
 ) -> f64 {
-    residual_with(m, m, delta, v, sol, out)
+    let mut scale = out.clone();
+    residual_with(m, m, delta, v, sol, out, &mut scale).0
 }
 
-/// [`residual`] with the products with [A_k B_k] and [C_k D_k] taken from `ab`.
+/// out ← K·sol + v as [`residual`], with the products with [A_k B_k] and
+/// [C_k D_k] taken from `ab`, and `scale` ← |K|·|sol| + |v| (each row's sum
+/// of the absolute values of its terms, the size its round-off is relative
+/// to); returns ‖out‖_∞ and ‖scale‖_∞.
 #[inline(always)]
 fn residual_with<D: StageProducts + ?Sized>(
     m: &[StageMatrices],
@@ -1034,44 +1075,92 @@ fn residual_with<D: StageProducts + ?Sized>(
     v: &KktVectors,
     sol: &KktPoint,
     out: &mut KktVectors,
-) -> f64 {
+    scale: &mut KktVectors,
+) -> (f64, f64) {
     let n = m.len() - 1;
-    out.x0.copy_from(&v.x0);
+    let (mut norm, mut size) = (0.0f64, 0.0f64);
+    // max |r_i| (NaN entries skipped, as by `KktVectors::norm_inf`) and
+    // max w_i.
+    let mut fold = |r: &[f64], w: &[f64]| {
+        for (&ri, &wi) in r.iter().zip(w) {
+            norm = norm.max(ri.abs());
+            size = size.max(wi);
+        }
+    };
     let nx0 = sol.lambda[0].len();
-    out.x0 -= &sol.z[0].rows(0, nx0);
+    for ((o, w), (&x0, &z0)) in out
+        .x0
+        .as_mut_slice()
+        .iter_mut()
+        .zip(scale.x0.as_mut_slice())
+        .zip(v.x0.as_slice().iter().zip(&sol.z[0].as_slice()[..nx0]))
+    {
+        *o = x0 - z0;
+        *w = x0.abs() + z0.abs();
+    }
+    fold(out.x0.as_slice(), scale.x0.as_slice());
     for k in 0..=n {
-        let (mk, vk, o) = (&m[k], &v.stages[k], &mut out.stages[k]);
+        let (mk, vk) = (&m[k], &v.stages[k]);
+        let (o, w) = (&mut out.stages[k], &mut scale.stages[k]);
         let (z, mu) = (sol.z[k].as_slice(), sol.mu[k].as_slice());
         let ne = mk.eq.nrows();
-        let grad = o.grad.as_mut_slice();
+        let (grad, wg) = (o.grad.as_mut_slice(), w.grad.as_mut_slice());
         grad.copy_from_slice(vk.grad.as_slice());
-        Block::of(&mk.hess, 0, 0, z.len()).mul_add(1.0, z, grad);
-        axpy(grad, delta, z);
-        ab.eq_tr_mul_add(k, mu, grad);
-        for (g, l) in grad.iter_mut().zip(sol.lambda[k].iter()) {
-            *g -= l;
+        for (wi, hi) in wg.iter_mut().zip(vk.grad.as_slice()) {
+            *wi = hi.abs();
         }
-        let eq = o.eq.as_mut_slice();
+        Block::of(&mk.hess, 0, 0, z.len()).mul_add_abs(z, grad, wg);
+        let ad = delta.abs();
+        for ((g, wi), &zi) in grad.iter_mut().zip(wg.iter_mut()).zip(z) {
+            *g += delta * zi;
+            *wi += ad * zi.abs();
+        }
+        ab.eq_tr_mul_add(k, mu, grad, wg);
+        for ((g, wi), l) in grad
+            .iter_mut()
+            .zip(wg.iter_mut())
+            .zip(sol.lambda[k].as_slice())
+        {
+            *g -= l;
+            *wi += l.abs();
+        }
+        let (eq, we) = (o.eq.as_mut_slice(), w.eq.as_mut_slice());
         eq.copy_from_slice(vk.eq.as_slice());
-        ab.eq_mul_add(k, z, eq);
+        for (wi, ei) in we.iter_mut().zip(vk.eq.as_slice()) {
+            *wi = ei.abs();
+        }
+        ab.eq_mul_add(k, z, eq, we);
         for i in 0..ne {
             let r = mk.eq_reg[i];
-            eq[i] = if r < f64::INFINITY {
-                eq[i] - r * mu[i]
+            if r < f64::INFINITY {
+                eq[i] -= r * mu[i];
+                we[i] += r * mu[i].abs();
             } else {
-                0.0
-            };
-        }
-        if k < n {
-            ab.dynamics_tr_mul_add(k, sol.lambda[k + 1].as_slice(), grad);
-            let nxn = sol.lambda[k + 1].len();
-            let dynamics = o.dynamics.as_mut_slice();
-            dynamics.copy_from_slice(vk.dynamics.as_slice());
-            ab.dynamics_mul_add(k, z, dynamics);
-            for (d, x) in dynamics.iter_mut().zip(&sol.z[k + 1].as_slice()[..nxn]) {
-                *d -= x;
+                eq[i] = 0.0;
             }
         }
+        if k < n {
+            let lam = sol.lambda[k + 1].as_slice();
+            ab.dynamics_tr_mul_add(k, lam, grad, wg);
+            let nxn = lam.len();
+            let (dynamics, wd) = (o.dynamics.as_mut_slice(), w.dynamics.as_mut_slice());
+            dynamics.copy_from_slice(vk.dynamics.as_slice());
+            for (wi, bi) in wd.iter_mut().zip(vk.dynamics.as_slice()) {
+                *wi = bi.abs();
+            }
+            ab.dynamics_mul_add(k, z, dynamics, wd);
+            for ((d, wi), x) in dynamics
+                .iter_mut()
+                .zip(wd.iter_mut())
+                .zip(&sol.z[k + 1].as_slice()[..nxn])
+            {
+                *d -= x;
+                *wi += x.abs();
+            }
+            fold(o.dynamics.as_slice(), w.dynamics.as_slice());
+        }
+        fold(o.grad.as_slice(), w.grad.as_slice());
+        fold(o.eq.as_slice(), w.eq.as_slice());
     }
-    out.norm_inf()
+    (norm, size)
 }
