@@ -421,6 +421,42 @@ fn riccati_refinement_recovers_small_dual_regularisation_of_stiff_rows() {
     }
 }
 
+/// The refinement's stop is relative to the system's own sizes, not to 1:
+/// scaling the right-hand side by a power of two (exact in floating point)
+/// scales every pass exactly, so the scaled solve takes the same passes and
+/// returns the scaled solution bit for bit, however small the right-hand
+/// side (near the optimum it is tiny). The stiff rows make refinement
+/// necessary (the factorisation takes their R as 0).
+#[test]
+fn riccati_refinement_stop_is_invariant_under_scaling_the_right_hand_side() {
+    let mut rng = Rng(0x5ca1_ab1e);
+    let sizes: Vec<(usize, usize, usize)> = (0..=5)
+        .map(|k| (4, if k == 5 { 0 } else { 3 }, if k == 5 { 2 } else { 1 }))
+        .collect();
+    let mut qp = random_qp(&mut rng, &sizes);
+    for m in &mut qp.m {
+        for i in 0..m.eq_reg.len() {
+            m.eq_reg[i] = 1e-6;
+        }
+    }
+    let (f, sol, res) = riccati_solution(&qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "refined residual {res:e}");
+    let scale = 2f64.powi(-60);
+    let mut small = random_qp(&mut rng, &sizes);
+    small.m = qp.m.clone();
+    small.v = qp.v.clone();
+    small.v.x0 *= scale;
+    for s in &mut small.v.stages {
+        s.grad *= scale;
+        s.dynamics *= scale;
+        s.eq *= scale;
+    }
+    let (f, tiny, _) = riccati_solution(&small);
+    f.unwrap();
+    assert_eq!(flatten(&tiny), flatten(&sol) * scale);
+}
+
 #[test]
 fn riccati_accepts_curvature_that_is_negative_only_on_constrained_directions() {
     let mut rng = Rng(42);

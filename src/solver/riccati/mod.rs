@@ -90,7 +90,10 @@
 //! (ν_0 = 0: x_0 is fixed); the costates then follow backwards from
 //! stationarity in x: λ_N = H_N x_N + h_N + C_Nᵀμ_N,
 //! λ_k = H_xx x_k + H_xu u_k + h_x + A_kᵀλ_{k+1} + C_kᵀμ_k (λ_0 belongs to
-//! x_0 = x̄_0). Iterative refinement re-solves with the KKT residual.
+//! x_0 = x̄_0). Iterative refinement re-solves with the KKT residual r
+//! until the normwise backward error ‖r‖_∞ / ‖|K|·|sol| + |v|‖_∞ reaches the
+//! unit round-off (the residual pass sums the absolute values of each row's
+//! terms alongside), the residual stalls, or the pass limit is reached.
 
 mod flat;
 pub mod ipm;
