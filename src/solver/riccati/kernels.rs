@@ -64,6 +64,18 @@ impl<'a> Block<'a> {
         &self.data[s..s + self.rows]
     }
 
+    /// The first n rows of columns c..c + 4 (one bounds check per column, so
+    /// the loops over them need none).
+    #[inline(always)]
+    fn quad(&self, c: usize, n: usize) -> [&'a [f64]; 4] {
+        [
+            &self.col(c)[..n],
+            &self.col(c + 1)[..n],
+            &self.col(c + 2)[..n],
+            &self.col(c + 3)[..n],
+        ]
+    }
+
     /// y ← y + a M x over the first x.len() columns (y has the block's rows).
     /// Four columns per pass over y, each entry summing its columns in order
     /// (as one axpy per column would).
@@ -74,13 +86,7 @@ impl<'a> Block<'a> {
         let mut c = 0;
         for xs in &mut quads {
             let s = [a * xs[0], a * xs[1], a * xs[2], a * xs[3]];
-            let cols = [
-                self.col(c),
-                self.col(c + 1),
-                self.col(c + 2),
-                self.col(c + 3),
-            ];
-            let (c0, c1, c2, c3) = (&cols[0][..n], &cols[1][..n], &cols[2][..n], &cols[3][..n]);
+            let [c0, c1, c2, c3] = self.quad(c, n);
             for i in 0..n {
                 y[i] = (((y[i] + s[0] * c0[i]) + s[1] * c1[i]) + s[2] * c2[i]) + s[3] * c3[i];
             }
@@ -124,13 +130,7 @@ impl<'a> Block<'a> {
         let mut quads = x.chunks_exact(4);
         let mut c = 0;
         for xs in &mut quads {
-            let cols = [
-                self.col(c),
-                self.col(c + 1),
-                self.col(c + 2),
-                self.col(c + 3),
-            ];
-            let (c0, c1, c2, c3) = (&cols[0][..n], &cols[1][..n], &cols[2][..n], &cols[3][..n]);
+            let [c0, c1, c2, c3] = self.quad(c, n);
             let a = [xs[0].abs(), xs[1].abs(), xs[2].abs(), xs[3].abs()];
             for i in 0..n {
                 y[i] = (((y[i] + xs[0] * c0[i]) + xs[1] * c1[i]) + xs[2] * c2[i]) + xs[3] * c3[i];
