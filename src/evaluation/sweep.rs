@@ -356,13 +356,16 @@ impl Sweep {
             .map(|p| p.travel_time)
     }
 
-    /// Sum over the feasible solves of the time inside Ipopt with its lock
-    /// held, s (infeasible attempts do not return their timings; see
-    /// [`Sweep::plan_seconds`]).
+    /// Sum over the feasible solves made by Ipopt of the time inside Ipopt
+    /// with its lock held, s: 0 when the Riccati backend made every plan (it
+    /// takes no lock). Infeasible attempts do not return their timings; see
+    /// [`Sweep::plan_seconds`].
     pub fn locked_seconds(&self) -> f64 {
         self.points
             .iter()
-            .map(|p| p.ocp.solve_seconds + p.aocp.solve_seconds)
+            .flat_map(|p| [&p.ocp, &p.aocp])
+            .filter(|o| o.backend == Some(SolverBackend::Ipopt))
+            .map(|o| o.solve_seconds)
             .sum()
     }
 

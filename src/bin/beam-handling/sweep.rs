@@ -60,6 +60,15 @@ pub struct SweepArgs {
 
 /// The grid bracket for bisection: the largest infeasible N below the first
 /// feasible one, or a guess if the grid has none.
+/// Whether Ipopt made any of the sweep's feasible plans (the planner's
+/// backend, or the Riccati backend's fallback).
+fn made_by_ipopt(s: &Sweep) -> bool {
+    s.points
+        .iter()
+        .flat_map(|p| [&p.ocp, &p.aocp])
+        .any(|o| o.backend == Some(SolverBackend::Ipopt))
+}
+
 fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
     let feasible = |p: &SweepPoint| match model {
         PlanModel::Beam => p.ocp.is_feasible(),
@@ -168,13 +177,24 @@ pub fn run(a: &SweepArgs) -> CliResult {
         parallel.shapers.len(),
         parallel.mismatches.len()
     );
+    // Ipopt's process-wide lock serialises its solves; the Riccati backend
+    // takes none, so the lock's figures are printed only when Ipopt made plans.
+    let lock_note = |s: &Sweep| {
+        if made_by_ipopt(s) {
+            format!(
+                "; Ipopt with the lock held (feasible solves only) {:.2} s",
+                s.locked_seconds()
+            )
+        } else {
+            "; no lock (every plan by the Riccati backend)".to_string()
+        }
+    };
     println!(
-        "  {} threads: wall {:.2} s; Σ Planner::plan {:.2} s (incl. lock waits); \
-         Ipopt with the lock held (feasible solves only) {:.2} s",
+        "  {} threads: wall {:.2} s; Σ Planner::plan {:.2} s (incl. any lock waits){}",
         parallel.threads,
         parallel.wall_seconds,
         parallel.plan_seconds(),
-        parallel.locked_seconds()
+        lock_note(&parallel)
     );
     if !a.no_speedup && parallel.threads > 1 {
         let (observer, bar) = progress::bar(&format!("sweep {} on 1 thread", task.name));
@@ -189,24 +209,31 @@ pub fn run(a: &SweepArgs) -> CliResult {
         );
         bar.finish_and_clear();
         let serial = serial?;
-        let serial_part = serial.plan_seconds();
+        // On one thread Σ Planner::plan is what the lock keeps serial when
+        // Ipopt made the plans; without a lock nothing is.
+        let locked = made_by_ipopt(&serial);
+        let serial_part = if locked { serial.plan_seconds() } else { 0.0 };
         println!(
-            "  1 thread : wall {:.2} s; Σ Planner::plan {:.2} s ({:.0} % of the wall time: the \
-             part Ipopt's lock keeps serial); Ipopt with the lock held (feasible solves) {:.2} s",
+            "  1 thread : wall {:.2} s; Σ Planner::plan {:.2} s ({:.0} % of the wall time){}",
             serial.wall_seconds,
-            serial_part,
-            100.0 * serial_part / serial.wall_seconds,
-            serial.locked_seconds()
+            serial.plan_seconds(),
+            100.0 * serial.plan_seconds() / serial.wall_seconds,
+            lock_note(&serial)
         );
         let bound = serial.wall_seconds
             / serial_part
                 .max(serial.wall_seconds / parallel.threads as f64)
                 .max(1e-9);
         println!(
-            "  parallel speed-up {:.2}× on {} threads (Amdahl bound with the lock: {:.2}×); \
+            "  parallel speed-up {:.2}× on {} threads (Amdahl bound {}: {:.2}×); \
              results bit-identical: {}",
             serial.wall_seconds / parallel.wall_seconds,
             parallel.threads,
+            if locked {
+                "with the lock"
+            } else {
+                "without a lock"
+            },
             bound,
             serial.same_results(&parallel)
         );
