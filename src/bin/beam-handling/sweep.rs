@@ -58,17 +58,18 @@ pub struct SweepArgs {
     out: Option<PathBuf>,
 }
 
-/// The grid bracket for bisection: the largest infeasible N below the first
-/// feasible one, or a guess if the grid has none.
-/// Whether Ipopt made any of the sweep's feasible plans (the planner's
-/// backend, or the Riccati backend's fallback).
-fn made_by_ipopt(s: &Sweep) -> bool {
+/// How many of the sweep's feasible plans the backend made (Ipopt's count
+/// includes the Riccati backend's fallbacks).
+fn plans_by(s: &Sweep, backend: SolverBackend) -> usize {
     s.points
         .iter()
         .flat_map(|p| [&p.ocp, &p.aocp])
-        .any(|o| o.backend == Some(SolverBackend::Ipopt))
+        .filter(|o| o.backend == Some(backend))
+        .count()
 }
 
+/// The grid bracket for bisection: the largest infeasible N below the first
+/// feasible one, or a guess if the grid has none.
 fn bracket(s: &Sweep, model: PlanModel) -> Option<(usize, usize)> {
     let feasible = |p: &SweepPoint| match model {
         PlanModel::Beam => p.ocp.is_feasible(),
@@ -113,13 +114,11 @@ pub fn run(a: &SweepArgs) -> CliResult {
     print!("{}", parallel.table());
     println!("\n(! infeasible but simulated; — no motion)");
     // Which backend made the feasible plans (Ipopt after a Riccati fallback).
-    let plans = parallel.points.iter().flat_map(|p| [&p.ocp, &p.aocp]);
-    let by = |b: SolverBackend| plans.clone().filter(|o| o.backend == Some(b)).count();
     println!(
         "solver {}: feasible plans by riccati {}, by ipopt {}",
         planner.settings().solver,
-        by(SolverBackend::Riccati),
-        by(SolverBackend::Ipopt)
+        plans_by(&parallel, SolverBackend::Riccati),
+        plans_by(&parallel, SolverBackend::Ipopt)
     );
 
     println!("\nshortest feasible t_f (bisection on N, h = {h} s):");
@@ -180,7 +179,7 @@ pub fn run(a: &SweepArgs) -> CliResult {
     // Ipopt's process-wide lock serialises its solves; the Riccati backend
     // takes none, so the lock's figures are printed only when Ipopt made plans.
     let lock_note = |s: &Sweep| {
-        if made_by_ipopt(s) {
+        if plans_by(s, SolverBackend::Ipopt) > 0 {
             format!(
                 "; Ipopt with the lock held (feasible solves only) {:.2} s",
                 s.locked_seconds()
@@ -211,7 +210,7 @@ pub fn run(a: &SweepArgs) -> CliResult {
         let serial = serial?;
         // On one thread Σ Planner::plan is what the lock keeps serial when
         // Ipopt made the plans; without a lock nothing is.
-        let locked = made_by_ipopt(&serial);
+        let locked = plans_by(&serial, SolverBackend::Ipopt) > 0;
         let serial_part = if locked { serial.plan_seconds() } else { 0.0 };
         println!(
             "  1 thread : wall {:.2} s; Σ Planner::plan {:.2} s ({:.0} % of the wall time){}",
