@@ -562,6 +562,11 @@ impl RiccatiSettings {
                 "e.g. 1e20",
             ),
             ("max_penalty", o.max_penalty, "e.g. 1e12"),
+            (
+                "adaptive_mu_monotone_init_factor",
+                o.adaptive_mu_monotone_init_factor,
+                "e.g. 0.8 (Ipopt's default)",
+            ),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(rule(name, v, "must be finite and > 0", fix));

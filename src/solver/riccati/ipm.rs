@@ -36,7 +36,8 @@
 //! [σ_min·avg, μ_max]; the free mode lasts while the KKT error
 //! max(‖∇L‖_∞, ‖c‖_∞, ‖Z·dist‖_∞) falls below 0.9999 × the largest of the
 //! last four accepted values, else the monotone rule takes over from
-//! μ = 0.8·avg(Z·dist) until it does again.
+//! μ = κ·avg(Z·dist) (κ = [`IpmOptions::adaptive_mu_monotone_init_factor`],
+//! 0.8 by default) until it does again.
 //!
 //! # Inexact Newton steps
 //! Close to the solution some bound terms Σ = z/dist are huge, and the
@@ -125,6 +126,10 @@ pub struct IpmOptions {
     /// `skip_corr_in_monotone_mode`; default `false`: the corrector runs in
     /// both modes).
     pub skip_corr_in_monotone_mode: bool,
+    /// Factor of the average complementarity avg(Z·dist) that the adaptive
+    /// strategy's monotone mode starts from when the free mode stops making
+    /// progress (Ipopt `adaptive_mu_monotone_init_factor`; default 0.8).
+    pub adaptive_mu_monotone_init_factor: f64,
 }
 
 /// The corrector step (Ipopt's `corrector_type`): Mehrotra's
@@ -165,8 +170,9 @@ pub enum IpmMuStrategy {
     /// (LOQO's centring rule), globalised by the KKT error as Ipopt's
     /// `adaptive_mu_globalization kkt-error`: whenever the KKT error fails
     /// to fall below 0.9999 × the largest of the last four accepted ones, the
-    /// monotone update takes over from 0.8 × the average complementarity
-    /// until it does.
+    /// monotone update takes over from
+    /// [`IpmOptions::adaptive_mu_monotone_init_factor`] × the average
+    /// complementarity until it does.
     Adaptive,
 }
 
@@ -191,6 +197,7 @@ impl Default for IpmOptions {
             max_wall_time: None,
             corrector: IpmCorrector::AffineBacktracking,
             skip_corr_in_monotone_mode: false,
+            adaptive_mu_monotone_init_factor: 0.8,
         }
     }
 }
@@ -478,10 +485,10 @@ const UNRELIABLE_RESIDUAL: f64 = 1e-6;
 /// adaptive` with `adaptive_mu_globalization kkt-error`): a free-mode μ
 /// stands while the KKT error falls below `KKT_RED` × the largest of the
 /// last `KKT_REFS` accepted errors; otherwise the monotone update takes
-/// over from `MONOTONE_INIT` × the average complementarity.
+/// over from [`IpmOptions::adaptive_mu_monotone_init_factor`] × the average
+/// complementarity.
 const KKT_REFS: usize = 4;
 const KKT_RED: f64 = 0.9999;
-const MONOTONE_INIT: f64 = 0.8;
 /// Smallest centring factor σ of the free mode: at most a factor 1000 off
 /// the average complementarity per iteration (LOQO's rule alone can drop μ
 /// to its floor while the iterate is far from optimal, where the Newton
@@ -1364,7 +1371,7 @@ impl IpmSolver {
                     || kkt_err <= KKT_RED * refs[..refs_len].iter().copied().fold(0.0, f64::max);
                 if free && !progress {
                     free = false;
-                    mu = (MONOTONE_INIT * avg).max(floor);
+                    mu = (o.adaptive_mu_monotone_init_factor * avg).max(floor);
                 } else if !free && progress {
                     free = true;
                 }
