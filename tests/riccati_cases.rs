@@ -238,9 +238,9 @@ fn aocps_at_the_shortest_times_reach_ipopts_optima() {
     assert_solved(&cases, &[]);
 }
 
-/// Every corrector setting, the plain Newton step included (the T3 aOCP
-/// from it ends at the acceptable level: near its optimum the line search
-/// blocks the full step), reaches Ipopt's optimum.
+/// Every corrector setting, the plain Newton step included, reaches Ipopt's
+/// optimum and ends Solved (the free mode's filter test takes the full steps
+/// near the T3 aOCP's optimum that the merit alone blocked).
 #[test]
 fn every_corrector_setting_reaches_ipopts_optima() {
     let planner = planner(OcpSettings::default());
@@ -280,7 +280,7 @@ fn every_corrector_setting_reaches_ipopts_optima() {
         ));
     }
     assert_same_optima(&cases);
-    assert_solved(&cases, &["aOCP T3 0.81 None skip false"]);
+    assert_solved(&cases, &[]);
     // The corrector takes its step on most iterations.
     for c in &cases {
         let n = c.riccati.counts;
@@ -299,6 +299,57 @@ fn every_corrector_setting_reaches_ipopts_optima() {
                 c.riccati.iterations
             );
         }
+    }
+}
+
+/// The T3 aOCP, whose last iterations sit at the round-off level of the
+/// constraints, converges in a few iterations whatever path the barrier
+/// update takes there: over corrector settings and monotone-mode starts
+/// ([`IpmOptions::adaptive_mu_monotone_init_factor`]) that shift the
+/// iterates by their last bits, it ends Solved at Ipopt's optimum within
+/// twice Ipopt's iterations. (With the ℓ1 merit alone in the free mode the
+/// line search there cut the primal step to a tiny fraction under a full
+/// dual step, and some of these settings then took several times as many
+/// iterations.)
+#[test]
+fn the_t3_aocp_converges_alike_from_every_monotone_start() {
+    let planner = planner(OcpSettings::default());
+    let mut cases = Vec::new();
+    for (corrector, skip, factor) in [
+        (IpmCorrector::Affine, true, 0.4),
+        (IpmCorrector::Affine, true, 0.85),
+        (IpmCorrector::Affine, false, 0.9),
+        (IpmCorrector::AffineBacktracking, false, 0.4),
+        (IpmCorrector::AffineBacktracking, false, 0.85),
+    ] {
+        let options = IpmOptions {
+            corrector,
+            skip_corr_in_monotone_mode: skip,
+            adaptive_mu_monotone_init_factor: factor,
+            ..IpmOptions::default()
+        };
+        let t = PaperTask::T3.task(0.81);
+        let nlp = planner.build_rigid(&t).unwrap();
+        let name = format!("aOCP T3 0.81 {corrector:?} skip {skip} monotone init {factor}");
+        cases.push(solve_both_with(
+            &planner,
+            &name,
+            &t,
+            PlanModel::RigidArm,
+            nlp,
+            options,
+        ));
+    }
+    assert_same_optima(&cases);
+    assert_solved(&cases, &[]);
+    for c in &cases {
+        assert!(
+            c.riccati.iterations <= 2 * c.ipopt_iterations,
+            "{}: {} iterations against Ipopt's {}",
+            c.name,
+            c.riccati.iterations,
+            c.ipopt_iterations
+        );
     }
 }
 

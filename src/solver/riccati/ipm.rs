@@ -10,7 +10,13 @@
 //! primal and dual steps by fraction-to-boundary (τ = max(τ_min, 1 − μ));
 //! backtrack on φ_μ(z, s) + ν‖c(z, s)‖_1 from the largest primal step with
 //! the Armijo rule, where ν ≥ (∇φ_μᵀd + ½dᵀHd)/((1 − ρ)‖c‖_1)
-//! (Nocedal–Wright 18.36) guarantees descent.
+//! (Nocedal–Wright 18.36) guarantees descent; in the adaptive strategy's
+//! free mode a trial point that fails it passes if Ipopt's filter test
+//! against the current iterate accepts it (the filter Ipopt resets with every
+//! free-mode μ): Armijo on φ_μ alone for a step meeting the switching
+//! condition at small θ = ‖c‖_1, else a decrease of θ or of φ_μ by 10⁻⁵θ.
+//! The merit alone stalls where θ is at its round-off level (see
+//! `FreeFilter`).
 //!
 //! # Predictor-corrector
 //! With [`IpmOptions::corrector`] (Mehrotra's method as Ipopt's
@@ -459,6 +465,64 @@ impl Centre {
     }
 }
 
+/// Ipopt's filter acceptance test (Wächter & Biegler 2006, with Ipopt's
+/// constants) against the current iterate alone: the filter as Ipopt holds
+/// it in the adaptive strategy's free mode, where every new μ resets it.
+/// With θ_0 ≤ θ_min and the switching condition α(−∇φ_μᵀd)^2.3 > θ_0^1.1 (a
+/// descent direction whose predicted decrease outweighs the infeasibility)
+/// the trial point must pass Armijo's test on φ_μ alone; otherwise it must
+/// lower θ or φ_μ by the margins θ_t ≤ (1 − 10⁻⁵)θ_0 or φ_t ≤ φ_0 − 10⁻⁵θ_0,
+/// keep θ_t ≤ θ_max and raise φ_μ by fewer than 5 orders of magnitude.
+///
+/// The ℓ1 merit alone stalls where θ is at its round-off level and the step
+/// raises φ_μ (∇φ_μᵀd > 0, the λᵀc term of a round-off c): the penalty ν
+/// that makes it a descent direction weighs θ's noise as heavily as φ_μ's
+/// change, the backtracking cuts α to a tiny fraction while the bound
+/// multipliers take their full dual step, and that mismatch ruins the dual
+/// feasibility the iterate had. The filter takes such a step for its
+/// (round-off) decrease of θ, as Ipopt does; the KKT-error test of the free
+/// mode is the globalisation there, and the monotone mode keeps the merit
+/// alone.
+#[derive(Debug, Clone, Copy)]
+struct FreeFilter {
+    /// 10⁻⁴ max(1, θ) at the starting point (Ipopt `theta_min_fact`).
+    theta_min: f64,
+    /// 10⁴ max(1, θ) at the starting point (Ipopt `theta_max_fact`).
+    theta_max: f64,
+}
+
+impl FreeFilter {
+    /// Whether the trial point (φ_t, θ_t) at step α passes, from φ_0, θ_0 and
+    /// ∇φ_μᵀd at the current point.
+    fn accepts(
+        self,
+        alpha: f64,
+        (phi0, theta0, slope): (f64, f64, f64),
+        (phi, theta): (f64, f64),
+    ) -> bool {
+        // Ipopt's comparisons allow 10 ε |φ_0| of round-off.
+        let tol = 10.0 * f64::EPSILON * phi0.abs();
+        let switching = slope < 0.0 && alpha * (-slope).powf(2.3) > theta0.powf(1.1);
+        if theta0 <= self.theta_min && switching {
+            return phi - phi0 <= 1e-4 * alpha * slope + tol;
+        }
+        // Ipopt's obj_max_inc: φ_μ may not grow by 5 orders of magnitude.
+        if phi > phi0 {
+            let base = if phi0.abs() > 10.0 {
+                phi0.abs().log10()
+            } else {
+                1.0
+            };
+            if (phi - phi0).log10() > 5.0 + base {
+                return false;
+            }
+        }
+        theta <= self.theta_max
+            && (theta - (1.0 - 1e-5) * theta0 <= 10.0 * f64::EPSILON * theta0
+                || phi - phi0 <= -1e-5 * theta0 + tol)
+    }
+}
+
 /// Σ of a barrier term, relative to its stage's curvature scale
 /// max(1, max |∇²L_ii|), above which the term enters the Newton system as a
 /// regularised equality row rather than as Σ in the Hessian: the recursion
@@ -582,6 +646,9 @@ pub struct IpmSolver {
     sol: KktPoint,
     kkt: RiccatiKkt,
     regularised: usize,
+    /// Ipopt's filter test against the current iterate, which the line
+    /// search also accepts in the free barrier mode (see [`FreeFilter`]).
+    filter: Option<FreeFilter>,
     times: IpmTimings,
     counts: IpmCounts,
 }
@@ -679,6 +746,7 @@ impl IpmSolver {
             sol: KktPoint::zeros(&qdims),
             kkt: RiccatiKkt::new(&qdims),
             regularised: 0,
+            filter: None,
             times: IpmTimings::default(),
             counts: IpmCounts::default(),
             dims,
@@ -1186,17 +1254,21 @@ impl IpmSolver {
     }
 
     /// Evaluate the trial point α along the step in place and test Armijo's
-    /// condition m ≤ m_0 + 10⁻⁴ min(0, `decrease`) on φ_μ + ν θ, with
+    /// condition m ≤ m_0 + 10⁻⁴ α (∇φ_μᵀd − ν θ_0) on m = φ_μ + ν θ, with
     /// Ipopt's allowance for round-off in φ near convergence (else the
-    /// multipliers would creep); `false` also if a callback fails there.
+    /// multipliers would creep), from φ_μ, θ and ∇φ_μᵀd at the current
+    /// point; a point that fails it still passes in the free barrier mode if
+    /// [`FreeFilter`]'s test accepts it. `false` also if a callback
+    /// fails there.
     fn armijo_trial(
         &mut self,
         problem: &mut impl StagewiseProblem,
         alpha: f64,
         (mu, nu): (f64, f64),
-        m0: f64,
-        decrease: f64,
+        (phi0, theta0, slope): (f64, f64, f64),
     ) -> bool {
+        let m0 = phi0 + nu * theta0;
+        let decrease = alpha * (slope - nu * theta0);
         self.trial(alpha);
         let t = Instant::now();
         let ok = self.evaluate(problem, true);
@@ -1207,7 +1279,11 @@ impl IpmSolver {
         let (phi, theta) = self.merit(mu, true);
         let m = phi + nu * theta;
         let roundoff = 10.0 * f64::EPSILON * m0.abs();
-        m.is_finite() && m <= m0 + 1e-4 * decrease.min(0.0) + roundoff
+        m.is_finite()
+            && (m <= m0 + 1e-4 * decrease.min(0.0) + roundoff
+                || self
+                    .filter
+                    .is_some_and(|f| f.accepts(alpha, (phi0, theta0, slope), (phi, theta))))
     }
 
     /// Backtracking line search along the step in place: α halved from
@@ -1223,11 +1299,9 @@ impl IpmSolver {
         alpha: f64,
         once: bool,
     ) -> Option<f64> {
-        let m0 = phi0 + nu * theta0;
-        let dm = slope - nu * theta0;
         let mut alpha = alpha;
         while alpha > 1e-16 {
-            if self.armijo_trial(problem, alpha, (mu, nu), m0, alpha * dm) {
+            if self.armijo_trial(problem, alpha, (mu, nu), (phi0, theta0, slope)) {
                 return Some(alpha);
             }
             if once {
@@ -1298,6 +1372,8 @@ impl IpmSolver {
         let floor = o.tol / 10.0;
         let (mut free, mut refs, mut refs_len) = (true, [0.0f64; KKT_REFS], 0usize);
         let mut mu_max = f64::INFINITY;
+        // max(1, θ) at the starting point: the filter's scale.
+        let mut theta_init = 1.0;
         // E_0 of the acceptable iterate before an unreliable step.
         let mut probation: Option<f64> = None;
 
@@ -1326,6 +1402,9 @@ impl IpmSolver {
             }
             if iter == 0 && adaptive {
                 mu_max = 1e3 * self.complementarity_spread().0.max(1e-3);
+            }
+            if iter == 0 {
+                theta_init = self.merit(mu, false).1.max(1.0);
             }
             if e0 <= o.tol
                 && primal <= o.constr_viol_tol
@@ -1417,6 +1496,10 @@ impl IpmSolver {
             let (kkt_before, eval_before) = (self.times.kkt, self.times.evaluation);
             let tau = o.tau_min.max(1.0 - mu);
             let mut taken = None;
+            self.filter = (adaptive && free).then_some(FreeFilter {
+                theta_min: 1e-4 * theta_init,
+                theta_max: 1e4 * theta_init,
+            });
             // Negative curvature (δ_w > 0) makes the affine step unreliable:
             // Ipopt skips the corrector there.
             if predict && delta == 0.0 {
