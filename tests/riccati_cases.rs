@@ -238,6 +238,14 @@ fn aocps_at_the_shortest_times_reach_ipopts_optima() {
     assert_solved(&cases, &[]);
 }
 
+/// The T3 aOCP at its shortest time solved by both backends, the interior
+/// point with `options`.
+fn t3_aocp(planner: &Planner, name: &str, options: IpmOptions) -> Case {
+    let t = PaperTask::T3.task(0.81);
+    let nlp = planner.build_rigid(&t).unwrap();
+    solve_both_with(planner, name, &t, PlanModel::RigidArm, nlp, options)
+}
+
 /// Every corrector setting, the plain Newton step included, reaches Ipopt's
 /// optimum and ends Solved (the free mode's filter test takes the full steps
 /// near the T3 aOCP's optimum that the merit alone blocked).
@@ -267,17 +275,8 @@ fn every_corrector_setting_reaches_ipopts_optima() {
             nlp,
             options.clone(),
         ));
-        let t = PaperTask::T3.task(0.81);
-        let nlp = planner.build_rigid(&t).unwrap();
         let name = format!("aOCP T3 0.81 {corrector:?} skip {skip}");
-        cases.push(solve_both_with(
-            &planner,
-            &name,
-            &t,
-            PlanModel::RigidArm,
-            nlp,
-            options,
-        ));
+        cases.push(t3_aocp(&planner, &name, options));
     }
     assert_same_optima(&cases);
     assert_solved(&cases, &[]);
@@ -328,17 +327,8 @@ fn the_t3_aocp_converges_alike_from_every_monotone_start() {
             adaptive_mu_monotone_init_factor: factor,
             ..IpmOptions::default()
         };
-        let t = PaperTask::T3.task(0.81);
-        let nlp = planner.build_rigid(&t).unwrap();
         let name = format!("aOCP T3 0.81 {corrector:?} skip {skip} monotone init {factor}");
-        cases.push(solve_both_with(
-            &planner,
-            &name,
-            &t,
-            PlanModel::RigidArm,
-            nlp,
-            options,
-        ));
+        cases.push(t3_aocp(&planner, &name, options));
     }
     assert_same_optima(&cases);
     assert_solved(&cases, &[]);
