@@ -66,6 +66,9 @@ struct ArmBlocks {
     /// Per stage and entry of `y_entries`: its place o·nz + c in the dense
     /// rows of the other variables ([`padded`] apart).
     y_dense: Vec<Vec<usize>>,
+    /// The layout of [`Octets`] fits (seven joints, z = [q θ | q̇ θ̇ | u]):
+    /// W's block between octets a and b may be non-zero; `None` otherwise.
+    octets: Option<[[bool; 3]; 3]>,
 }
 
 impl ArmBlocks {
@@ -120,9 +123,24 @@ impl ArmBlocks {
                 w_block[b][a] = true;
             }
         }
-        let others = (0..nx + nu)
+        let others: Vec<usize> = (0..nx + nu)
             .filter(|&i| curved_var[i] && group(i).is_none())
             .collect();
+        // Octets: P, V, U each padded by the variable after it to eight lanes;
+        // that variable of V (θ̇ for the setup) and the pad carry no curvature.
+        let fits_octets = n == OCTET - 1
+            && start == [0, OCTET, 2 * OCTET]
+            && nx + nu == 3 * OCTET - 1
+            && others.iter().all(|&o| o == OCTET - 1)
+            && !curved_var[2 * OCTET - 1];
+        let octets = fits_octets.then(|| {
+            let mut blocks = [[false; 3]; 3];
+            for &(i, j) in hessian_pattern {
+                blocks[i / OCTET][j / OCTET] = true;
+                blocks[j / OCTET][i / OCTET] = true;
+            }
+            blocks
+        });
         Some(Self {
             n,
             start,
@@ -130,6 +148,7 @@ impl ArmBlocks {
             w_block,
             others,
             y_dense: Vec::new(),
+            octets,
         })
     }
 
@@ -223,6 +242,9 @@ struct Adjoint<W> {
     /// scratch: the dense stage rows of Y of the other curved variables and
     /// the vectors h_o of their rank-two terms.
     dense: Vec<f64>,
+    /// W by octets for [`Octets`] (column c's octet g at 3c + g, the pad
+    /// lane zero).
+    w_octets: Vec<[f64; OCTET]>,
     yo: Vec<f64>,
     ho: Vec<f64>,
     xbar: Vec<f64>,
@@ -364,6 +386,7 @@ impl Rk4 {
             .collect();
         let ps = product_stride(nz);
         let (blocks, others) = (arm.is_some(), arm.as_ref().map_or(0, |a| a.others.len()));
+        let octets = arm.as_ref().is_some_and(|a| a.octets.is_some());
         let structure = Arc::new(TapeStructure {
             nx,
             nu,
@@ -387,7 +410,8 @@ impl Rk4 {
                 u_rows: vec![[0.0; 4]; 4 * ps * ps],
                 ut_rows: vec![[0.0; 4]; 4 * ps * ps],
                 acc: vec![[0.0; 4]; nz * ps],
-                dense: vec![0.0; if blocks { nz * padded(nz) } else { 0 }],
+                dense: vec![0.0; if blocks { padded(nz) * padded(nz) } else { 0 }],
+                w_octets: vec![[0.0; OCTET]; if octets { 9 * OCTET } else { 0 }],
                 yo: vec![0.0; others * padded(nz)],
                 ho: vec![0.0; others * padded(nz)],
                 xbar: vec![0.0; nx],
@@ -585,6 +609,18 @@ impl Rk4 {
             ws.yo.fill(0.0);
             for (&o, &v) in arm.y_dense[j].iter().zip(&tape.y_values[j]) {
                 ws.yo[o] = v;
+            }
+            if let Some(blocks) = arm.octets {
+                let product = Octets {
+                    coef: arm.coef[j],
+                    blocks,
+                    w: ws.w.as_slice().try_into().expect("W is 23×23"),
+                    w_octets: as_octets(&mut ws.w_octets),
+                    theta: ws.yo.as_slice().try_into().ok(),
+                    acc: ws.dense.as_mut_slice().try_into().expect("acc is 24×24"),
+                };
+                run(product, ws.first.simd);
+                continue;
             }
             let product = ArmProduct {
                 nz,
@@ -789,6 +825,139 @@ impl ArmProduct<'_> {
     }
 }
 
+/// Lanes per octet of [`Octets`].
+const OCTET: usize = 8;
+
+/// The octets of W as a fixed-size array.
+fn as_octets(w: &mut [[f64; OCTET]]) -> &mut [[f64; OCTET]; 9 * OCTET] {
+    w.try_into()
+        .expect("W by octets is 24 columns of three octets")
+}
+
+/// [`ArmProduct`] for seven joints with z = (q, θ, q̇, θ̇, u), nz = 23, by
+/// octets of lanes: P' = [q θ], V' = [q̇ θ̇], U' = [u pad] (the pad a zero
+/// row and column of W, θ̇ one by [`ArmBlocks::new`]). With the stage
+/// rows of Y taken as T ⊗ I₈ on the octets (exact on the q, q̇ and u rows;
+/// the θ̇ and pad rows meet zero rows of W), only θ's row differs from it,
+/// by d = y_θ − (e_θ + α e_θ̇ + β e_pad), so
+///
+/// Yᵀ W Y = Y'ᵀ W Y' + h dᵀ + d hᵀ,  h = Y'ᵀ W[:, θ] + ½ W[θ, θ] d,
+///
+/// Y' = T ⊗ I₈: the octet blocks of [`ArmProduct`] with whole registers and
+/// fixed indices, then one rank-two term. On the q, q̇ and u entries the
+/// operations are those of [`ArmProduct`].
+struct Octets<'a> {
+    coef: [f64; 3],
+    /// W's octet block (a, b) may be non-zero.
+    blocks: [[bool; 3]; 3],
+    /// W column-major, 23×23.
+    w: &'a [f64; 23 * 23],
+    /// Scratch: W by octets (column c's octet g at 3c + g, pad lanes zero).
+    w_octets: &'a mut [[f64; OCTET]; 9 * OCTET],
+    /// θ's dense stage row of Y (24 entries, the pad zero), `None` if θ
+    /// carries no curvature.
+    theta: Option<&'a [f64; 3 * OCTET]>,
+    /// The sum by columns of 24 entries (24 columns).
+    acc: &'a mut [f64; 9 * OCTET * OCTET],
+}
+
+impl Kernel for Octets<'_> {
+    #[inline(always)]
+    fn body(self) {
+        let Self {
+            coef: [alpha, beta, gamma],
+            blocks,
+            w,
+            w_octets: wo,
+            theta,
+            acc,
+        } = self;
+        const NZ: usize = 3 * OCTET - 1;
+        for c in 0..NZ {
+            for g in 0..3 {
+                let len = if g == 2 { OCTET - 1 } else { OCTET };
+                let at = c * NZ + g * OCTET;
+                wo[3 * c + g][..len].copy_from_slice(&w[at..at + len]);
+            }
+        }
+        let acc = as_octets_flat(acc);
+        let t = [[1.0, alpha, beta], [0.0, 1.0, gamma], [0.0, 0.0, 1.0]];
+        for c in 0..3 {
+            for d in 0..=c {
+                // The terms T[a, c] T[b, d] W[G_a, G_b] of block (c, d), with
+                // the place of W[G_a, G_b]'s first column.
+                let mut terms = [(0.0, 0); 9];
+                let mut count = 0;
+                for a in 0..=c {
+                    for b in 0..=d {
+                        if blocks[a][b] {
+                            terms[count] = (t[a][c] * t[b][d], 3 * OCTET * b + a);
+                            count += 1;
+                        }
+                    }
+                }
+                // Four columns at a time (their sums held in registers),
+                // each entry's terms in the order of ArmProduct.
+                for k0 in [0, OCTET / 2] {
+                    let at = 3 * (OCTET * d + k0) + c;
+                    let mut s: [[f64; OCTET]; 4] = std::array::from_fn(|q| acc[at + 3 * q]);
+                    for &(f, first) in &terms[..count] {
+                        let x = &wo[first + 3 * k0..][..10];
+                        for q in 0..4 {
+                            for i in 0..OCTET {
+                                s[q][i] += f * x[3 * q][i];
+                            }
+                        }
+                    }
+                    for (q, s) in s.iter().enumerate() {
+                        acc[at + 3 * q] = *s;
+                    }
+                }
+            }
+        }
+        let Some(y) = theta else { return };
+        let th = OCTET - 1;
+        let mut d = *y;
+        d[th] -= 1.0;
+        d[2 * OCTET - 1] -= alpha;
+        d[3 * OCTET - 1] -= beta;
+        // h = Y'ᵀ W[:, θ] + ½ W[θ, θ] d, octet by octet as ArmProduct's h_o.
+        let v = [wo[3 * th], wo[3 * th + 1], wo[3 * th + 2]];
+        let f = 0.5 * v[0][th];
+        let mut h = [0.0; 3 * OCTET];
+        for c in 0..3 {
+            let mut s = [0.0; OCTET];
+            for a in 0..=c {
+                for i in 0..OCTET {
+                    s[i] += t[a][c] * v[a][i];
+                }
+            }
+            h[c * OCTET..(c + 1) * OCTET].copy_from_slice(&s);
+        }
+        for i in 0..3 * OCTET {
+            h[i] += f * d[i];
+        }
+        // By whole octets from the one holding row c.
+        for c in 0..3 * OCTET {
+            let (dc, hc) = (d[c], h[c]);
+            for g in c / OCTET..3 {
+                let x = &mut acc[3 * c + g];
+                for i in 0..OCTET {
+                    let r = g * OCTET + i;
+                    x[i] += d[r] * hc + h[r] * dc;
+                }
+            }
+        }
+    }
+}
+
+/// A column-major 24×24 matrix by octets (column c's octet g at 3c + g).
+fn as_octets_flat(m: &mut [f64; 9 * OCTET * OCTET]) -> &mut [[f64; OCTET]; 9 * OCTET] {
+    let (octets, rest) = m.as_chunks_mut::<OCTET>();
+    debug_assert!(rest.is_empty());
+    octets.try_into().expect("24 columns of three octets")
+}
+
 /// A stage product with an AVX2 + FMA build ([`run`]).
 trait Kernel: Sized {
     fn body(self);
@@ -939,6 +1108,105 @@ impl Kernel for StageProduct<'_> {
                     }
                 }
                 dst.copy_from_slice(&a);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{JacobianPattern, PendulumHessian};
+
+    /// A small deterministic generator of values in [−1, 1).
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// The setup's structure for seven joints: x = [q θ q̇ θ̇], u = q̈.
+    fn setup_blocks() -> (ArmBlocks, Vec<(usize, usize)>) {
+        let (n, nx, nu) = (7, 16, 7);
+        let mut dfdx: Vec<(usize, usize)> = (0..=n).map(|i| (i, n + 1 + i)).collect();
+        dfdx.extend((0..nx).map(|c| (nx - 1, c)));
+        let mut dfdu: Vec<(usize, usize)> = (0..n).map(|j| (n + 1 + j, j)).collect();
+        dfdu.extend((0..n).map(|j| (nx - 1, j)));
+        let pattern = PendulumHessian::pattern(n);
+        let mut curved = vec![false; nx + nu];
+        for &(i, j) in &pattern {
+            curved[i] = true;
+            curved[j] = true;
+        }
+        let arm = DoubleIntegrator {
+            n,
+            position: 0,
+            velocity: n + 1,
+            input: 0,
+        };
+        let jac = JacobianPattern { dfdx, dfdu };
+        let blocks = ArmBlocks::new(arm, nx, nu, &jac, &curved, &pattern)
+            .expect("the setup's double integrator fits");
+        (blocks, pattern)
+    }
+
+    #[test]
+    fn octets_equal_the_generic_block_product_on_random_points() {
+        let (arm, pattern) = setup_blocks();
+        let octet_blocks = arm.octets.expect("the setup's layout fits the octets");
+        assert_eq!(arm.others, [7], "θ is the one other curved variable");
+        let (nz, ld) = (23, 24);
+        let mut rng = Lcg(0x0c7e_75ee_d5);
+        for point in 0..20 {
+            let mut w = vec![0.0; nz * nz];
+            for &(i, j) in &pattern {
+                if i <= j {
+                    let v = rng.next();
+                    w[j * nz + i] = v;
+                    w[i * nz + j] = v;
+                }
+            }
+            let coef = [rng.next(), rng.next(), rng.next()];
+            let mut yo = vec![0.0; ld];
+            for y in &mut yo[..nz] {
+                *y = rng.next();
+            }
+            let (mut ho, mut generic) = (vec![0.0; ld], vec![0.0; ld * ld]);
+            ArmProduct {
+                nz,
+                arm: &arm,
+                coef,
+                w: &w,
+                yo: &yo,
+                ho: &mut ho,
+                acc: &mut generic,
+            }
+            .body();
+            let (mut wo, mut octets) = (vec![[0.0; OCTET]; 9 * OCTET], vec![0.0; ld * ld]);
+            Octets {
+                coef,
+                blocks: octet_blocks,
+                w: w.as_slice().try_into().unwrap(),
+                w_octets: as_octets(&mut wo),
+                theta: yo.as_slice().try_into().ok(),
+                acc: octets.as_mut_slice().try_into().unwrap(),
+            }
+            .body();
+            let scale = generic.iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+            for c in 0..nz {
+                for r in c..nz {
+                    let (g, o) = (generic[c * ld + r], octets[c * ld + r]);
+                    assert!(
+                        (g - o).abs() <= 1e-14 * scale,
+                        "point {point}, entry ({r}, {c}): generic {g}, octets {o}"
+                    );
+                }
             }
         }
     }
