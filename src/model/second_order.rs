@@ -49,24 +49,6 @@ impl Twist {
         v: Vector3::new(0.0, 0.0, 0.0),
         w: Vector3::new(0.0, 0.0, 0.0),
     };
-
-    /// Lie bracket [self, o] = (ω₁ × v₂ − ω₂ × v₁, ω₁ × ω₂).
-    #[inline(always)]
-    fn bracket(&self, o: &Twist) -> Twist {
-        Twist {
-            v: self.w.cross(&o.v) - o.w.cross(&self.v),
-            w: self.w.cross(&o.w),
-        }
-    }
-
-    /// self + s·o.
-    #[inline(always)]
-    fn add_scaled(&self, s: f64, o: &Twist) -> Twist {
-        Twist {
-            v: self.v + s * o.v,
-            w: self.w + s * o.w,
-        }
-    }
 }
 
 impl Cov {
@@ -227,11 +209,35 @@ impl S4 {
         }
     }
 
-    /// Lane `i` of `self` set to (v, w).
+    /// The six components (v.x, v.y, v.z, w.x, w.y, w.z), four lanes each.
     #[inline(always)]
-    fn set(&mut self, i: usize, v: &Vector3<f64>, w: &Vector3<f64>) {
-        (self.v.x[i], self.v.y[i], self.v.z[i]) = (v.x, v.y, v.z);
-        (self.w.x[i], self.w.y[i], self.w.z[i]) = (w.x, w.y, w.z);
+    fn rows(&self) -> [L4; 6] {
+        [self.v.x, self.v.y, self.v.z, self.w.x, self.w.y, self.w.z]
+    }
+
+    #[inline(always)]
+    fn from_rows(r: [L4; 6]) -> Self {
+        Self {
+            v: V4 {
+                x: r[0],
+                y: r[1],
+                z: r[2],
+            },
+            w: V4 {
+                x: r[3],
+                y: r[4],
+                z: r[5],
+            },
+        }
+    }
+
+    /// s·self, lane by lane.
+    #[inline(always)]
+    fn scale(&self, s: L4) -> S4 {
+        S4 {
+            v: self.v.scale(s),
+            w: self.w.scale(s),
+        }
     }
 
     /// Lane `i` of `self` in every lane.
@@ -349,20 +355,16 @@ pub struct PendulumPoint<'a> {
 /// evaluation allocates nothing).
 ///
 /// The per-joint algebra runs four joints at a time: joint k is lane k % 4 of
-/// entry k / 4 of the `*4` arrays (the lanes past n hold zeros), and each
-/// entry of a block is one lane of a dot product with a broadcast joint.
+/// entry k / 4 of the `*4` arrays (past n, ξ and Y are zero, so are all
+/// their products, and nothing is read from those lanes), and each entry of
+/// a block is one lane of a dot product with a broadcast joint.
 #[derive(Debug, Clone)]
 pub struct PendulumHessian {
     n: usize,
-    /// Joint twists ξ_i.
-    xi: Vec<Twist>,
-    /// Prefix velocities V_{<k} (n + 1).
-    vlt: Vec<Twist>,
-    /// Prefix accelerations A_{<k}, gravity included (n + 1).
-    alt: Vec<Twist>,
-    /// Y_k = [ξ_k, V_{<k}] = ∂V/∂q_k.
-    y: Vec<Twist>,
-    /// Lanes of ξ_k, Y_k, V_{<k}, V_{<k+1} and A_{<k}.
+    /// V = V_{<n} and A = A_{<n} (gravity included).
+    v: Twist,
+    a: Twist,
+    /// Lanes of ξ_k, Y_k = [ξ_k, V_{<k}] = ∂V/∂q_k, V_{<k}, V_{<k+1} and A_{<k}.
     xi4: Vec<S4>,
     y4: Vec<S4>,
     vlt4: Vec<S4>,
@@ -498,10 +500,8 @@ impl PendulumHessian {
         let lanes = vec![S4::ZERO; n.div_ceil(4)];
         Self {
             n,
-            xi: vec![Twist::ZERO; n],
-            vlt: vec![Twist::ZERO; n + 1],
-            alt: vec![Twist::ZERO; n + 1],
-            y: vec![Twist::ZERO; n],
+            v: Twist::ZERO,
+            a: Twist::ZERO,
             xi4: lanes.clone(),
             y4: lanes.clone(),
             vlt4: lanes.clone(),
@@ -561,33 +561,62 @@ impl PendulumHessian {
         Ok(())
     }
 
-    /// Fill twists and prefix sums: ξ_i, V_{<k}, A_{<k}, Y_k.
+    /// Twists and prefix sums in lanes: ξ_k, Y_k, V_{<k}, V_{<k+1}, A_{<k}
+    /// (V_{<k+1} = V_{<k} + q̇_k ξ_k, A_{<k+1} = A_{<k} + u_k ξ_k + q̇_k [V_{<k}, ξ_k]
+    /// with [V_{<k}, ξ_k] = −Y_k), and V, A.
     #[inline(always)]
     fn prefix(&mut self, p: &PendulumPoint) {
         let n = self.n;
-        for (xi, c) in self
-            .xi
-            .iter_mut()
-            .zip(p.jacobian.as_slice().chunks_exact(6))
-        {
-            *xi = Twist {
-                v: Vector3::new(c[0], c[1], c[2]),
-                w: Vector3::new(c[3], c[4], c[5]),
-            };
+        let jac = p.jacobian.as_slice();
+        let mut v = [0.0; 6];
+        let mut a = [-GRAVITY.x, -GRAVITY.y, -GRAVITY.z, 0.0, 0.0, 0.0];
+        for b in 0..self.xi4.len() {
+            let joint = |i: usize| Some(4 * b + i).filter(|&k| k < n);
+            let mut rows = [[0.0; 4]; 6];
+            for i in 0..4 {
+                if let Some(k) = joint(i) {
+                    for (c, r) in rows.iter_mut().enumerate() {
+                        r[i] = jac[6 * k + c];
+                    }
+                }
+            }
+            let dq = lanes(|i| joint(i).map_or(0.0, |k| p.dq[k]));
+            let ddq = lanes(|i| joint(i).map_or(0.0, |k| p.ddq[k]));
+            let xi = S4::from_rows(rows);
+            // The sums run joint by joint (lane by lane), one per component.
+            let vel = xi.scale(dq).rows();
+            let (mut before, mut after) = ([[0.0; 4]; 6], [[0.0; 4]; 6]);
+            for i in 0..4 {
+                for c in 0..6 {
+                    before[c][i] = v[c];
+                    v[c] += vel[c][i];
+                    after[c][i] = v[c];
+                }
+            }
+            let vlt = S4::from_rows(before);
+            let y = xi.bracket(&vlt);
+            let (push, turn) = (xi.scale(ddq).rows(), y.scale(dq).rows());
+            let mut alt = [[0.0; 4]; 6];
+            for i in 0..4 {
+                for c in 0..6 {
+                    alt[c][i] = a[c];
+                    a[c] = a[c] + push[c][i] - turn[c][i];
+                }
+            }
+            self.xi4[b] = xi;
+            self.y4[b] = y;
+            self.vlt4[b] = vlt;
+            self.vnext4[b] = S4::from_rows(after);
+            self.alt4[b] = S4::from_rows(alt);
         }
-        self.vlt[0] = Twist::ZERO;
-        self.alt[0] = Twist {
-            v: -GRAVITY,
-            w: Vector3::zeros(),
+        self.v = Twist {
+            v: Vector3::new(v[0], v[1], v[2]),
+            w: Vector3::new(v[3], v[4], v[5]),
         };
-        for k in 0..n {
-            let xi = self.xi[k];
-            self.y[k] = xi.bracket(&self.vlt[k]);
-            self.alt[k + 1] = self.alt[k]
-                .add_scaled(p.ddq[k], &xi)
-                .add_scaled(p.dq[k], &self.vlt[k].bracket(&xi));
-            self.vlt[k + 1] = self.vlt[k].add_scaled(p.dq[k], &xi);
-        }
+        self.a = Twist {
+            v: Vector3::new(a[0], a[1], a[2]),
+            w: Vector3::new(a[3], a[4], a[5]),
+        };
     }
 
     /// θ̈ from the screw form above (equal to eq. 6; exposed so that tests can
@@ -601,7 +630,7 @@ impl PendulumHessian {
         self.prefix(p);
         let f = Forms::new(pendulum, p.rotation, p.theta);
         let (wn, zeta) = (pendulum.params.omega_n, pendulum.params.zeta);
-        let (a, v) = (self.alt[self.n], self.vlt[self.n]);
+        let (a, v) = (self.a, self.v);
         Ok(-2.0 * zeta * wn * p.theta_dot - wn * wn * p.theta + f.ell.dot(&a) + f.b.quadratic(&v))
     }
 
@@ -676,10 +705,9 @@ impl PendulumHessian {
             #[inline(always)]
             || {
                 self.prefix(p);
-                self.pack();
                 let f = Forms::new(pendulum, p.rotation, p.theta);
                 let ix = Idx { n };
-                let beta_t_v = S4::from(&f.b_t.sym_cov(&self.vlt[n]));
+                let beta_t_v = S4::from(&f.b_t.sym_cov(&self.v));
                 out.fill(0.0);
                 for b in 0..self.xi4.len() {
                     let t = self.joint_terms(b);
@@ -708,28 +736,12 @@ impl PendulumHessian {
         Ok(())
     }
 
-    /// The twists and prefix sums of `prefix` into lanes (ξ_k, Y_k, V_{<k},
-    /// V_{<k+1}, A_{<k}; zero past n).
-    #[inline(always)]
-    fn pack(&mut self) {
-        for k in 0..self.n {
-            let (b, i) = (k / 4, k % 4);
-            let (xi, y) = (&self.xi[k], &self.y[k]);
-            self.xi4[b].set(i, &xi.v, &xi.w);
-            self.y4[b].set(i, &y.v, &y.w);
-            let (vlt, vnext, alt) = (&self.vlt[k], &self.vlt[k + 1], &self.alt[k]);
-            self.vlt4[b].set(i, &vlt.v, &vlt.w);
-            self.vnext4[b].set(i, &vnext.v, &vnext.w);
-            self.alt4[b].set(i, &alt.v, &alt.w);
-        }
-    }
-
     /// The per-joint twists of the four joints of lane block `b` that every
-    /// block needs; `pack` has run.
+    /// block needs; `prefix` has run.
     #[inline(always)]
     fn joint_terms(&self, b: usize) -> JointTerms {
         let (xi, y, vlt) = (self.xi4[b], self.y4[b], self.vlt4[b]);
-        let v = S4::from(&self.vlt[self.n]);
+        let v = S4::from(&self.v);
         JointTerms {
             xi,
             y,
@@ -759,7 +771,7 @@ impl PendulumHessian {
     /// θ–θ: ℓ_θθ(A) + B_θθ(V, V); `prefix` has run.
     #[inline(always)]
     fn theta_theta(&self, f: &Forms) -> f64 {
-        f.ell_tt.dot(&self.alt[self.n]) + f.b_tt.quadratic(&self.vlt[self.n])
+        f.ell_tt.dot(&self.a) + f.b_tt.quadratic(&self.v)
     }
 
     /// Zero the entries of the nz×nz column-major `o` outside
@@ -789,7 +801,7 @@ impl PendulumHessian {
     fn fill(&mut self, f: &Forms, scale: f64, out: &mut DMatrix<f64>) {
         let n = self.n;
         let ix = Idx { n };
-        let v = self.vlt[n];
+        let v = self.v;
         let beta_v = f.b.sym_cov(&v);
         let beta_t_v = S4::from(&f.b_t.sym_cov(&v));
         // `check_square` made `out` nz×nz (column-major). Every entry is
@@ -802,7 +814,6 @@ impl PendulumHessian {
             o[c * nz + r] = scale * val;
             o[r * nz + c] = scale * val;
         };
-        self.pack();
         let (ell, beta_v4) = (S4::from(&f.ell), S4::from(&beta_v));
 
         // Per-joint covectors, four joints at a time.
@@ -858,17 +869,33 @@ impl PendulumHessian {
             let sig_k = self.sig4[kb].broadcast(ki);
             for b in 0..self.xi4.len() {
                 let (xi, y) = (&self.xi4[b], &self.y4[b]);
+                let (lo, hi) = (4 * b, n.min(4 * b + 4));
+                // Only the entries of lanes l < k (`lower`) or l ≥ k
+                // (`upper`) are set: a block wholly on one side skips the other.
+                let (lower, upper) = (lo < k, hi > k);
+                const Z: L4 = [0.0; 4];
                 // q–q (l ≥ k).
-                let qq = l_add(kappa_k.dot(xi), eta_k.dot(y));
+                let qq = if upper {
+                    l_add(kappa_k.dot(xi), eta_k.dot(y))
+                } else {
+                    Z
+                };
                 // q̇_m–q_k: φ_m·ξ_k + (ρ_k − Bs(·, Y_k))·ξ_m for m < k, −η_k·ξ_m else.
-                let before = l_add(self.phi4[b].dot(&xi_k), rmb_k.dot(xi));
-                let after = eta_k.dot(xi);
+                let before = if lower {
+                    l_add(self.phi4[b].dot(&xi_k), rmb_k.dot(xi))
+                } else {
+                    Z
+                };
+                let after = if upper { eta_k.dot(xi) } else { Z };
                 // u_m–q_k: ℓ([ξ_m, ξ_k]) for m < k.
-                let uq = self.sig4[b].dot(&xi_k);
+                let uq = if lower { self.sig4[b].dot(&xi_k) } else { Z };
                 // q̇_k–q̇_l (l ≥ k): ℓ([ξ_k, ξ_l]) + Bs(ξ_k, ξ_l), the bracket 0 at l = k.
-                let c_kl = sig_k.dot(xi);
-                let b_kl = self.beta_xi4[b].dot(&xi_k);
-                for (i, l) in (4 * b..n.min(4 * b + 4)).enumerate() {
+                let (c_kl, b_kl) = if upper {
+                    (sig_k.dot(xi), self.beta_xi4[b].dot(&xi_k))
+                } else {
+                    (Z, Z)
+                };
+                for (i, l) in (lo..hi).enumerate() {
                     if l >= k {
                         set(ix.q(k), ix.q(l), qq[i]);
                         set(ix.dq(l), ix.q(k), -after[i]);
