@@ -129,7 +129,10 @@ fn affine_rigid_arm_has_a_zero_step_hessian() {
     let mut h = DMatrix::from_element(21, 21, 0.5);
     let (x, u, lambda) = (vec![0.3; 14], vec![1.0; 7], vec![2.0; 14]);
     assert!(rk.step_hessian(&model, &mut ws, &x, &u, &lambda, &mut h));
-    assert!(h.iter().all(|&v| v == 0.5), "an affine model adds nothing");
+    assert!(
+        h.iter().all(|&v| v == 0.0),
+        "an affine model's step Hessian is zero (and overwrites `out`)"
+    );
 }
 
 /// Every entry of the contraction outside the declared pattern is zero.

@@ -552,10 +552,9 @@ fn step_hessian_matches_finite_differences_of_the_adjoint_gradient() {
         Rk4::new(0.3, 2).unwrap(),
     ] {
         let mut ws = rk.hessian_workspace(&Nonlinear);
-        // Added to `out`: start from the identity and subtract it afterwards.
+        // Written into `out`: what it held before (the identity) must be gone.
         let mut h = DMatrix::identity(5, 5);
         assert!(rk.step_hessian(&Nonlinear, &mut ws, &z[..3], &z[3..], &lambda, &mut h));
-        h -= DMatrix::identity(5, 5);
         assert_relative_eq!(h, h.transpose(), epsilon = 1e-14);
         let eps = 1e-6;
         let mut worst: f64 = 0.0;

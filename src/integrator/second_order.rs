@@ -451,8 +451,8 @@ impl Rk4 {
         self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |rec| tape.record(rec));
     }
 
-    /// ∇²_z(λᵀF)(x, u), z = (x, u), added to `out` ((nx+nu)×(nx+nu), full
-    /// symmetric); `lambda` has nx entries. Returns false if the model has no
+    /// ∇²_z(λᵀF)(x, u), z = (x, u), written into `out` ((nx+nu)×(nx+nu),
+    /// full symmetric, every entry overwritten); `lambda` has nx entries. Returns false if the model has no
     /// second derivatives ([`Dynamics::hessian_contraction`]).
     ///
     /// Only the structure that can carry curvature is visited: the non-zeros of
@@ -496,7 +496,7 @@ impl Rk4 {
 
     /// [`Rk4::step_hessian`] at the point of a recorded forward pass
     /// ([`Rk4::step_with_sensitivities_taped`]): the reverse pass and the
-    /// contraction only, added to `out`.
+    /// contraction only, written into `out` (every entry).
     ///
     /// # Panics
     /// If the lengths do not match the model and M the workspace was built for.
@@ -525,6 +525,8 @@ impl Rk4 {
         ws.first.check(nx, tape.u.len(), lambda.len());
         self.check_hessian_output(model, tape, out);
         if !ws.curved {
+            // f affine: ∇²(λᵀF) = 0.
+            out.as_mut_slice().fill(0.0);
             return true;
         }
         let hs = self.substep_length();
@@ -586,12 +588,12 @@ impl Rk4 {
             };
             run(product, ws.first.simd);
         }
-        add_lower(ws.acc.as_flattened(), 4 * product_stride(nz), out);
+        store_symmetric(ws.acc.as_flattened(), 4 * product_stride(nz), out);
         true
     }
 
     /// Σ_j Y_jᵀ W_j Y_j by the blocks of the model's double integrator
-    /// ([`ArmProduct`]), the adjoints k̄_j already in `ws`, added to `out`.
+    /// ([`ArmProduct`]), the adjoints k̄_j already in `ws`, written into `out`.
     fn contract_blocks<D: Dynamics>(
         &self,
         model: &D,
@@ -633,7 +635,7 @@ impl Rk4 {
             };
             run(product, ws.first.simd);
         }
-        add_lower(&ws.dense, padded(nz), out);
+        store_symmetric(&ws.dense, padded(nz), out);
         true
     }
 
@@ -678,19 +680,18 @@ fn padded(nz: usize) -> usize {
     nz.div_ceil(4) * 4
 }
 
-/// `out` += the symmetric matrix whose lower triangle is that of `acc`
-/// (columns `stride` apart).
-fn add_lower(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
+/// `out` = the symmetric matrix whose lower triangle is that of `acc`
+/// (columns `stride` apart): every entry is written once, so `out` needs
+/// no clearing before.
+fn store_symmetric(acc: &[f64], stride: usize, out: &mut DMatrix<f64>) {
     let nz = out.nrows();
     let o = out.as_mut_slice();
     for (c, a) in acc.chunks(stride).take(nz).enumerate() {
         let a = &a[c..nz];
         // Column c from the diagonal down, then its mirror along row c.
-        for (x, &v) in o[c * nz + c..(c + 1) * nz].iter_mut().zip(a) {
-            *x += v;
-        }
+        o[c * nz + c..(c + 1) * nz].copy_from_slice(a);
         for (col, &v) in o.chunks_exact_mut(nz).skip(c + 1).zip(&a[1..]) {
-            col[c] += v;
+            col[c] = v;
         }
     }
 }

@@ -702,9 +702,8 @@ impl<D: Dynamics> Nlp for OcpNlp<D> {
         let l = &self.layout;
         let (nx, n_int) = (l.nx(), l.intervals);
         for k in 0..n_int {
+            // Written whole by the step Hessian (no clearing).
             let h = &mut self.stage_h[k];
-            // A slice fill: the matrix's own goes entry by entry.
-            h.as_mut_slice().fill(0.0);
             let lk = &lambda[l.defect_row(k)..l.defect_row(k) + nx];
             if !self
                 .rk4
