@@ -837,17 +837,17 @@ impl PendulumHessian {
             // ∂²/∂q_k∂q_l, l ≥ k: ℓ([ξ_l, X_k]) + ℓ([[ξ_l, Y_k], V_{≥k}])
             //   + ℓ([Y_k, [ξ_l, V_{[k,l)}]]) + Bs([ξ_l, Y_k], V) + Bs(Y_k, Y_l),
             // X_k = [ξ_k, A_{<k}], rewritten as κ_k·ξ_l + η_k·Y_l.
-            let mu = ell.ad_t(&v_ge).ad_t(&y);
+            // ad_Yᵀ is linear in the covector: its two terms in one.
+            let mu_nu = ell.ad_t(&v_ge).sub(&beta_v4).ad_t(&y);
             let lambda = ell.ad_t(&x_k);
-            let nu = beta_v4.ad_t(&y);
             let tau = rho.ad_t(&vlt);
-            self.kappa4[b] = mu.sub(&lambda).sub(&nu).add(&tau);
+            self.kappa4[b] = mu_nu.sub(&lambda).add(&tau);
             // ∂²/∂q̇_m∂q_k, k > m: φ_m·ξ_k + (ρ_k − Bs(·, Y_k))·ξ_m.
             let z_m = vlt.add(&self.vnext4[b]);
             let pi = sig.ad_t(&z_m);
-            let chi = ell.ad_t(&s_m).ad_t(&xi);
-            let psi = beta_v4.ad_t(&xi);
-            self.phi4[b] = chi.add(&psi).sub(&pi);
+            // Likewise the two terms through ad_ξᵀ.
+            let chi_psi = ell.ad_t(&s_m).add(&beta_v4).ad_t(&xi);
+            self.phi4[b] = chi_psi.sub(&pi);
 
             let [q_k, dq_k, u_k] = Self::theta_mixed(f, &beta_t_v, &t);
             for (i, k) in (4 * b..n.min(4 * b + 4)).enumerate() {
