@@ -1163,7 +1163,7 @@ mod tests {
         let octet_blocks = arm.octets.expect("the setup's layout fits the octets");
         assert_eq!(arm.others, [7], "θ is the one other curved variable");
         let (nz, ld) = (23, 24);
-        let mut rng = Lcg(0x0c7e_75ee_d5);
+        let mut rng = Lcg(0x000c_7e75_eed5);
         for point in 0..20 {
             let mut w = vec![0.0; nz * nz];
             for &(i, j) in &pattern {
