@@ -11,7 +11,9 @@
 //! the Riccati backend: build the transcription, its stagewise form and the
 //! interior point, solve; `riccati T3` the T3 plan at t_f = 0.81 s; it prints the
 //! status, iterations, callback counts per kind and the time split of
-//! `IpmSolution::timings`) or `all` (Jacobian then Hessian, REPS times).
+//! `IpmSolution::timings`; `riccati T1 seq` with the stages one at a time
+//! instead of in parallel chunks, `IpmOptions::parallel_stages` false) or `all`
+//! (Jacobian then Hessian, REPS times).
 //! Run it with REPS and with 0: the difference over REPS is the cost of one call.
 //!
 //! `cargo build --release --example callback_costs && valgrind --tool=callgrind
@@ -137,6 +139,8 @@ fn main() {
 fn riccati(planner: &Planner, reps: usize) {
     use beam_handling::solver::riccati::{IpmSolver, OcpStages};
     let which = std::env::args().nth(3).unwrap_or("T1".into());
+    // A fourth argument `seq`: the stages one at a time (no parallel chunks).
+    let parallel_stages = std::env::args().nth(4).as_deref() != Some("seq");
     let task = match which.as_str() {
         "T3" => PaperTask::T3.task(0.81),
         _ => PaperTask::T1.task(0.44),
@@ -144,12 +148,16 @@ fn riccati(planner: &Planner, reps: usize) {
     for _ in 0..reps {
         let nlp = planner.build_beam(&task).unwrap();
         let mut stages = OcpStages::new(planner, &task, &nlp).unwrap();
-        let options = planner.settings().riccati.options.clone();
+        let options = beam_handling::solver::riccati::IpmOptions {
+            parallel_stages,
+            ..planner.settings().riccati.options.clone()
+        };
         let mut ipm = IpmSolver::new(&stages, options).unwrap();
         let sol = ipm.solve(&mut stages).unwrap();
         let t = &sol.timings;
         println!(
-            "riccati {which} {:?} it {} obj {:.15e} {:?} total {:.2} ms: evaluation {:.2} kkt {:.2} line search {:.2}",
+            "riccati {which} {} {:?} it {} obj {:.15e} {:?} total {:.2} ms: evaluation {:.2} kkt {:.2} line search {:.2}",
+            if parallel_stages { "par" } else { "seq" },
             sol.status,
             sol.iterations,
             sol.objective,

@@ -847,6 +847,61 @@ fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
     assert!(dx <= 1e-6, "Riccati: max |x − x_Ipopt| = {dx:e}");
 }
 
+/// The T1 plan with the stages handed to the problem at once
+/// (`parallel_stages`: OcpStages splits them in chunks on rayon's pool with
+/// feature `parallel`) and one stage at a time gives the same solve bit for
+/// bit: from the test's thread, and from inside a pool of another size (a
+/// plan in a parallel sweep: other chunks, nested on a worker).
+#[test]
+fn stagewise_t1_ocp_in_parallel_chunks_gives_the_stage_by_stage_iterates_bit_for_bit() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let nlp = planner.build_beam(&task).unwrap();
+    let solve = |parallel_stages: bool| {
+        let mut stages = OcpStages::new(&planner, &task, &nlp).unwrap();
+        let options = IpmOptions {
+            parallel_stages,
+            ..planner.settings().riccati.options.clone()
+        };
+        let mut ipm = IpmSolver::new(&stages, options).unwrap();
+        ipm.solve(&mut stages).unwrap()
+    };
+    let sequential = solve(false);
+    assert_eq!(sequential.status, IpmStatus::Solved);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let nested = pool.install(|| solve(true));
+    let bits = |v: &[DVector<f64>]| -> Vec<u64> {
+        v.iter()
+            .flat_map(|x| x.iter().map(|e| e.to_bits()))
+            .collect()
+    };
+    for (how, parallel) in [("parallel", solve(true)), ("nested", nested)] {
+        assert_eq!(sequential.iterations, parallel.iterations, "{how}");
+        assert_eq!(sequential.counts, parallel.counts, "{how}");
+        assert_eq!(
+            sequential.objective.to_bits(),
+            parallel.objective.to_bits(),
+            "{how}: objective {} vs {}",
+            sequential.objective,
+            parallel.objective
+        );
+        let pairs = [
+            ("z", &sequential.z, &parallel.z),
+            ("lambda", &sequential.lambda, &parallel.lambda),
+            ("mu_eq", &sequential.mu_eq, &parallel.mu_eq),
+            ("y", &sequential.y, &parallel.y),
+            ("bound_lower", &sequential.bound_lower, &parallel.bound_lower),
+            ("bound_upper", &sequential.bound_upper, &parallel.bound_upper),
+        ];
+        for (name, a, b) in pairs {
+            assert_eq!(bits(a), bits(b), "{how}: {name} differs");
+        }
+    }
+}
+
 #[test]
 fn riccati_matches_a_dense_lu_with_small_input_matrices_and_many_terminal_rows() {
     let mut rng = Rng(5);

@@ -75,7 +75,10 @@ use std::time::Instant;
 use nalgebra::{DMatrix, DVector};
 
 use super::kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices};
-use super::problem::{StageDerivatives, StageDims, StageMultipliers, StageValues, validate};
+use super::problem::{
+    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
+    StageValues, ValuesBatch, derivatives_each, evaluate_each, hessian_each, validate,
+};
 use super::{RiccatiError, StagewiseProblem};
 
 /// Options of [`IpmSolver`] (names and defaults follow Ipopt's).
@@ -125,6 +128,14 @@ pub struct IpmOptions {
     /// `skip_corr_in_monotone_mode`; default `false`: the corrector runs in
     /// both modes).
     pub skip_corr_in_monotone_mode: bool,
+    /// Hand all stages to the problem at once
+    /// ([`StagewiseProblem::evaluate_all`], `derivatives_all`, `hessian_all`),
+    /// which may evaluate them in parallel ([`super::OcpStages`] does, on
+    /// rayon's pool, with feature `parallel`); `false`: one stage at a time
+    /// through [`StagewiseProblem::evaluate`] and the other per-stage
+    /// methods. Either way each stage's outputs are the same bit for bit
+    /// (default `true`).
+    pub parallel_stages: bool,
 }
 
 /// The corrector step (Ipopt's `corrector_type`): Mehrotra's
@@ -191,6 +202,7 @@ impl Default for IpmOptions {
             max_wall_time: None,
             corrector: IpmCorrector::AffineBacktracking,
             skip_corr_in_monotone_mode: false,
+            parallel_stages: true,
         }
     }
 }
@@ -361,6 +373,9 @@ struct Stage {
     y: DVector<f64>,
     mu: DVector<f64>,
     lam: DVector<f64>,
+    /// λ_{k+1} (empty at k = N), copied for the Hessian so that each stage's
+    /// callback buffers lie in its own [`Stage`] (see [`Slots`]).
+    lam_next: DVector<f64>,
     cost: f64,
     next: DVector<f64>,
     g: DVector<f64>,
@@ -563,6 +578,100 @@ fn all_finite(v: &[f64]) -> bool {
     lanes.iter().sum::<f64>() + tail == 0.0
 }
 
+/// The stages' callback buffers as one batch for the problem's batch
+/// methods: stage k's point and outputs in `st[k]`, its A_k B_k in
+/// `qm[k].dynamics`; `trial` picks the trial point's values.
+struct Slots<'a> {
+    st: &'a mut [Stage],
+    qm: &'a mut [StageMatrices],
+    first: usize,
+    trial: bool,
+}
+
+impl<'a> Slots<'a> {
+    fn new(st: &'a mut [Stage], qm: &'a mut [StageMatrices], trial: bool) -> Self {
+        Self {
+            st,
+            qm,
+            first: 0,
+            trial,
+        }
+    }
+}
+
+impl StageBatch for Slots<'_> {
+    fn len(&self) -> usize {
+        self.st.len()
+    }
+
+    fn first(&self) -> usize {
+        self.first
+    }
+
+    fn split_at(self, at: usize) -> (Self, Self) {
+        let (st_a, st_b) = self.st.split_at_mut(at);
+        let (qm_a, qm_b) = self.qm.split_at_mut(at);
+        let trial = self.trial;
+        let a = Slots {
+            st: st_a,
+            qm: qm_a,
+            first: self.first,
+            trial,
+        };
+        let b = Slots {
+            st: st_b,
+            qm: qm_b,
+            first: self.first + at,
+            trial,
+        };
+        (a, b)
+    }
+}
+
+impl ValuesBatch for Slots<'_> {
+    fn values(&mut self, i: usize) -> (&[f64], StageValues<'_>) {
+        let s = &mut self.st[i];
+        let (z, cost, next, g, c) = if self.trial {
+            (&s.zt, &mut s.cost_t, &mut s.next_t, &mut s.g_t, &mut s.c_t)
+        } else {
+            (&s.z, &mut s.cost, &mut s.next, &mut s.g, &mut s.c)
+        };
+        let out = StageValues {
+            cost,
+            next: next.as_mut_slice(),
+            ineq: g.as_mut_slice(),
+            eq: c.as_mut_slice(),
+        };
+        (z.as_slice(), out)
+    }
+}
+
+impl DerivativesBatch for Slots<'_> {
+    fn derivatives(&mut self, i: usize) -> (&[f64], StageDerivatives<'_>) {
+        let (s, q) = (&mut self.st[i], &mut self.qm[i]);
+        let out = StageDerivatives {
+            grad: s.grad.as_mut_slice(),
+            dynamics: &mut q.dynamics,
+            ineq: &mut s.jg,
+            eq: &mut s.jc,
+        };
+        (s.z.as_slice(), out)
+    }
+}
+
+impl HessianBatch for Slots<'_> {
+    fn hessian(&mut self, i: usize) -> (&[f64], StageMultipliers<'_>, &mut DMatrix<f64>) {
+        let s = &mut self.st[i];
+        let m = StageMultipliers {
+            objective: 1.0,
+            dynamics: s.lam_next.as_slice(),
+            ineq: s.y.as_slice(),
+            eq: s.mu.as_slice(),
+        };
+        (s.z.as_slice(), m, &mut s.hess)
+    }
+}
+
 /// A stagewise interior-point solver; all its memory is allocated by
 /// [`IpmSolver::new`] for one problem's sizes.
 #[derive(Debug, Clone)]
@@ -608,6 +717,7 @@ impl IpmSolver {
                     y: v(ng),
                     mu: v(ne),
                     lam: v(d.nx),
+                    lam_next: v(nxn),
                     cost: 0.0,
                     next: v(nxn),
                     g: v(ng),
@@ -750,51 +860,41 @@ impl IpmSolver {
     /// Values of every stage at z (or at the trial point zt).
     fn evaluate(&mut self, problem: &mut impl StagewiseProblem, trial: bool) -> bool {
         self.counts.values += 1;
-        for (k, s) in self.st.iter_mut().enumerate() {
-            let (z, cost, next, g, c) = if trial {
-                (&s.zt, &mut s.cost_t, &mut s.next_t, &mut s.g_t, &mut s.c_t)
+        let slots = Slots::new(&mut self.st, &mut self.qm, trial);
+        let ok = if self.options.parallel_stages {
+            problem.evaluate_all(slots)
+        } else {
+            evaluate_each(problem, slots)
+        };
+        ok && self.st.iter().all(|s| {
+            let (cost, next, g, c) = if trial {
+                (s.cost_t, &s.next_t, &s.g_t, &s.c_t)
             } else {
-                (&s.z, &mut s.cost, &mut s.next, &mut s.g, &mut s.c)
+                (s.cost, &s.next, &s.g, &s.c)
             };
-            let out = StageValues {
-                cost,
-                next: next.as_mut_slice(),
-                ineq: g.as_mut_slice(),
-                eq: c.as_mut_slice(),
-            };
-            if !problem.evaluate(k, z.as_slice(), out)
-                || !cost.is_finite()
-                || !all_finite(next.as_slice())
-                || !all_finite(g.as_slice())
-                || !all_finite(c.as_slice())
-            {
-                return false;
-            }
-        }
-        true
+            cost.is_finite()
+                && all_finite(next.as_slice())
+                && all_finite(g.as_slice())
+                && all_finite(c.as_slice())
+        })
     }
 
     /// First derivatives and the Lagrangian's Hessian at the current point.
     fn derivatives(&mut self, problem: &mut impl StagewiseProblem) -> bool {
         self.counts.derivatives += 1;
-        for (k, s) in self.st.iter_mut().enumerate() {
-            let q = &mut self.qm[k];
-            let out = StageDerivatives {
-                grad: s.grad.as_mut_slice(),
-                dynamics: &mut q.dynamics,
-                ineq: &mut s.jg,
-                eq: &mut s.jc,
-            };
-            if !problem.derivatives(k, s.z.as_slice(), out)
-                || !all_finite(s.grad.as_slice())
-                || !all_finite(q.dynamics.as_slice())
-                || !all_finite(s.jc.as_slice())
-                || !all_finite(s.jg.as_slice())
-            {
-                return false;
-            }
-        }
-        self.hessians(problem)
+        let slots = Slots::new(&mut self.st, &mut self.qm, false);
+        let ok = if self.options.parallel_stages {
+            problem.derivatives_all(slots)
+        } else {
+            derivatives_each(problem, slots)
+        };
+        let finite = self.st.iter().zip(&self.qm).all(|(s, q)| {
+            all_finite(s.grad.as_slice())
+                && all_finite(q.dynamics.as_slice())
+                && all_finite(s.jc.as_slice())
+                && all_finite(s.jg.as_slice())
+        });
+        ok && finite && self.hessians(problem)
     }
 
     /// The Lagrangian's Hessian at the current point and multipliers (the
@@ -802,22 +902,17 @@ impl IpmSolver {
     fn hessians(&mut self, problem: &mut impl StagewiseProblem) -> bool {
         self.counts.hessians += 1;
         let n = self.dims.len() - 1;
-        for k in 0..=n {
+        for k in 0..n {
             let (head, tail) = self.st.split_at_mut(k + 1);
-            let s = &mut head[k];
-            let lam_next: &[f64] = tail.first().map_or(&[], |t| t.lam.as_slice());
-            let m = StageMultipliers {
-                objective: 1.0,
-                dynamics: lam_next,
-                ineq: s.y.as_slice(),
-                eq: s.mu.as_slice(),
-            };
-            if !problem.hessian(k, s.z.as_slice(), m, &mut s.hess) || !all_finite(s.hess.as_slice())
-            {
-                return false;
-            }
+            head[k].lam_next.copy_from(&tail[0].lam);
         }
-        true
+        let slots = Slots::new(&mut self.st, &mut self.qm, false);
+        let ok = if self.options.parallel_stages {
+            problem.hessian_all(slots)
+        } else {
+            hessian_each(problem, slots)
+        };
+        ok && self.st.iter().all(|s| all_finite(s.hess.as_slice()))
     }
 
     /// (unscaled dual infeasibility, constraint violation, complementarity,

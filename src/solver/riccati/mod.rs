@@ -111,7 +111,9 @@ pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, Stage
 pub use ocp::{OcpStages, check_supported};
 
 pub use problem::{
-    StageDerivatives, StageDims, StageMultipliers, StageValues, StagewiseProblem, validate,
+    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
+    StageValues, StagewiseProblem, ValuesBatch, derivatives_each, evaluate_each, hessian_each,
+    validate,
 };
 
 use thiserror::Error;

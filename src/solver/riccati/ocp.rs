@@ -10,6 +10,17 @@
 //! rows p_b(q_N) − p_f, e_O(q_N) join them at N. Substituting w_k = u_{k−1}
 //! gives back the transcription's NLP term by term, so both have the same
 //! optimum.
+//!
+//! # Stages in parallel
+//! Each stage's values, derivatives and Hessian depend on z_k (and its
+//! multipliers) only, so the batch methods
+//! ([`StagewiseProblem::evaluate_all`] and the others) split the stages into
+//! a few contiguous chunks, each with its own scratch (built once, with the
+//! problem), and run them on rayon's pool with feature `parallel` (without
+//! it, or on a single thread, chunk by chunk). The per-stage forward-pass
+//! tapes belong to their stages, not to a chunk, and no stage reads another's
+//! scratch before overwriting it, so every stage's outputs are those of the
+//! per-stage methods bit for bit, whatever the split.
 
 // Index loops mirror the maths (stage blocks of several arrays at once).
 #![allow(clippy::needless_range_loop)]
@@ -17,7 +28,10 @@
 use nalgebra::{DMatrix, Matrix3xX, Vector3};
 
 use super::StagewiseProblem;
-use super::problem::{StageDerivatives, StageDims, StageMultipliers, StageValues};
+use super::problem::{
+    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
+    StageValues, ValuesBatch,
+};
 use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
 use crate::model::Dynamics;
@@ -27,13 +41,22 @@ use crate::solver::Nlp;
 /// The OCP of a [`Planner`] and [`Task`] as a [`StagewiseProblem`], built
 /// next to (and checked against) the transcription [`OcpNlp`].
 pub struct OcpStages<D: Dynamics> {
+    terms: Terms<D>,
+    /// One scratch per chunk of a batch call (see the module docs).
+    scratch: Vec<Scratch<D::Workspace>>,
+    /// Per stage k < N: the forward pass of the last
+    /// [`StagewiseProblem::derivatives`], so that the Hessian at the same
+    /// point (the solver asks for both at every iterate) runs the reverse
+    /// pass only.
+    tapes: Vec<StageTape>,
+}
+
+/// What every stage reads and none writes: the model, the transcription's
+/// data and the weights.
+struct Terms<D: Dynamics> {
     model: D,
     rk4: Rk4,
-    ws: Rk4Workspace<D::Workspace>,
-    hws: Rk4HessianWorkspace<D::Workspace>,
     chain: Chain,
-    kin: FrameKinematics,
-    eo_jac: Matrix3xX<f64>,
     layout: Layout,
     x0: Vec<f64>,
     /// diag Q (nx), diag R (nu), ρ.
@@ -51,22 +74,40 @@ pub struct OcpStages<D: Dynamics> {
     du: Vec<f64>,
     /// Per stage: (index in z_k, value) of each component fixed by equal bounds.
     fixed: Vec<Vec<(usize, f64)>>,
-    /// Scratch: ∂F/∂x, ∂F/∂u, the RK4 curvature over (x, u).
+    /// The model declares curvature: the derivatives tape their forward pass.
+    curved: bool,
+}
+
+/// Scratch of one stage evaluation at a time: every entry is written before
+/// it is read, so what a stage returns does not depend on which stages used
+/// the scratch before it.
+struct Scratch<W> {
+    ws: Rk4Workspace<W>,
+    hws: Rk4HessianWorkspace<W>,
+    kin: FrameKinematics,
+    eo_jac: Matrix3xX<f64>,
+    /// ∂F/∂x, ∂F/∂u, the RK4 curvature over (x, u).
     dfdx: DMatrix<f64>,
     dfdu: DMatrix<f64>,
     h_xu: DMatrix<f64>,
-    /// Scratch: F(x_k, u_k) and the terminal pose curvature (n × n).
+    /// F(x_k, u_k) and the terminal pose curvature (n × n).
     next: Vec<f64>,
     term_h: DMatrix<f64>,
-    /// Per stage k < N: the forward pass of the last
-    /// [`StagewiseProblem::derivatives`] and the (x_k, u_k) it was taken at
-    /// (nx + nu entries per stage; `taped[k]` says whether there is one), so
-    /// that the Hessian at the same point (the solver asks for both at every
-    /// iterate) runs the reverse pass only.
-    tapes: Vec<Rk4Tape>,
-    taped_at: Vec<f64>,
-    taped: Vec<bool>,
 }
+
+/// Stage k's taped forward pass and the (x_k, u_k) it was taken at (`valid`
+/// says whether there is one).
+struct StageTape {
+    tape: Rk4Tape,
+    at: Vec<f64>,
+    valid: bool,
+}
+
+/// Chunks per thread of rayon's pool in a batch call: more than one, so
+/// that a thread that finishes early (or a busy core) can be balanced by
+/// work stealing.
+#[cfg(feature = "parallel")]
+const CHUNKS_PER_THREAD: usize = 2;
 
 impl<D: Dynamics + Clone> OcpStages<D> {
     /// The stagewise form of `nlp`, which `planner` built for `task` (its
@@ -124,14 +165,35 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             .collect();
         let model = nlp.model().clone();
         let rk4 = Rk4::new(s.step, s.substeps)?;
-        let hws = rk4.hessian_workspace(&model);
-        Ok(Self {
+        let scratch = |_| Scratch {
             ws: rk4.workspace(&model),
+            hws: rk4.hessian_workspace(&model),
+            kin: FrameKinematics::new(n),
+            eo_jac: Matrix3xX::zeros(n),
+            dfdx: DMatrix::zeros(nx, nx),
+            dfdu: DMatrix::zeros(nx, nu),
+            h_xu: DMatrix::zeros(nx + nu, nx + nu),
+            next: vec![0.0; nx],
+            term_h: DMatrix::zeros(n, n),
+        };
+        #[cfg(feature = "parallel")]
+        let chunks = (CHUNKS_PER_THREAD * rayon::current_num_threads()).clamp(1, big_n + 1);
+        #[cfg(not(feature = "parallel"))]
+        let chunks = 1;
+        let scratch: Vec<_> = (0..chunks).map(scratch).collect();
+        let hws = &scratch[0].hws;
+        let tapes = (0..big_n)
+            .map(|_| StageTape {
+                tape: hws.new_tape(),
+                at: vec![0.0; nx + nu],
+                valid: false,
+            })
+            .collect();
+        let terms = Terms {
+            curved: hws.has_curvature(),
             rk4,
             model,
             chain: planner.chain().clone(),
-            kin: FrameKinematics::new(n),
-            eo_jac: Matrix3xX::zeros(n),
             x0,
             q,
             r,
@@ -144,16 +206,12 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             start,
             du,
             fixed,
-            dfdx: DMatrix::zeros(nx, nx),
-            dfdu: DMatrix::zeros(nx, nu),
-            h_xu: DMatrix::zeros(nx + nu, nx + nu),
-            next: vec![0.0; nx],
-            term_h: DMatrix::zeros(n, n),
-            tapes: (0..big_n).map(|_| hws.new_tape()).collect(),
-            taped_at: vec![0.0; big_n * (nx + nu)],
-            taped: vec![false; big_n],
-            hws,
             layout,
+        };
+        Ok(Self {
+            terms,
+            scratch,
+            tapes,
         })
     }
 }
@@ -180,7 +238,7 @@ impl<D: Dynamics> OcpStages<D> {
     /// The transcription's variables (its [`Layout`]) of a solution of this
     /// problem: x_k and u_k of each z_k (w_k = u_{k−1} dropped).
     pub fn nlp_variables(&self, solution: &super::IpmSolution) -> Vec<f64> {
-        let mut x = vec![0.0; self.lower.len()];
+        let mut x = vec![0.0; self.terms.lower.len()];
         self.to_nlp_variables(&solution.z, &mut x);
         x
     }
@@ -199,9 +257,9 @@ impl<D: Dynamics> OcpStages<D> {
     ///   −λ_0, the others by an equality row with μ): its signed multiplier
     ///   m (∇ + m = 0) split as z_U = max(m, 0), z_L = max(−m, 0).
     pub fn nlp_multipliers(&self, solution: &super::IpmSolution) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        let l = &self.layout;
+        let l = &self.terms.layout;
         let (nx, nu, big_n) = (l.nx(), l.nu(), l.intervals);
-        let nv = self.lower.len();
+        let nv = self.terms.lower.len();
         let mut lambda = vec![0.0; l.num_constraints()];
         let (mut zl, mut zu) = (vec![0.0; nv], vec![0.0; nv]);
         // Position in the NLP's variables of component i of z_k (None for w_k).
@@ -217,7 +275,7 @@ impl<D: Dynamics> OcpStages<D> {
         for i in 0..nx {
             signed(l.x(0) + i, -solution.lambda[0][i]);
         }
-        for (k, fixed) in self.fixed.iter().enumerate() {
+        for (k, fixed) in self.terms.fixed.iter().enumerate() {
             for (e, &(i, _)) in fixed.iter().enumerate() {
                 if let Some(j) = nlp_index(k, i) {
                     signed(j, solution.mu_eq[k][e]);
@@ -227,7 +285,7 @@ impl<D: Dynamics> OcpStages<D> {
         for k in 0..=big_n {
             for i in 0..solution.z[k].len() {
                 if let Some(j) = nlp_index(k, i)
-                    && self.lower[j] < self.upper[j]
+                    && self.terms.lower[j] < self.terms.upper[j]
                 {
                     zl[j] = solution.bound_lower[k][i];
                     zu[j] = solution.bound_upper[k][i];
@@ -243,103 +301,48 @@ impl<D: Dynamics> OcpStages<D> {
             }
         }
         let r = l.terminal_row();
-        let pose = &solution.mu_eq[big_n].as_slice()[self.fixed[big_n].len()..];
+        let pose = &solution.mu_eq[big_n].as_slice()[self.terms.fixed[big_n].len()..];
         lambda[r..r + pose.len()].copy_from_slice(pose);
         (lambda, zl, zu)
     }
 
     /// The transcription's layout.
     pub fn layout(&self) -> &Layout {
-        &self.layout
+        &self.terms.layout
     }
 
     /// The transcription's variables (its [`Layout`]) from stagewise z_k.
     pub fn to_nlp_variables(&self, z: &[nalgebra::DVector<f64>], out: &mut [f64]) {
-        let (nx, nu) = (self.layout.nx(), self.layout.nu());
+        let (nx, nu) = (self.terms.layout.nx(), self.terms.layout.nu());
         for (k, zk) in z.iter().enumerate() {
-            out[self.layout.x(k)..self.layout.x(k) + nx].copy_from_slice(&zk.as_slice()[..nx]);
-            if k < self.layout.intervals {
-                out[self.layout.u(k)..self.layout.u(k) + nu]
+            out[self.terms.layout.x(k)..self.terms.layout.x(k) + nx]
+                .copy_from_slice(&zk.as_slice()[..nx]);
+            if k < self.terms.layout.intervals {
+                out[self.terms.layout.u(k)..self.terms.layout.u(k) + nu]
                     .copy_from_slice(&zk.as_slice()[nx + nu..]);
             }
         }
     }
+}
 
+impl<D: Dynamics> Terms<D> {
     fn pose_rows(&self) -> usize {
         3 * usize::from(self.position) + 3 * usize::from(self.orientation)
     }
 
-    fn terminal_pose(&mut self, z: &[f64]) -> bool {
+    fn terminal_pose(&self, kin: &mut FrameKinematics, z: &[f64]) -> bool {
         let n = self.layout.state.n;
-        self.chain.pose_jacobian(&z[..n], &mut self.kin).is_ok()
-    }
-}
-
-impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
-    fn num_intervals(&self) -> usize {
-        self.layout.intervals
+        self.chain.pose_jacobian(&z[..n], kin).is_ok()
     }
 
-    fn dims(&self, k: usize) -> StageDims {
-        let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
-        let terminal = k == big_n;
-        StageDims {
-            nx: nx + nu,
-            nu: if terminal { 0 } else { nu },
-            ng: if k >= 1 && !terminal { nu } else { 0 },
-            ne: self.fixed[k].len() + if terminal { self.pose_rows() } else { 0 },
-        }
-    }
-
-    fn initial_state(&self, x0: &mut [f64]) {
-        let nx = self.layout.nx();
-        x0[..nx].copy_from_slice(&self.x0);
-        x0[nx..].fill(0.0);
-    }
-
-    fn initial_guess(&self, k: usize, z: &mut [f64]) {
-        let (nx, nu, l) = (self.layout.nx(), self.layout.nu(), &self.layout);
-        z[..nx].copy_from_slice(&self.start[l.x(k)..l.x(k) + nx]);
-        if k >= 1 {
-            z[nx..nx + nu].copy_from_slice(&self.start[l.u(k - 1)..l.u(k - 1) + nu]);
-        } else {
-            z[nx..nx + nu].fill(0.0);
-        }
-        if k < l.intervals {
-            z[nx + nu..].copy_from_slice(&self.start[l.u(k)..l.u(k) + nu]);
-        }
-    }
-
-    fn bounds(&self, k: usize, lower: &mut [f64], upper: &mut [f64]) {
-        let (nx, nu, l) = (self.layout.nx(), self.layout.nu(), &self.layout);
-        lower.fill(f64::NEG_INFINITY);
-        upper.fill(f64::INFINITY);
-        let mut copy = |at: usize, from: usize| {
-            // Fixed components are equality rows, not bounds.
-            if self.lower[from] < self.upper[from] {
-                lower[at] = self.lower[from];
-                upper[at] = self.upper[from];
-            }
-        };
-        if k >= 1 {
-            for i in 0..nx {
-                copy(i, l.x(k) + i);
-            }
-        }
-        if k < l.intervals {
-            for i in 0..nu {
-                copy(nx + nu + i, l.u(k) + i);
-            }
-        }
-    }
-
-    fn ineq_bounds(&self, _k: usize, lower: &mut [f64], upper: &mut [f64]) {
-        for (j, (lo, hi)) in lower.iter_mut().zip(upper.iter_mut()).enumerate() {
-            (*lo, *hi) = (-self.du[j], self.du[j]);
-        }
-    }
-
-    fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
+    /// [`StagewiseProblem::evaluate`] of stage k with scratch `sc`.
+    fn evaluate(
+        &self,
+        sc: &mut Scratch<D::Workspace>,
+        k: usize,
+        z: &[f64],
+        out: StageValues<'_>,
+    ) -> bool {
         let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
         let mut cost = 0.0;
         for (e, &(i, v)) in self.fixed[k].iter().enumerate() {
@@ -348,17 +351,17 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         if k == big_n {
             *out.cost = 0.0;
             if self.pose_rows() > 0 {
-                if !self.terminal_pose(z) {
+                if !self.terminal_pose(&mut sc.kin, z) {
                     return false;
                 }
                 let mut r = self.fixed[k].len();
                 if self.position {
-                    let e = self.kin.position - self.target.position;
+                    let e = sc.kin.position - self.target.position;
                     out.eq[r..r + 3].copy_from_slice(e.as_slice());
                     r += 3;
                 }
                 if self.orientation {
-                    let e = orientation_error(&self.kin.rotation, &self.target.rotation);
+                    let e = orientation_error(&sc.kin.rotation, &self.target.rotation);
                     out.eq[r..r + 3].copy_from_slice(e.as_slice());
                 }
             }
@@ -379,12 +382,21 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         }
         *out.cost = cost;
         self.rk4
-            .step(&self.model, &mut self.ws, x, u, &mut out.next[..nx]);
+            .step(&self.model, &mut sc.ws, x, u, &mut out.next[..nx]);
         out.next[nx..].copy_from_slice(u);
         true
     }
 
-    fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
+    /// [`StagewiseProblem::derivatives`] of stage k with scratch `sc`,
+    /// taping the forward pass into `tape` (stage k's; `None` at k = N).
+    fn derivatives(
+        &self,
+        sc: &mut Scratch<D::Workspace>,
+        tape: Option<&mut StageTape>,
+        k: usize,
+        z: &[f64],
+        out: StageDerivatives<'_>,
+    ) -> bool {
         let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
         // Slice fills: a matrix's own `fill` goes entry by entry.
         out.grad.fill(0.0);
@@ -394,29 +406,29 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         }
         if k == big_n {
             if self.pose_rows() > 0 {
-                if !self.terminal_pose(z) {
+                if !self.terminal_pose(&mut sc.kin, z) {
                     return false;
                 }
                 let (n, mut r) = (self.layout.state.n, self.fixed[k].len());
                 if self.position {
                     for t in 0..3 {
                         for j in 0..n {
-                            out.eq[(r + t, j)] = self.kin.jacobian[(t, j)];
+                            out.eq[(r + t, j)] = sc.kin.jacobian[(t, j)];
                         }
                     }
                     r += 3;
                 }
                 if self.orientation {
-                    let jw = self.kin.jacobian.fixed_rows::<3>(3);
+                    let jw = sc.kin.jacobian.fixed_rows::<3>(3);
                     orientation_error_jacobian(
-                        &self.kin.rotation,
+                        &sc.kin.rotation,
                         &self.target.rotation,
                         &jw,
-                        &mut self.eo_jac,
+                        &mut sc.eo_jac,
                     );
                     for t in 0..3 {
                         for j in 0..n {
-                            out.eq[(r + t, j)] = self.eo_jac[(t, j)];
+                            out.eq[(r + t, j)] = sc.eo_jac[(t, j)];
                         }
                     }
                 }
@@ -441,36 +453,35 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         let a = &mut *out.dynamics;
         a.as_mut_slice().fill(0.0);
         // x_{k+1} rows: [∂F/∂x 0 ∂F/∂u]; w_{k+1} rows: [0 0 I].
-        if self.hws.has_curvature() {
+        if let (true, Some(t)) = (self.curved, tape) {
             self.rk4.step_with_sensitivities_taped(
                 &self.model,
-                &mut self.ws,
+                &mut sc.ws,
                 x,
                 u,
-                &mut self.next,
-                &mut self.dfdx,
-                &mut self.dfdu,
-                &mut self.tapes[k],
+                &mut sc.next,
+                &mut sc.dfdx,
+                &mut sc.dfdu,
+                &mut t.tape,
             );
-            let at = &mut self.taped_at[k * (nx + nu)..(k + 1) * (nx + nu)];
-            at[..nx].copy_from_slice(x);
-            at[nx..].copy_from_slice(u);
-            self.taped[k] = true;
+            t.at[..nx].copy_from_slice(x);
+            t.at[nx..].copy_from_slice(u);
+            t.valid = true;
         } else {
             self.rk4.step_with_sensitivities(
                 &self.model,
-                &mut self.ws,
+                &mut sc.ws,
                 x,
                 u,
-                &mut self.next,
-                &mut self.dfdx,
-                &mut self.dfdu,
+                &mut sc.next,
+                &mut sc.dfdx,
+                &mut sc.dfdu,
             );
         }
         // Column by column (all column-major): ∂F/∂x into columns 0..nx,
         // ∂F/∂u into nx + nu.., rows 0..nx.
         let rows = a.nrows();
-        let (dst, fx, fu) = (a.as_mut_slice(), self.dfdx.as_slice(), self.dfdu.as_slice());
+        let (dst, fx, fu) = (a.as_mut_slice(), sc.dfdx.as_slice(), sc.dfdu.as_slice());
         for (c, col) in fx.chunks_exact(nx).enumerate() {
             dst[c * rows..c * rows + nx].copy_from_slice(col);
         }
@@ -484,8 +495,12 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         true
     }
 
+    /// [`StagewiseProblem::hessian`] of stage k with scratch `sc`, from
+    /// `tape` (stage k's) when it was taken at z_k.
     fn hessian(
-        &mut self,
+        &self,
+        sc: &mut Scratch<D::Workspace>,
+        tape: Option<&StageTape>,
         k: usize,
         z: &[f64],
         m: StageMultipliers<'_>,
@@ -497,7 +512,7 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         let sigma = m.objective;
         if k == big_n {
             if self.pose_rows() > 0 {
-                if !self.terminal_pose(z) {
+                if !self.terminal_pose(&mut sc.kin, z) {
                     return false;
                 }
                 let r0 = self.fixed[k].len();
@@ -514,23 +529,21 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
                     Vector3::zeros()
                 };
                 let n = self.layout.state.n;
-                terminal_hessian(&self.kin, &self.target.rotation, &lp, &lo, &mut self.term_h);
-                hess.view_mut((0, 0), (n, n)).copy_from(&self.term_h);
+                terminal_hessian(&sc.kin, &self.target.rotation, &lp, &lo, &mut sc.term_h);
+                hess.view_mut((0, 0), (n, n)).copy_from(&sc.term_h);
             }
             return true;
         }
         let (x, u) = (&z[..nx], &z[nx + nu..]);
-        self.h_xu.as_mut_slice().fill(0.0);
-        let at = &self.taped_at[k * (nx + nu)..(k + 1) * (nx + nu)];
-        let taped = self.taped[k] && at[..nx] == *x && at[nx..] == *u;
+        sc.h_xu.as_mut_slice().fill(0.0);
+        let taped = tape.filter(|t| t.valid && t.at[..nx] == *x && t.at[nx..] == *u);
         let lambda = &m.dynamics[..nx];
-        let ok = if taped {
-            let tape = &self.tapes[k];
+        let ok = if let Some(t) = taped {
             self.rk4
-                .tape_hessian(&self.model, &mut self.hws, tape, lambda, &mut self.h_xu)
+                .tape_hessian(&self.model, &mut sc.hws, &t.tape, lambda, &mut sc.h_xu)
         } else {
             self.rk4
-                .step_hessian(&self.model, &mut self.hws, x, u, lambda, &mut self.h_xu)
+                .step_hessian(&self.model, &mut sc.hws, x, u, lambda, &mut sc.h_xu)
         };
         if !ok {
             return false;
@@ -539,7 +552,7 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         // its rows); the w rows and columns stay zero.
         let (nz, rows) = (nx + nu, hess.nrows());
         let dst = hess.as_mut_slice();
-        for (j, src) in self.h_xu.as_slice().chunks_exact(nz).enumerate() {
+        for (j, src) in sc.h_xu.as_slice().chunks_exact(nz).enumerate() {
             let c = if j < nx { j } else { j + nu };
             let col = &mut dst[c * rows..(c + 1) * rows];
             col[..nx].copy_from_slice(&src[..nx]);
@@ -561,4 +574,182 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
         }
         true
     }
+}
+
+impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
+    fn num_intervals(&self) -> usize {
+        self.terms.layout.intervals
+    }
+
+    fn dims(&self, k: usize) -> StageDims {
+        let (nx, nu, big_n) = (
+            self.terms.layout.nx(),
+            self.terms.layout.nu(),
+            self.terms.layout.intervals,
+        );
+        let terminal = k == big_n;
+        StageDims {
+            nx: nx + nu,
+            nu: if terminal { 0 } else { nu },
+            ng: if k >= 1 && !terminal { nu } else { 0 },
+            ne: self.terms.fixed[k].len() + if terminal { self.terms.pose_rows() } else { 0 },
+        }
+    }
+
+    fn initial_state(&self, x0: &mut [f64]) {
+        let nx = self.terms.layout.nx();
+        x0[..nx].copy_from_slice(&self.terms.x0);
+        x0[nx..].fill(0.0);
+    }
+
+    fn initial_guess(&self, k: usize, z: &mut [f64]) {
+        let (nx, nu, l) = (
+            self.terms.layout.nx(),
+            self.terms.layout.nu(),
+            &self.terms.layout,
+        );
+        z[..nx].copy_from_slice(&self.terms.start[l.x(k)..l.x(k) + nx]);
+        if k >= 1 {
+            z[nx..nx + nu].copy_from_slice(&self.terms.start[l.u(k - 1)..l.u(k - 1) + nu]);
+        } else {
+            z[nx..nx + nu].fill(0.0);
+        }
+        if k < l.intervals {
+            z[nx + nu..].copy_from_slice(&self.terms.start[l.u(k)..l.u(k) + nu]);
+        }
+    }
+
+    fn bounds(&self, k: usize, lower: &mut [f64], upper: &mut [f64]) {
+        let (nx, nu, l) = (
+            self.terms.layout.nx(),
+            self.terms.layout.nu(),
+            &self.terms.layout,
+        );
+        lower.fill(f64::NEG_INFINITY);
+        upper.fill(f64::INFINITY);
+        let mut copy = |at: usize, from: usize| {
+            // Fixed components are equality rows, not bounds.
+            if self.terms.lower[from] < self.terms.upper[from] {
+                lower[at] = self.terms.lower[from];
+                upper[at] = self.terms.upper[from];
+            }
+        };
+        if k >= 1 {
+            for i in 0..nx {
+                copy(i, l.x(k) + i);
+            }
+        }
+        if k < l.intervals {
+            for i in 0..nu {
+                copy(nx + nu + i, l.u(k) + i);
+            }
+        }
+    }
+
+    fn ineq_bounds(&self, _k: usize, lower: &mut [f64], upper: &mut [f64]) {
+        for (j, (lo, hi)) in lower.iter_mut().zip(upper.iter_mut()).enumerate() {
+            (*lo, *hi) = (-self.terms.du[j], self.terms.du[j]);
+        }
+    }
+
+    fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
+        self.terms.evaluate(&mut self.scratch[0], k, z, out)
+    }
+
+    fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
+        let tape = self.tapes.get_mut(k);
+        self.terms
+            .derivatives(&mut self.scratch[0], tape, k, z, out)
+    }
+
+    fn hessian(
+        &mut self,
+        k: usize,
+        z: &[f64],
+        m: StageMultipliers<'_>,
+        hess: &mut DMatrix<f64>,
+    ) -> bool {
+        let tape = self.tapes.get(k);
+        self.terms
+            .hessian(&mut self.scratch[0], tape, k, z, m, hess)
+    }
+
+    fn evaluate_all(&mut self, batch: impl ValuesBatch) -> bool {
+        self.chunked(batch, &|terms, sc, _, k, b, i| {
+            let (z, out) = b.values(i);
+            terms.evaluate(sc, k, z, out)
+        })
+    }
+
+    fn derivatives_all(&mut self, batch: impl DerivativesBatch) -> bool {
+        self.chunked(batch, &|terms, sc, tape, k, b, i| {
+            let (z, out) = b.derivatives(i);
+            terms.derivatives(sc, tape, k, z, out)
+        })
+    }
+
+    fn hessian_all(&mut self, batch: impl HessianBatch) -> bool {
+        self.chunked(batch, &|terms, sc, tape, k, b, i| {
+            let (z, m, hess) = b.hessian(i);
+            terms.hessian(sc, tape.map(|t| &*t), k, z, m, hess)
+        })
+    }
+}
+
+/// One stage of a batch call: the shared terms, the chunk's scratch, the
+/// stage's tape (`None` at k = N), k, the batch and the entry i of stage k.
+type StageCall<D, B> = dyn Fn(
+        &Terms<D>,
+        &mut Scratch<<D as Dynamics>::Workspace>,
+        Option<&mut StageTape>,
+        usize,
+        &mut B,
+        usize,
+    ) -> bool
+    + Sync;
+
+impl<D: Dynamics> OcpStages<D> {
+    /// `call` on every stage of `batch`, in chunks (one per scratch).
+    fn chunked<B: StageBatch>(&mut self, batch: B, call: &StageCall<D, B>) -> bool {
+        let first = batch.first().min(self.tapes.len());
+        chunks(
+            &self.terms,
+            &mut self.scratch,
+            &mut self.tapes[first..],
+            batch,
+            call,
+        )
+    }
+}
+
+/// `call` on every stage of `batch` with `tapes` (entry i's tape is
+/// `tapes[i]`, if any): split in two, the halves on rayon's pool, until one
+/// scratch is left for a chunk, which goes stage by stage up to its first
+/// failure.
+fn chunks<D: Dynamics, B: StageBatch>(
+    terms: &Terms<D>,
+    scratch: &mut [Scratch<D::Workspace>],
+    tapes: &mut [StageTape],
+    mut batch: B,
+    call: &StageCall<D, B>,
+) -> bool {
+    #[cfg(feature = "parallel")]
+    if scratch.len() >= 2 && batch.len() >= 2 {
+        let half = scratch.len() / 2;
+        let at = (batch.len() * half / scratch.len()).max(1);
+        let (sa, sb) = scratch.split_at_mut(half);
+        let (ta, tb) = tapes.split_at_mut(at.min(tapes.len()));
+        let (ba, bb) = batch.split_at(at);
+        let (a, b) = rayon::join(
+            || chunks(terms, sa, ta, ba, call),
+            || chunks(terms, sb, tb, bb, call),
+        );
+        return a && b;
+    }
+    let Some(sc) = scratch.first_mut() else {
+        return false;
+    };
+    let first = batch.first();
+    let mut tapes = tapes.iter_mut();
+    (0..batch.len()).all(|i| call(terms, sc, tapes.next(), first + i, &mut batch, i))
 }

@@ -7,6 +7,15 @@
 //! terms of the Lagrangian, each on one stage at a time; everything a stage
 //! returns depends on (x_k, u_k) only, which is what makes the KKT system
 //! block-banded.
+//!
+//! The same independence lets a problem evaluate the stages side by side:
+//! the solver hands all of them at once to [`StagewiseProblem::evaluate_all`],
+//! [`StagewiseProblem::derivatives_all`] and [`StagewiseProblem::hessian_all`]
+//! as a [`StageBatch`], whose contiguous parts ([`StageBatch::split_at`]) own
+//! disjoint buffers and can be filled on different threads. The defaults
+//! ([`evaluate_each`], [`derivatives_each`], [`hessian_each`]) go stage by
+//! stage; an override must give every stage exactly what the per-stage
+//! method gives, whatever the split.
 
 use nalgebra::DMatrix;
 
@@ -112,6 +121,105 @@ pub trait StagewiseProblem {
         multipliers: StageMultipliers<'_>,
         hess: &mut DMatrix<f64>,
     ) -> bool;
+    /// [`StagewiseProblem::evaluate`] on every stage of `batch`; `false` if
+    /// one of them fails (the other stages' outputs are then unspecified).
+    /// Default: stage by stage ([`evaluate_each`]).
+    fn evaluate_all(&mut self, batch: impl ValuesBatch) -> bool
+    where
+        Self: Sized,
+    {
+        evaluate_each(self, batch)
+    }
+    /// [`StagewiseProblem::derivatives`] on every stage of `batch`, as
+    /// [`StagewiseProblem::evaluate_all`]. Default: [`derivatives_each`].
+    fn derivatives_all(&mut self, batch: impl DerivativesBatch) -> bool
+    where
+        Self: Sized,
+    {
+        derivatives_each(self, batch)
+    }
+    /// [`StagewiseProblem::hessian`] on every stage of `batch`, as
+    /// [`StagewiseProblem::evaluate_all`]. Default: [`hessian_each`].
+    fn hessian_all(&mut self, batch: impl HessianBatch) -> bool
+    where
+        Self: Sized,
+    {
+        hessian_each(self, batch)
+    }
+}
+
+/// The buffers of stages k = first, …, first + len − 1 for one batch call
+/// (entry i is stage first + i). Splitting gives two batches over disjoint
+/// buffers, so that a problem can fill them on different threads.
+pub trait StageBatch: Send + Sized {
+    /// Number of stages in the batch.
+    fn len(&self) -> usize;
+    /// Whether the batch has no stage.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The stage k of entry 0.
+    fn first(&self) -> usize;
+    /// Entries 0..at and at..len (`at` ≤ len) as two batches.
+    fn split_at(self, at: usize) -> (Self, Self);
+}
+
+/// A batch for [`StagewiseProblem::evaluate_all`].
+pub trait ValuesBatch: StageBatch {
+    /// z_k of entry i (k = first + i) and the buffers for its values.
+    fn values(&mut self, i: usize) -> (&[f64], StageValues<'_>);
+}
+
+/// A batch for [`StagewiseProblem::derivatives_all`].
+pub trait DerivativesBatch: StageBatch {
+    /// z_k of entry i (k = first + i) and the buffers for its derivatives.
+    fn derivatives(&mut self, i: usize) -> (&[f64], StageDerivatives<'_>);
+}
+
+/// A batch for [`StagewiseProblem::hessian_all`].
+pub trait HessianBatch: StageBatch {
+    /// z_k of entry i (k = first + i), its multipliers and its Hessian
+    /// (nz_k × nz_k).
+    fn hessian(&mut self, i: usize) -> (&[f64], StageMultipliers<'_>, &mut DMatrix<f64>);
+}
+
+/// [`StagewiseProblem::evaluate`] on each stage of `batch` in turn, up to
+/// the first that fails.
+pub fn evaluate_each<P: StagewiseProblem + ?Sized>(
+    problem: &mut P,
+    mut batch: impl ValuesBatch,
+) -> bool {
+    let first = batch.first();
+    (0..batch.len()).all(|i| {
+        let (z, out) = batch.values(i);
+        problem.evaluate(first + i, z, out)
+    })
+}
+
+/// [`StagewiseProblem::derivatives`] on each stage of `batch` in turn, up
+/// to the first that fails.
+pub fn derivatives_each<P: StagewiseProblem + ?Sized>(
+    problem: &mut P,
+    mut batch: impl DerivativesBatch,
+) -> bool {
+    let first = batch.first();
+    (0..batch.len()).all(|i| {
+        let (z, out) = batch.derivatives(i);
+        problem.derivatives(first + i, z, out)
+    })
+}
+
+/// [`StagewiseProblem::hessian`] on each stage of `batch` in turn, up to
+/// the first that fails.
+pub fn hessian_each<P: StagewiseProblem + ?Sized>(
+    problem: &mut P,
+    mut batch: impl HessianBatch,
+) -> bool {
+    let first = batch.first();
+    (0..batch.len()).all(|i| {
+        let (z, m, hess) = batch.hessian(i);
+        problem.hessian(first + i, z, m, hess)
+    })
 }
 
 /// Check a problem's sizes and bounds once, before a solve, and return the
