@@ -83,14 +83,22 @@ pub struct SolverFlags {
     /// solve is reported as such, a robust model is an error).
     #[arg(long)]
     pub no_fallback: bool,
+    /// With --solver riccati: evaluate the OCP's stages one at a time rather
+    /// than in parallel chunks on the thread pool (the same plan bit for bit).
+    #[arg(long)]
+    pub sequential_stages: bool,
 }
 
 impl SolverFlags {
-    /// `settings` with these flags' backend and fallback.
+    /// `settings` with these flags' backend, fallback and stage evaluation.
     pub fn apply(&self, settings: OcpSettings) -> OcpSettings {
-        settings
+        let mut settings = settings
             .with_solver(self.solver.into())
-            .with_fallback(!self.no_fallback)
+            .with_fallback(!self.no_fallback);
+        if self.sequential_stages {
+            settings.riccati.options.parallel_stages = false;
+        }
+        settings
     }
 }
 
