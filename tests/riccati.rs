@@ -893,8 +893,16 @@ fn stagewise_t1_ocp_in_parallel_chunks_gives_the_stage_by_stage_iterates_bit_for
             ("lambda", &sequential.lambda, &parallel.lambda),
             ("mu_eq", &sequential.mu_eq, &parallel.mu_eq),
             ("y", &sequential.y, &parallel.y),
-            ("bound_lower", &sequential.bound_lower, &parallel.bound_lower),
-            ("bound_upper", &sequential.bound_upper, &parallel.bound_upper),
+            (
+                "bound_lower",
+                &sequential.bound_lower,
+                &parallel.bound_lower,
+            ),
+            (
+                "bound_upper",
+                &sequential.bound_upper,
+                &parallel.bound_upper,
+            ),
         ];
         for (name, a, b) in pairs {
             assert_eq!(bits(a), bits(b), "{how}: {name} differs");

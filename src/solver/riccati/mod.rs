@@ -5,7 +5,11 @@
 //! solves it ([`ipm`], over the KKT solve of [`kkt`]); [`StagewiseNlp`] hands
 //! the same description to the Ipopt backend; [`OcpStages`] is the beam OCP
 //! in this form. Every solver owns its workspace (no global state), so
-//! solves on different threads run in parallel.
+//! solves on different threads run in parallel; within a solve, the stages'
+//! callbacks are independent and go to the problem as one batch
+//! ([`StagewiseProblem::evaluate_all`] and the others), which [`OcpStages`]
+//! splits across rayon's pool (feature `parallel`;
+//! [`IpmOptions::parallel_stages`] turns it off).
 //!
 //! # Problem ([`StagewiseProblem`])
 //! min Σ_{k=0}^{N} ℓ_k(x_k, u_k) s.t. x_0 = x̄_0, x_{k+1} = F_k(x_k, u_k),
