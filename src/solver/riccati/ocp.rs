@@ -30,7 +30,7 @@ use nalgebra::{DMatrix, Matrix3xX, Vector3};
 use super::StagewiseProblem;
 use super::problem::{
     DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
-    StageValues, ValuesBatch,
+    StageValues, ValuesBatch, each_stage,
 };
 use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
@@ -730,7 +730,7 @@ fn chunks<D: Dynamics, B: StageBatch>(
     terms: &Terms<D>,
     scratch: &mut [Scratch<D::Workspace>],
     tapes: &mut [StageTape],
-    mut batch: B,
+    batch: B,
     call: &StageCall<D, B>,
 ) -> bool {
     #[cfg(feature = "parallel")]
@@ -749,7 +749,6 @@ fn chunks<D: Dynamics, B: StageBatch>(
     let Some(sc) = scratch.first_mut() else {
         return false;
     };
-    let first = batch.first();
     let mut tapes = tapes.iter_mut();
-    (0..batch.len()).all(|i| call(terms, sc, tapes.next(), first + i, &mut batch, i))
+    each_stage(batch, |b, k, i| call(terms, sc, tapes.next(), k, b, i))
 }

@@ -187,12 +187,11 @@ pub trait HessianBatch: StageBatch {
 /// the first that fails.
 pub fn evaluate_each<P: StagewiseProblem + ?Sized>(
     problem: &mut P,
-    mut batch: impl ValuesBatch,
+    batch: impl ValuesBatch,
 ) -> bool {
-    let first = batch.first();
-    (0..batch.len()).all(|i| {
-        let (z, out) = batch.values(i);
-        problem.evaluate(first + i, z, out)
+    each_stage(batch, |b, k, i| {
+        let (z, out) = b.values(i);
+        problem.evaluate(k, z, out)
     })
 }
 
@@ -200,12 +199,11 @@ pub fn evaluate_each<P: StagewiseProblem + ?Sized>(
 /// to the first that fails.
 pub fn derivatives_each<P: StagewiseProblem + ?Sized>(
     problem: &mut P,
-    mut batch: impl DerivativesBatch,
+    batch: impl DerivativesBatch,
 ) -> bool {
-    let first = batch.first();
-    (0..batch.len()).all(|i| {
-        let (z, out) = batch.derivatives(i);
-        problem.derivatives(first + i, z, out)
+    each_stage(batch, |b, k, i| {
+        let (z, out) = b.derivatives(i);
+        problem.derivatives(k, z, out)
     })
 }
 
@@ -213,13 +211,22 @@ pub fn derivatives_each<P: StagewiseProblem + ?Sized>(
 /// the first that fails.
 pub fn hessian_each<P: StagewiseProblem + ?Sized>(
     problem: &mut P,
-    mut batch: impl HessianBatch,
+    batch: impl HessianBatch,
+) -> bool {
+    each_stage(batch, |b, k, i| {
+        let (z, m, hess) = b.hessian(i);
+        problem.hessian(k, z, m, hess)
+    })
+}
+
+/// `stage(batch, k, i)` for each entry i (stage k = first + i) in turn, up
+/// to the first that returns `false`.
+pub(super) fn each_stage<B: StageBatch>(
+    mut batch: B,
+    mut stage: impl FnMut(&mut B, usize, usize) -> bool,
 ) -> bool {
     let first = batch.first();
-    (0..batch.len()).all(|i| {
-        let (z, m, hess) = batch.hessian(i);
-        problem.hessian(first + i, z, m, hess)
-    })
+    (0..batch.len()).all(|i| stage(&mut batch, first + i, i))
 }
 
 /// Check a problem's sizes and bounds once, before a solve, and return the
