@@ -850,8 +850,8 @@ fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
 /// The T1 plan with the stages handed to the problem at once
 /// (`parallel_stages`: OcpStages splits them in chunks on rayon's pool with
 /// feature `parallel`) and one stage at a time gives the same solve bit for
-/// bit: from the test's thread, and from inside a pool of another size (a
-/// plan in a parallel sweep: other chunks, nested on a worker).
+/// bit: from the test's thread (in chunks on the global pool), and from a
+/// worker of another pool (a plan of a parallel sweep: one chunk there).
 #[test]
 fn stagewise_t1_ocp_in_parallel_chunks_gives_the_stage_by_stage_iterates_bit_for_bit() {
     let planner = Planner::panda(OcpSettings::default()).unwrap();

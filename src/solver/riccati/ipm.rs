@@ -131,7 +131,8 @@ pub struct IpmOptions {
     /// Hand all stages to the problem at once
     /// ([`StagewiseProblem::evaluate_all`], `derivatives_all`, `hessian_all`),
     /// which may evaluate them in parallel ([`super::OcpStages`] does, on
-    /// rayon's pool, with feature `parallel`); `false`: one stage at a time
+    /// rayon's pool, with feature `parallel`, unless the solve itself runs on
+    /// a worker of that pool, as in a parallel sweep); `false`: one stage at a time
     /// through [`StagewiseProblem::evaluate`] and the other per-stage
     /// methods. Either way each stage's outputs are the same bit for bit
     /// (default `true`).

@@ -17,7 +17,9 @@
 //! ([`StagewiseProblem::evaluate_all`] and the others) split the stages into
 //! a few contiguous chunks, each with its own scratch (built once, with the
 //! problem), and run them on rayon's pool with feature `parallel` (without
-//! it, or on a single thread, chunk by chunk). The per-stage forward-pass
+//! it, or on a single thread, chunk by chunk). A solve that already runs on
+//! a worker of rayon's pool (a plan of a parallel sweep, which keeps the pool
+//! busy) goes stage by stage on that worker. The per-stage forward-pass
 //! tapes belong to their stages, not to a chunk, and no stage reads another's
 //! scratch before overwriting it, so every stage's outputs are those of the
 //! per-stage methods bit for bit, whatever the split.
@@ -176,8 +178,13 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             next: vec![0.0; nx],
             term_h: DMatrix::zeros(n, n),
         };
+        // On a worker of rayon's pool the stages go in one chunk (see `chunked`).
         #[cfg(feature = "parallel")]
-        let chunks = (CHUNKS_PER_THREAD * rayon::current_num_threads()).clamp(1, big_n + 1);
+        let chunks = if rayon::current_thread_index().is_some() {
+            1
+        } else {
+            (CHUNKS_PER_THREAD * rayon::current_num_threads()).clamp(1, big_n + 1)
+        };
         #[cfg(not(feature = "parallel"))]
         let chunks = 1;
         let scratch: Vec<_> = (0..chunks).map(scratch).collect();
@@ -712,13 +719,18 @@ impl<D: Dynamics> OcpStages<D> {
     /// `call` on every stage of `batch`, in chunks (one per scratch).
     fn chunked<B: StageBatch>(&mut self, batch: B, call: &StageCall<D, B>) -> bool {
         let first = batch.first().min(self.tapes.len());
-        chunks(
-            &self.terms,
-            &mut self.scratch,
-            &mut self.tapes[first..],
-            batch,
-            call,
-        )
+        // A solve on a worker of rayon's pool is one of a parallel sweep's,
+        // which keeps the pool busy already: one chunk, on that worker.
+        #[cfg(feature = "parallel")]
+        let parts = if rayon::current_thread_index().is_some() {
+            1
+        } else {
+            self.scratch.len()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let parts = 1;
+        let scratch = &mut self.scratch[..parts];
+        chunks(&self.terms, scratch, &mut self.tapes[first..], batch, call)
     }
 }
 
