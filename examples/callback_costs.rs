@@ -11,8 +11,8 @@
 //! the Riccati backend: build the transcription, its stagewise form and the
 //! interior point, solve; `riccati T3` the T3 plan at t_f = 0.81 s; it prints the
 //! status, iterations, callback counts per kind and the time split of
-//! `IpmSolution::timings`; `riccati T1 seq` with the stages one at a time
-//! instead of in parallel chunks, `IpmOptions::parallel_stages` false) or `all`
+//! `IpmSolution::timings`; `riccati T1 par` with the stages in parallel
+//! chunks, `IpmOptions::parallel_stages`, `riccati T1 seq` without) or `all`
 //! (Jacobian then Hessian, REPS times).
 //! Run it with REPS and with 0: the difference over REPS is the cost of one call.
 //!
@@ -139,8 +139,13 @@ fn main() {
 fn riccati(planner: &Planner, reps: usize) {
     use beam_handling::solver::riccati::{IpmSolver, OcpStages};
     let which = std::env::args().nth(3).unwrap_or("T1".into());
-    // A fourth argument `seq`: the stages one at a time (no parallel chunks).
-    let parallel_stages = std::env::args().nth(4).as_deref() != Some("seq");
+    // A fourth argument `par` or `seq`: the stages in parallel chunks or one
+    // at a time (without: the planner's setting).
+    let parallel_stages = match std::env::args().nth(4).as_deref() {
+        Some("par") => true,
+        Some("seq") => false,
+        _ => planner.settings().riccati.options.parallel_stages,
+    };
     let task = match which.as_str() {
         "T3" => PaperTask::T3.task(0.81),
         _ => PaperTask::T1.task(0.44),

@@ -135,7 +135,8 @@ pub struct IpmOptions {
     /// a worker of that pool, as in a parallel sweep); `false`: one stage at a time
     /// through [`StagewiseProblem::evaluate`] and the other per-stage
     /// methods. Either way each stage's outputs are the same bit for bit
-    /// (default `true`).
+    /// (default `false`: on a host whose cores are all busy the split does
+    /// not pay for its thread wake-ups; turn it on where a core is free).
     pub parallel_stages: bool,
 }
 
@@ -203,7 +204,7 @@ impl Default for IpmOptions {
             max_wall_time: None,
             corrector: IpmCorrector::AffineBacktracking,
             skip_corr_in_monotone_mode: false,
-            parallel_stages: true,
+            parallel_stages: false,
         }
     }
 }

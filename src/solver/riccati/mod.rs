@@ -8,8 +8,8 @@
 //! solves on different threads run in parallel; within a solve, the stages'
 //! callbacks are independent and go to the problem as one batch
 //! ([`StagewiseProblem::evaluate_all`] and the others), which [`OcpStages`]
-//! splits across rayon's pool (feature `parallel`;
-//! [`IpmOptions::parallel_stages`] turns it off).
+//! splits across rayon's pool (feature `parallel`, with
+//! [`IpmOptions::parallel_stages`]).
 //!
 //! # Problem ([`StagewiseProblem`])
 //! min Σ_{k=0}^{N} ℓ_k(x_k, u_k) s.t. x_0 = x̄_0, x_{k+1} = F_k(x_k, u_k),
