@@ -166,6 +166,9 @@ pub(super) struct SparseColumns {
     start: Vec<usize>,
     row: Vec<usize>,
     val: Vec<f64>,
+    /// The columns with an entry, in order: nonempty[..filled].
+    nonempty: Vec<usize>,
+    filled: usize,
 }
 
 impl SparseColumns {
@@ -175,6 +178,8 @@ impl SparseColumns {
             start: vec![0; cols + 1],
             row: vec![0; rows * cols],
             val: vec![0.0; rows * cols],
+            nonempty: vec![0; cols],
+            filled: 0,
         }
     }
 
@@ -184,6 +189,7 @@ impl SparseColumns {
     pub(super) fn gather(&mut self, m: &DMatrix<f64>) {
         let (rows, data) = (m.nrows(), m.as_slice());
         let mut n = 0;
+        self.filled = 0;
         for j in 0..m.ncols() {
             self.start[j] = n;
             for (i, &v) in data[j * rows..(j + 1) * rows].iter().enumerate() {
@@ -192,6 +198,10 @@ impl SparseColumns {
                     self.val[n] = v;
                     n += 1;
                 }
+            }
+            if n > self.start[j] {
+                self.nonempty[self.filled] = j;
+                self.filled += 1;
             }
         }
         self.start[m.ncols()] = n;
@@ -278,26 +288,39 @@ impl SparseColumns {
 
     /// H ← H + Mᵀ Y for the symmetric product Mᵀ Y (Y = S M, S symmetric):
     /// each entry of its lower triangle is summed once and added to both
-    /// halves of H, so H keeps its own (a)symmetry.
+    /// halves of H, so H keeps its own (a)symmetry. Row i of the triangle is
+    /// summed as axpys of the rows of Y (the columns of `yt` ← Yᵀ) into `g`,
+    /// which adds each entry's terms in the order of column i's entries, as
+    /// a dot product would; the columns of M without entries are skipped.
     #[inline(always)]
-    pub(super) fn add_gram(&self, y: &DMatrix<f64>, h: &mut DMatrix<f64>) {
-        let (ly, lh) = (y.nrows(), h.nrows());
-        let (y, h) = (y.as_slice(), h.as_mut_slice());
-        for i in 0..self.ncols() {
-            let (rows, vals) = self.col(i);
-            if rows.is_empty() {
-                continue;
+    pub(super) fn add_gram(
+        &self,
+        y: &DMatrix<f64>,
+        yt: &mut DMatrix<f64>,
+        g: &mut [f64],
+        h: &mut DMatrix<f64>,
+    ) {
+        let (ly, lt, lh) = (y.nrows(), yt.nrows(), h.nrows());
+        let (y, yt, h) = (y.as_slice(), yt.as_mut_slice(), h.as_mut_slice());
+        let nonempty = &self.nonempty[..self.filled];
+        for &j in nonempty {
+            for (r, &v) in y[j * ly..(j + 1) * ly].iter().enumerate() {
+                yt[r * lt + j] = v;
             }
-            for j in 0..=i {
-                if self.start[j] == self.start[j + 1] {
-                    continue;
-                }
-                let yj = &y[j * ly..(j + 1) * ly];
-                let g = rows.iter().zip(vals).fold(0.0, |s, (&r, &v)| s + v * yj[r]);
-                h[j * lh + i] += g;
-                if i != j {
-                    h[i * lh + j] += g;
-                }
+        }
+        for (a, &i) in nonempty.iter().enumerate() {
+            let (rows, vals) = self.col(i);
+            let g = &mut g[..=i];
+            g.fill(0.0);
+            for (&r, &v) in rows.iter().zip(vals) {
+                axpy(g, v, &yt[r * lt..r * lt + i + 1]);
+            }
+            let hi = &mut h[i * lh..i * lh + i + 1];
+            for &j in &nonempty[..a] {
+                hi[j] += g[j];
+            }
+            for &j in &nonempty[..=a] {
+                h[j * lh + i] += g[j];
             }
         }
     }

@@ -340,8 +340,11 @@ struct StageWork {
     hh: DMatrix<f64>,
     /// The non-zeros of [A B] (read by each factorisation, used by its solves).
     ab: SparseColumns,
-    /// P_{k+1}[A B] (nx_{k+1} × nz).
+    /// P_{k+1}[A B] (nx_{k+1} × nz), its transpose and a row of Ĥ's
+    /// product (nz).
     pab: DMatrix<f64>,
+    pabt: DMatrix<f64>,
+    gram: Vec<f64>,
     /// Free u columns (nf = nu − ρ).
     free: Vec<usize>,
     /// T (nu × nf), K₀ (nu × nx), Ĥ_uu T (nu × nf), Ĥ_uu K₀ + Ĥ_ux (nu × nx).
@@ -397,6 +400,8 @@ impl StageWork {
             hh: DMatrix::zeros(nz, nz),
             ab: SparseColumns::new(nx_next, nz),
             pab: DMatrix::zeros(nx_next, nz),
+            pabt: DMatrix::zeros(nz, nx_next),
+            gram: vec![0.0; nz],
             free: vec![0; nu],
             t: DMatrix::zeros(nu, nu),
             k0: DMatrix::zeros(nu, nx),
@@ -428,22 +433,25 @@ impl StageWork {
 /// In-place Cholesky of the leading n × n block (lower triangle); `false`
 /// if it is not numerically positive definite.
 fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
+    let (ld, a) = (a.nrows(), a.as_mut_slice());
     for j in 0..n {
-        let mut d = a[(j, j)];
+        let ajj = a[j * ld + j];
+        let mut d = ajj;
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let ajk = a[k * ld + j];
+            d -= ajk * ajk;
         }
-        if d.is_nan() || d <= 1e-14 * a[(j, j)].abs().max(f64::MIN_POSITIVE) {
+        if d.is_nan() || d <= 1e-14 * ajj.abs().max(f64::MIN_POSITIVE) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
+        a[j * ld + j] = d;
         for i in j + 1..n {
-            let mut s = a[(i, j)];
+            let mut s = a[j * ld + i];
             for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
+                s -= a[k * ld + i] * a[k * ld + j];
             }
-            a[(i, j)] = s / d;
+            a[j * ld + i] = s / d;
         }
     }
     true
@@ -452,21 +460,26 @@ fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
 /// Solve (L Lᵀ) y = b in place for the first n entries of `b`.
 #[inline(always)]
 fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
-    let (ld, l) = (l.nrows(), l.as_slice());
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[k * ld + i] * b[k];
+    let (ld, l, b) = (l.nrows(), l.as_slice(), &mut b[..n]);
+    // L y = b by columns: entry i still subtracts l_ik y_k in the order of
+    // k, then divides by l_ii, as the row-wise substitution would.
+    for k in 0..n {
+        let col = &l[k * ld..k * ld + n];
+        let (head, tail) = b.split_at_mut(k + 1);
+        let bk = head[k] / col[k];
+        head[k] = bk;
+        for (bi, &lik) in tail.iter_mut().zip(&col[k + 1..]) {
+            *bi -= lik * bk;
         }
-        b[i] = s / l[i * ld + i];
     }
     for i in (0..n).rev() {
         let col = &l[i * ld..i * ld + n];
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= col[k] * b[k];
+        let (head, tail) = b.split_at_mut(i + 1);
+        let mut s = head[i];
+        for (&c, &bk) in col[i + 1..].iter().zip(tail.iter()) {
+            s -= c * bk;
         }
-        b[i] = s / col[i];
+        head[i] = s / col[i];
     }
 }
 
@@ -712,7 +725,7 @@ fn factor_stage(
         // Ĥ = H + [A B]ᵀ P_{k+1} [A B], by the non-zeros of [A B].
         s.ab.gather(&mk.dynamics);
         s.ab.left_mul(Block::of(&t.p, 0, 0, t.nx), &mut s.pab, 0, |j| j);
-        s.ab.add_gram(&s.pab, &mut s.hh);
+        s.ab.add_gram(&s.pab, &mut s.pabt, &mut s.gram, &mut s.hh);
         // Γ_{k+1}[B A], u columns first.
         if m_next > 0 {
             let gamma = Block::of(&t.el.w, t.el.rank_u, t.nu, m_next);
@@ -829,9 +842,10 @@ fn factor_stage(
         Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
         Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
     }
+    let p = s.p.as_mut_slice();
     for j in 0..nx {
         for i in j + 1..nx {
-            s.p[(j, i)] = s.p[(i, j)];
+            p[i * nx + j] = p[j * nx + i];
         }
     }
     true
@@ -1011,11 +1025,13 @@ fn solve_once(
             let (xs, us) = z.split_at_mut(nx);
             us.copy_from_slice(s.kvec.as_slice());
             Block::of(&s.kk, 0, 0, nu).mul_add(1.0, xs, us);
-            // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
-            let vu = s.vu.as_mut_slice();
-            vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
-            Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
-            s.el.multipliers(s.vu.as_slice(), s.omega.as_mut_slice());
+            if s.el.rank_u > 0 {
+                // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
+                let vu = s.vu.as_mut_slice();
+                vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
+                Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
+                s.el.multipliers(s.vu.as_slice(), s.omega.as_mut_slice());
+            }
         }
         let (r, mx) = (s.el.rank_u, s.el.rows_x);
         s.omega.as_mut_slice()[r..r + mx].copy_from_slice(&s.nu_x.as_slice()[..mx]);
