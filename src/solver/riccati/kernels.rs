@@ -166,6 +166,9 @@ pub(super) struct SparseColumns {
     start: Vec<usize>,
     row: Vec<usize>,
     val: Vec<f64>,
+    /// The column of each entry (for the products that run over all
+    /// entries at once).
+    col: Vec<usize>,
     /// The columns with an entry, in order: nonempty[..filled].
     nonempty: Vec<usize>,
     filled: usize,
@@ -178,6 +181,7 @@ impl SparseColumns {
             start: vec![0; cols + 1],
             row: vec![0; rows * cols],
             val: vec![0.0; rows * cols],
+            col: vec![0; rows * cols],
             nonempty: vec![0; cols],
             filled: 0,
         }
@@ -196,6 +200,7 @@ impl SparseColumns {
                 if v != 0.0 {
                     self.row[n] = i;
                     self.val[n] = v;
+                    self.col[n] = j;
                     n += 1;
                 }
             }
@@ -218,51 +223,67 @@ impl SparseColumns {
         self.start.len() - 1
     }
 
-    /// y ← y + M x.
+    /// The entries in column order: (row, column, value).
+    #[inline(always)]
+    fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let n = self.start[self.ncols()];
+        self.row[..n]
+            .iter()
+            .zip(&self.col[..n])
+            .zip(&self.val[..n])
+            .map(|((&i, &j), &v)| (i, j, v))
+    }
+
+    /// The columns with an entry among the first `n`.
+    #[inline(always)]
+    fn nonempty_below(&self, n: usize) -> impl Iterator<Item = usize> + '_ {
+        self.nonempty[..self.filled]
+            .iter()
+            .copied()
+            .take_while(move |&j| j < n)
+    }
+
+    /// y ← y + M x (x has every column), each entry of y adding its terms
+    /// in column order.
     #[inline(always)]
     pub(super) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (j, &xj) in x.iter().enumerate() {
-            let (rows, vals) = self.col(j);
-            for (&i, &v) in rows.iter().zip(vals) {
-                y[i] += v * xj;
-            }
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
         }
     }
 
     /// y ← y + Mᵀ x over the first y.len() columns.
     #[inline(always)]
     pub(super) fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (j, yj) in y.iter_mut().enumerate() {
+        for j in self.nonempty_below(y.len()) {
             let (rows, vals) = self.col(j);
-            *yj += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
+            y[j] += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
         }
     }
 
-    /// y ← y + M x and w ← w + |M| |x|.
+    /// y ← y + M x and w ← w + |M| |x| (x has every column).
     #[inline(always)]
     pub(super) fn mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        for (j, &xj) in x.iter().enumerate() {
-            let (rows, vals) = self.col(j);
-            let a = xj.abs();
-            for (&i, &v) in rows.iter().zip(vals) {
-                y[i] += v * xj;
-                w[i] += v.abs() * a;
-            }
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
+            w[i] += v.abs() * x[j].abs();
         }
     }
 
     /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
     #[inline(always)]
     pub(super) fn tr_mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        for (j, (yj, wj)) in y.iter_mut().zip(w).enumerate() {
+        for j in self.nonempty_below(y.len()) {
             let (rows, vals) = self.col(j);
             let (mut s, mut a) = (0.0, 0.0);
             for (&i, &v) in rows.iter().zip(vals) {
                 s += v * x[i];
                 a += v.abs() * x[i].abs();
             }
-            *yj += s;
-            *wj += a;
+            y[j] += s;
+            w[j] += a;
         }
     }
 

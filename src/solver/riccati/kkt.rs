@@ -489,7 +489,7 @@ pub struct RiccatiKkt {
     stages: Vec<StageWork>,
     delta: f64,
     residual: KktVectors,
-    /// |K|·|sol| + |v| of the last residual.
+    /// |K|·|sol| + |v| of the first residual of the last solve.
     scale: KktVectors,
     correction: KktPoint,
     /// Maximum iterative-refinement steps per solve.
@@ -623,7 +623,11 @@ impl RiccatiKkt {
         let delta = self.delta;
         let (st, out, size) = (&mut self.stages, &mut self.residual, &mut self.scale);
         solve_once(st, m, delta, v, sol);
-        let (mut res, mut terms) = residual_with(m, &st[..], delta, v, sol, out, size);
+        // The terms |K|·|sol| + |v| are summed for the first solution only:
+        // the corrections are at the level of its residual, far below sol,
+        // so they move the terms negligibly, and the later residual passes
+        // skip the sums of absolute values (about half of their work).
+        let (mut res, terms) = residual_with::<_, true>(m, &st[..], delta, v, sol, out, size);
         for _ in 0..self.refinement_steps {
             // A residual within the unit round-off u = ε/2 of the terms it
             // sums (LAPACK's stop) is what an exact solve would leave: a
@@ -638,9 +642,9 @@ impl RiccatiKkt {
                 axpy(sol.lambda[k].as_mut_slice(), 1.0, c.lambda[k].as_slice());
                 axpy(sol.mu[k].as_mut_slice(), 1.0, c.mu[k].as_slice());
             }
-            let (new, t) = residual_with(m, &st[..], delta, v, sol, out, size);
+            let new = residual_with::<_, false>(m, &st[..], delta, v, sol, out, size).0;
             let stalled = new >= 0.9 * res;
-            (res, terms) = (new, t);
+            res = new;
             if stalled {
                 break;
             }
@@ -854,61 +858,114 @@ fn factor_stage(
 /// Products with the stages' [A_k B_k] and [C_k D_k], from the matrices
 /// themselves or from what a factorisation gathered: [A B] by its non-zeros
 /// and only the rows of [C D] with finite R (the others have μ = 0 in the
-/// solve's points and no residual, so skipping them changes no sum). Each
-/// also adds the product of the absolute values into `w`, the scale of the
-/// residual's rows (see [`residual_with`]).
+/// solve's points and no residual, so skipping them changes no sum). With
+/// `ABS` each also adds the product of the absolute values into `w`, the
+/// scale of the residual's rows (see [`residual_with`]); y is summed the
+/// same way either way.
 trait StageProducts {
     /// y ← y + [A_k B_k] x, w ← w + |[A_k B_k]| |x|.
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [A_k B_k]ᵀ x, w ← w + |[A_k B_k]|ᵀ |x| over the first
     /// y.len() columns.
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn dynamics_tr_mul_add<const ABS: bool>(
+        &self,
+        k: usize,
+        x: &[f64],
+        y: &mut [f64],
+        w: &mut [f64],
+    );
     /// y ← y + [C_k D_k] z, w ← w + |[C_k D_k]| |z| (y, w have ne_k entries).
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [C_k D_k]ᵀ μ, w ← w + |[C_k D_k]|ᵀ |μ| over the first y.len()
     /// columns.
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
 }
 
 impl StageProducts for [StageMatrices] {
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].dynamics).mul_add_abs(x, y, w);
+    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        let d = Block::all(&self[k].dynamics);
+        if ABS {
+            d.mul_add_abs(x, y, w);
+        } else {
+            d.mul_add(1.0, x, y);
+        }
     }
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].dynamics).tr_mul_add_abs(x, y, w);
+    fn dynamics_tr_mul_add<const ABS: bool>(
+        &self,
+        k: usize,
+        x: &[f64],
+        y: &mut [f64],
+        w: &mut [f64],
+    ) {
+        let d = Block::all(&self[k].dynamics);
+        if ABS {
+            d.tr_mul_add_abs(x, y, w);
+        } else {
+            d.tr_mul_add(x, y);
+        }
     }
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].eq).mul_add_abs(z, y, w);
+    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+        let e = Block::all(&self[k].eq);
+        if ABS {
+            e.mul_add_abs(z, y, w);
+        } else {
+            e.mul_add(1.0, z, y);
+        }
     }
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].eq).tr_mul_add_abs(mu, y, w);
+    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+        let e = Block::all(&self[k].eq);
+        if ABS {
+            e.tr_mul_add_abs(mu, y, w);
+        } else {
+            e.tr_mul_add(mu, y);
+        }
     }
 }
 
 impl StageProducts for [StageWork] {
     #[inline(always)]
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        self[k].ab.mul_add_abs(x, y, w);
+    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        if ABS {
+            self[k].ab.mul_add_abs(x, y, w);
+        } else {
+            self[k].ab.mul_add(x, y);
+        }
     }
     #[inline(always)]
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        self[k].ab.tr_mul_add_abs(x, y, w);
+    fn dynamics_tr_mul_add<const ABS: bool>(
+        &self,
+        k: usize,
+        x: &[f64],
+        y: &mut [f64],
+        w: &mut [f64],
+    ) {
+        if ABS {
+            self[k].ab.tr_mul_add_abs(x, y, w);
+        } else {
+            self[k].ab.tr_mul_add(x, y);
+        }
     }
     #[inline(always)]
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, &zc) in z.iter().enumerate() {
             let a = zc.abs();
             for (&i, &ec) in s.hard[..s.ne_h].iter().zip(e.col(c)) {
                 y[i] += zc * ec;
-                w[i] += a * ec.abs();
+                if ABS {
+                    w[i] += a * ec.abs();
+                }
             }
         }
     }
     #[inline(always)]
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
+        if !ABS {
+            s.eq_tr_mul_add(mu, y);
+            return;
+        }
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, (yc, wc)) in y.iter_mut().zip(w).enumerate() {
             let (mut acc, mut a) = (0.0, 0.0);
@@ -1076,15 +1133,17 @@ pub fn residual(
     out: &mut KktVectors,
 ) -> f64 {
     let mut scale = out.clone();
-    residual_with(m, m, delta, v, sol, out, &mut scale).0
+    residual_with::<_, true>(m, m, delta, v, sol, out, &mut scale).0
 }
 
 /// out ← K·sol + v as [`residual`], with the products with [A_k B_k] and
-/// [C_k D_k] taken from `ab`, and `scale` ← |K|·|sol| + |v| (each row's sum
-/// of the absolute values of its terms, the size its round-off is relative
-/// to); returns ‖out‖_∞ and ‖scale‖_∞.
+/// [C_k D_k] taken from `ab`; returns ‖out‖_∞. With `SCALE` also
+/// `scale` ← |K|·|sol| + |v| (each row's sum of the absolute values of its
+/// terms, the size its round-off is relative to) and returns ‖scale‖_∞
+/// second (0 without; `scale` is then untouched). `out` is the same either
+/// way.
 #[inline(always)]
-fn residual_with<D: StageProducts + ?Sized>(
+fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
     m: &[StageMatrices],
     ab: &D,
     delta: f64,
@@ -1098,9 +1157,13 @@ fn residual_with<D: StageProducts + ?Sized>(
     // max |r_i| (NaN entries skipped, as by `KktVectors::norm_inf`) and
     // max w_i.
     let mut fold = |r: &[f64], w: &[f64]| {
-        for (&ri, &wi) in r.iter().zip(w) {
+        for &ri in r {
             norm = norm.max(ri.abs());
-            size = size.max(wi);
+        }
+        if SCALE {
+            for &wi in w {
+                size = size.max(wi);
+            }
         }
     };
     let nx0 = sol.lambda[0].len();
@@ -1112,7 +1175,9 @@ fn residual_with<D: StageProducts + ?Sized>(
         .zip(v.x0.as_slice().iter().zip(&sol.z[0].as_slice()[..nx0]))
     {
         *o = x0 - z0;
-        *w = x0.abs() + z0.abs();
+        if SCALE {
+            *w = x0.abs() + z0.abs();
+        }
     }
     fold(out.x0.as_slice(), scale.x0.as_slice());
     for k in 0..=n {
@@ -1122,56 +1187,73 @@ fn residual_with<D: StageProducts + ?Sized>(
         let ne = mk.eq.nrows();
         let (grad, wg) = (o.grad.as_mut_slice(), w.grad.as_mut_slice());
         grad.copy_from_slice(vk.grad.as_slice());
-        for (wi, hi) in wg.iter_mut().zip(vk.grad.as_slice()) {
-            *wi = hi.abs();
+        let hess = Block::of(&mk.hess, 0, 0, z.len());
+        if SCALE {
+            for (wi, hi) in wg.iter_mut().zip(vk.grad.as_slice()) {
+                *wi = hi.abs();
+            }
+            hess.mul_add_abs(z, grad, wg);
+        } else {
+            hess.mul_add(1.0, z, grad);
         }
-        Block::of(&mk.hess, 0, 0, z.len()).mul_add_abs(z, grad, wg);
         let ad = delta.abs();
         for ((g, wi), &zi) in grad.iter_mut().zip(wg.iter_mut()).zip(z) {
             *g += delta * zi;
-            *wi += ad * zi.abs();
+            if SCALE {
+                *wi += ad * zi.abs();
+            }
         }
-        ab.eq_tr_mul_add(k, mu, grad, wg);
+        ab.eq_tr_mul_add::<SCALE>(k, mu, grad, wg);
         for ((g, wi), l) in grad
             .iter_mut()
             .zip(wg.iter_mut())
             .zip(sol.lambda[k].as_slice())
         {
             *g -= l;
-            *wi += l.abs();
+            if SCALE {
+                *wi += l.abs();
+            }
         }
         let (eq, we) = (o.eq.as_mut_slice(), w.eq.as_mut_slice());
         eq.copy_from_slice(vk.eq.as_slice());
-        for (wi, ei) in we.iter_mut().zip(vk.eq.as_slice()) {
-            *wi = ei.abs();
+        if SCALE {
+            for (wi, ei) in we.iter_mut().zip(vk.eq.as_slice()) {
+                *wi = ei.abs();
+            }
         }
-        ab.eq_mul_add(k, z, eq, we);
+        ab.eq_mul_add::<SCALE>(k, z, eq, we);
         for i in 0..ne {
             let r = mk.eq_reg[i];
             if r < f64::INFINITY {
                 eq[i] -= r * mu[i];
-                we[i] += r * mu[i].abs();
+                if SCALE {
+                    we[i] += r * mu[i].abs();
+                }
             } else {
                 eq[i] = 0.0;
             }
         }
         if k < n {
             let lam = sol.lambda[k + 1].as_slice();
-            ab.dynamics_tr_mul_add(k, lam, grad, wg);
+            ab.dynamics_tr_mul_add::<SCALE>(k, lam, grad, wg);
             let nxn = lam.len();
             let (dynamics, wd) = (o.dynamics.as_mut_slice(), w.dynamics.as_mut_slice());
             dynamics.copy_from_slice(vk.dynamics.as_slice());
-            for (wi, bi) in wd.iter_mut().zip(vk.dynamics.as_slice()) {
-                *wi = bi.abs();
+            if SCALE {
+                for (wi, bi) in wd.iter_mut().zip(vk.dynamics.as_slice()) {
+                    *wi = bi.abs();
+                }
             }
-            ab.dynamics_mul_add(k, z, dynamics, wd);
+            ab.dynamics_mul_add::<SCALE>(k, z, dynamics, wd);
             for ((d, wi), x) in dynamics
                 .iter_mut()
                 .zip(wd.iter_mut())
                 .zip(&sol.z[k + 1].as_slice()[..nxn])
             {
                 *d -= x;
-                *wi += x.abs();
+                if SCALE {
+                    *wi += x.abs();
+                }
             }
             fold(o.dynamics.as_slice(), w.dynamics.as_slice());
         }
