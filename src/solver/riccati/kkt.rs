@@ -593,7 +593,8 @@ impl RiccatiKkt {
     /// and may need several slow steps. It stops at the round-off floor, when
     /// the normwise backward error ‖K·sol + v‖_∞ / ‖|K|·|sol| + |v|‖_∞ is at
     /// most the unit round-off ε/2 (the residual against the terms it sums,
-    /// which scales with the system however small v is), when a step cuts
+    /// which scales with the system however small v is; |K|·|sol| is that
+    /// of the first solution, which the corrections hardly move), when a step cuts
     /// the residual by less than 10 %, or after `refinement_steps`. Returns the final residual
     /// ‖K·sol + v‖_∞ relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices (the solve takes
