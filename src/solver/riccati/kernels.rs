@@ -151,6 +151,50 @@ impl<'a> Block<'a> {
     }
 }
 
+/// The products of a matrix with and without the sums of absolute values
+/// (the scale of a residual's rows), chosen at compile time.
+pub(super) trait Products {
+    /// y ← y + M x.
+    fn mul(&self, x: &[f64], y: &mut [f64]);
+    /// y ← y + M x and w ← w + |M| |x|, y summed as by `mul`.
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    /// y ← y + Mᵀ x over the first y.len() columns.
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]);
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x|, y summed as by `tr_mul`.
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]);
+
+    /// M x (Mᵀ x with `TR`) into y, with `ABS` also |M| |x| into w (else w
+    /// is untouched).
+    #[inline(always)]
+    fn product<const TR: bool, const ABS: bool>(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        match (TR, ABS) {
+            (false, false) => self.mul(x, y),
+            (false, true) => self.mul_abs(x, y, w),
+            (true, false) => self.tr_mul(x, y),
+            (true, true) => self.tr_mul_abs(x, y, w),
+        }
+    }
+}
+
+impl Products for Block<'_> {
+    #[inline(always)]
+    fn mul(&self, x: &[f64], y: &mut [f64]) {
+        self.mul_add(1.0, x, y);
+    }
+    #[inline(always)]
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self.mul_add_abs(x, y, w);
+    }
+    #[inline(always)]
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]) {
+        self.tr_mul_add(x, y);
+    }
+    #[inline(always)]
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self.tr_mul_add_abs(x, y, w);
+    }
+}
+
 /// Rows r0..r0 + rows of column c of `m`, writable.
 #[inline(always)]
 pub(super) fn col_mut(m: &mut DMatrix<f64>, r0: usize, c: usize, rows: usize) -> &mut [f64] {
@@ -243,50 +287,6 @@ impl SparseColumns {
             .take_while(move |&j| j < n)
     }
 
-    /// y ← y + M x (x has every column), each entry of y adding its terms
-    /// in column order.
-    #[inline(always)]
-    pub(super) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        debug_assert_eq!(x.len(), self.ncols());
-        for (i, j, v) in self.entries() {
-            y[i] += v * x[j];
-        }
-    }
-
-    /// y ← y + Mᵀ x over the first y.len() columns.
-    #[inline(always)]
-    pub(super) fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for j in self.nonempty_below(y.len()) {
-            let (rows, vals) = self.col(j);
-            y[j] += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
-        }
-    }
-
-    /// y ← y + M x and w ← w + |M| |x| (x has every column).
-    #[inline(always)]
-    pub(super) fn mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        debug_assert_eq!(x.len(), self.ncols());
-        for (i, j, v) in self.entries() {
-            y[i] += v * x[j];
-            w[i] += v.abs() * x[j].abs();
-        }
-    }
-
-    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
-    #[inline(always)]
-    pub(super) fn tr_mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        for j in self.nonempty_below(y.len()) {
-            let (rows, vals) = self.col(j);
-            let (mut s, mut a) = (0.0, 0.0);
-            for (&i, &v) in rows.iter().zip(vals) {
-                s += v * x[i];
-                a += v.abs() * x[i].abs();
-            }
-            y[j] += s;
-            w[j] += a;
-        }
-    }
-
     /// Column `dest(j)` of `out` (rows r0..r0 + d.rows) ← D M[:, j] for every
     /// column j of M, D a block with M's rows as columns.
     #[inline(always)]
@@ -343,6 +343,52 @@ impl SparseColumns {
             for &j in &nonempty[..=a] {
                 h[j * lh + i] += g[j];
             }
+        }
+    }
+}
+
+impl Products for SparseColumns {
+    /// y ← y + M x (x has every column), each entry of y adding its terms
+    /// in column order.
+    #[inline(always)]
+    fn mul(&self, x: &[f64], y: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
+        }
+    }
+
+    /// y ← y + Mᵀ x over the first y.len() columns.
+    #[inline(always)]
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]) {
+        for j in self.nonempty_below(y.len()) {
+            let (rows, vals) = self.col(j);
+            y[j] += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
+        }
+    }
+
+    /// y ← y + M x and w ← w + |M| |x| (x has every column).
+    #[inline(always)]
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
+            w[i] += v.abs() * x[j].abs();
+        }
+    }
+
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
+    #[inline(always)]
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        for j in self.nonempty_below(y.len()) {
+            let (rows, vals) = self.col(j);
+            let (mut s, mut a) = (0.0, 0.0);
+            for (&i, &v) in rows.iter().zip(vals) {
+                s += v * x[i];
+                a += v.abs() * x[i].abs();
+            }
+            y[j] += s;
+            w[j] += a;
         }
     }
 }

@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
 use super::StageDims;
-use super::kernels::{Block, SparseColumns, axpy, col_mut};
+use super::kernels::{Block, Products, SparseColumns, axpy, col_mut};
 
 /// Matrices of stage k of the QP, in z_k = (x_k, u_k) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -865,89 +865,43 @@ fn factor_stage(
 /// same way either way.
 trait StageProducts {
     /// y ← y + [A_k B_k] x, w ← w + |[A_k B_k]| |x|.
-    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [A_k B_k]ᵀ x, w ← w + |[A_k B_k]|ᵀ |x| over the first
     /// y.len() columns.
-    fn dynamics_tr_mul_add<const ABS: bool>(
-        &self,
-        k: usize,
-        x: &[f64],
-        y: &mut [f64],
-        w: &mut [f64],
-    );
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [C_k D_k] z, w ← w + |[C_k D_k]| |z| (y, w have ne_k entries).
-    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [C_k D_k]ᵀ μ, w ← w + |[C_k D_k]|ᵀ |μ| over the first y.len()
     /// columns.
-    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
 }
 
 impl StageProducts for [StageMatrices] {
-    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        let d = Block::all(&self[k].dynamics);
-        if ABS {
-            d.mul_add_abs(x, y, w);
-        } else {
-            d.mul_add(1.0, x, y);
-        }
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).product::<false, ABS>(x, y, w);
     }
-    fn dynamics_tr_mul_add<const ABS: bool>(
-        &self,
-        k: usize,
-        x: &[f64],
-        y: &mut [f64],
-        w: &mut [f64],
-    ) {
-        let d = Block::all(&self[k].dynamics);
-        if ABS {
-            d.tr_mul_add_abs(x, y, w);
-        } else {
-            d.tr_mul_add(x, y);
-        }
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).product::<true, ABS>(x, y, w);
     }
-    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
-        let e = Block::all(&self[k].eq);
-        if ABS {
-            e.mul_add_abs(z, y, w);
-        } else {
-            e.mul_add(1.0, z, y);
-        }
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).product::<false, ABS>(z, y, w);
     }
-    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
-        let e = Block::all(&self[k].eq);
-        if ABS {
-            e.tr_mul_add_abs(mu, y, w);
-        } else {
-            e.tr_mul_add(mu, y);
-        }
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).product::<true, ABS>(mu, y, w);
     }
 }
 
 impl StageProducts for [StageWork] {
     #[inline(always)]
-    fn dynamics_mul_add<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        if ABS {
-            self[k].ab.mul_add_abs(x, y, w);
-        } else {
-            self[k].ab.mul_add(x, y);
-        }
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.product::<false, ABS>(x, y, w);
     }
     #[inline(always)]
-    fn dynamics_tr_mul_add<const ABS: bool>(
-        &self,
-        k: usize,
-        x: &[f64],
-        y: &mut [f64],
-        w: &mut [f64],
-    ) {
-        if ABS {
-            self[k].ab.tr_mul_add_abs(x, y, w);
-        } else {
-            self[k].ab.tr_mul_add(x, y);
-        }
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.product::<true, ABS>(x, y, w);
     }
     #[inline(always)]
-    fn eq_mul_add<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, &zc) in z.iter().enumerate() {
@@ -961,7 +915,7 @@ impl StageProducts for [StageWork] {
         }
     }
     #[inline(always)]
-    fn eq_tr_mul_add<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         if !ABS {
             s.eq_tr_mul_add(mu, y);
@@ -1021,7 +975,7 @@ fn solve_once(
             let b = vk.dynamics.as_slice();
             s.pb.as_mut_slice().copy_from_slice(t.pvec.as_slice());
             Block::of(&t.p, 0, 0, t.nx).mul_add(1.0, b, s.pb.as_mut_slice());
-            s.ab.tr_mul_add(s.pb.as_slice(), s.hvec.as_mut_slice());
+            s.ab.tr_mul(s.pb.as_slice(), s.hvec.as_mut_slice());
             let mn = t.el.rows_x;
             let mv = &mut s.mvec.as_mut_slice()[ne..ne + mn];
             mv.copy_from_slice(&t.mvec.as_slice()[t.el.rank_u..t.el.rank_u + mn]);
@@ -1105,7 +1059,7 @@ fn solve_once(
             let (a, b) = sol.z.split_at_mut(k + 1);
             let xn = &mut b[0].as_mut_slice()[..t.nx];
             xn.copy_from_slice(v.stages[k].dynamics.as_slice());
-            s.ab.mul_add(a[k].as_slice(), xn);
+            s.ab.mul(a[k].as_slice(), xn);
         }
     }
     // Backward: costates from stationarity in x.
@@ -1119,7 +1073,7 @@ fn solve_once(
         axpy(lam, delta, &z[..nx]);
         st[k].eq_tr_mul_add(sol.mu[k].as_slice(), lam);
         if let Some(ln) = tail.first() {
-            st[k].ab.tr_mul_add(ln.as_slice(), lam);
+            st[k].ab.tr_mul(ln.as_slice(), lam);
         }
     }
 }
@@ -1204,7 +1158,7 @@ fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
                 *wi += ad * zi.abs();
             }
         }
-        ab.eq_tr_mul_add::<SCALE>(k, mu, grad, wg);
+        ab.eq_tr_mul::<SCALE>(k, mu, grad, wg);
         for ((g, wi), l) in grad
             .iter_mut()
             .zip(wg.iter_mut())
@@ -1222,7 +1176,7 @@ fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
                 *wi = ei.abs();
             }
         }
-        ab.eq_mul_add::<SCALE>(k, z, eq, we);
+        ab.eq_mul::<SCALE>(k, z, eq, we);
         for i in 0..ne {
             let r = mk.eq_reg[i];
             if r < f64::INFINITY {
@@ -1236,7 +1190,7 @@ fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
         }
         if k < n {
             let lam = sol.lambda[k + 1].as_slice();
-            ab.dynamics_tr_mul_add::<SCALE>(k, lam, grad, wg);
+            ab.ab_tr_mul::<SCALE>(k, lam, grad, wg);
             let nxn = lam.len();
             let (dynamics, wd) = (o.dynamics.as_mut_slice(), w.dynamics.as_mut_slice());
             dynamics.copy_from_slice(vk.dynamics.as_slice());
@@ -1245,7 +1199,7 @@ fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
                     *wi = bi.abs();
                 }
             }
-            ab.dynamics_mul_add::<SCALE>(k, z, dynamics, wd);
+            ab.ab_mul::<SCALE>(k, z, dynamics, wd);
             for ((d, wi), x) in dynamics
                 .iter_mut()
                 .zip(wd.iter_mut())
