@@ -151,6 +151,50 @@ impl<'a> Block<'a> {
     }
 }
 
+/// The products of a matrix with and without the sums of absolute values
+/// (the scale of a residual's rows), chosen at compile time.
+pub(super) trait Products {
+    /// y ← y + M x.
+    fn mul(&self, x: &[f64], y: &mut [f64]);
+    /// y ← y + M x and w ← w + |M| |x|, y summed as by `mul`.
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    /// y ← y + Mᵀ x over the first y.len() columns.
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]);
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x|, y summed as by `tr_mul`.
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]);
+
+    /// M x (Mᵀ x with `TR`) into y, with `ABS` also |M| |x| into w (else w
+    /// is untouched).
+    #[inline(always)]
+    fn product<const TR: bool, const ABS: bool>(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        match (TR, ABS) {
+            (false, false) => self.mul(x, y),
+            (false, true) => self.mul_abs(x, y, w),
+            (true, false) => self.tr_mul(x, y),
+            (true, true) => self.tr_mul_abs(x, y, w),
+        }
+    }
+}
+
+impl Products for Block<'_> {
+    #[inline(always)]
+    fn mul(&self, x: &[f64], y: &mut [f64]) {
+        self.mul_add(1.0, x, y);
+    }
+    #[inline(always)]
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self.mul_add_abs(x, y, w);
+    }
+    #[inline(always)]
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]) {
+        self.tr_mul_add(x, y);
+    }
+    #[inline(always)]
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self.tr_mul_add_abs(x, y, w);
+    }
+}
+
 /// Rows r0..r0 + rows of column c of `m`, writable.
 #[inline(always)]
 pub(super) fn col_mut(m: &mut DMatrix<f64>, r0: usize, c: usize, rows: usize) -> &mut [f64] {
@@ -166,6 +210,12 @@ pub(super) struct SparseColumns {
     start: Vec<usize>,
     row: Vec<usize>,
     val: Vec<f64>,
+    /// The column of each entry (for the products that run over all
+    /// entries at once).
+    col: Vec<usize>,
+    /// The columns with an entry, in order: nonempty[..filled].
+    nonempty: Vec<usize>,
+    filled: usize,
 }
 
 impl SparseColumns {
@@ -175,6 +225,9 @@ impl SparseColumns {
             start: vec![0; cols + 1],
             row: vec![0; rows * cols],
             val: vec![0.0; rows * cols],
+            col: vec![0; rows * cols],
+            nonempty: vec![0; cols],
+            filled: 0,
         }
     }
 
@@ -184,14 +237,20 @@ impl SparseColumns {
     pub(super) fn gather(&mut self, m: &DMatrix<f64>) {
         let (rows, data) = (m.nrows(), m.as_slice());
         let mut n = 0;
+        self.filled = 0;
         for j in 0..m.ncols() {
             self.start[j] = n;
             for (i, &v) in data[j * rows..(j + 1) * rows].iter().enumerate() {
                 if v != 0.0 {
                     self.row[n] = i;
                     self.val[n] = v;
+                    self.col[n] = j;
                     n += 1;
                 }
+            }
+            if n > self.start[j] {
+                self.nonempty[self.filled] = j;
+                self.filled += 1;
             }
         }
         self.start[m.ncols()] = n;
@@ -208,52 +267,24 @@ impl SparseColumns {
         self.start.len() - 1
     }
 
-    /// y ← y + M x.
+    /// The entries in column order: (row, column, value).
     #[inline(always)]
-    pub(super) fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (j, &xj) in x.iter().enumerate() {
-            let (rows, vals) = self.col(j);
-            for (&i, &v) in rows.iter().zip(vals) {
-                y[i] += v * xj;
-            }
-        }
+    fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let n = self.start[self.ncols()];
+        self.row[..n]
+            .iter()
+            .zip(&self.col[..n])
+            .zip(&self.val[..n])
+            .map(|((&i, &j), &v)| (i, j, v))
     }
 
-    /// y ← y + Mᵀ x over the first y.len() columns.
+    /// The columns with an entry among the first `n`.
     #[inline(always)]
-    pub(super) fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (j, yj) in y.iter_mut().enumerate() {
-            let (rows, vals) = self.col(j);
-            *yj += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
-        }
-    }
-
-    /// y ← y + M x and w ← w + |M| |x|.
-    #[inline(always)]
-    pub(super) fn mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        for (j, &xj) in x.iter().enumerate() {
-            let (rows, vals) = self.col(j);
-            let a = xj.abs();
-            for (&i, &v) in rows.iter().zip(vals) {
-                y[i] += v * xj;
-                w[i] += v.abs() * a;
-            }
-        }
-    }
-
-    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
-    #[inline(always)]
-    pub(super) fn tr_mul_add_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        for (j, (yj, wj)) in y.iter_mut().zip(w).enumerate() {
-            let (rows, vals) = self.col(j);
-            let (mut s, mut a) = (0.0, 0.0);
-            for (&i, &v) in rows.iter().zip(vals) {
-                s += v * x[i];
-                a += v.abs() * x[i].abs();
-            }
-            *yj += s;
-            *wj += a;
-        }
+    fn nonempty_below(&self, n: usize) -> impl Iterator<Item = usize> + '_ {
+        self.nonempty[..self.filled]
+            .iter()
+            .copied()
+            .take_while(move |&j| j < n)
     }
 
     /// Column `dest(j)` of `out` (rows r0..r0 + d.rows) ← D M[:, j] for every
@@ -278,27 +309,86 @@ impl SparseColumns {
 
     /// H ← H + Mᵀ Y for the symmetric product Mᵀ Y (Y = S M, S symmetric):
     /// each entry of its lower triangle is summed once and added to both
-    /// halves of H, so H keeps its own (a)symmetry.
+    /// halves of H, so H keeps its own (a)symmetry. Row i of the triangle is
+    /// summed as axpys of the rows of Y (the columns of `yt` ← Yᵀ) into `g`,
+    /// which adds each entry's terms in the order of column i's entries, as
+    /// a dot product would; the columns of M without entries are skipped.
     #[inline(always)]
-    pub(super) fn add_gram(&self, y: &DMatrix<f64>, h: &mut DMatrix<f64>) {
-        let (ly, lh) = (y.nrows(), h.nrows());
-        let (y, h) = (y.as_slice(), h.as_mut_slice());
-        for i in 0..self.ncols() {
+    pub(super) fn add_gram(
+        &self,
+        y: &DMatrix<f64>,
+        yt: &mut DMatrix<f64>,
+        g: &mut [f64],
+        h: &mut DMatrix<f64>,
+    ) {
+        let (ly, lt, lh) = (y.nrows(), yt.nrows(), h.nrows());
+        let (y, yt, h) = (y.as_slice(), yt.as_mut_slice(), h.as_mut_slice());
+        let nonempty = &self.nonempty[..self.filled];
+        for &j in nonempty {
+            for (r, &v) in y[j * ly..(j + 1) * ly].iter().enumerate() {
+                yt[r * lt + j] = v;
+            }
+        }
+        for (a, &i) in nonempty.iter().enumerate() {
             let (rows, vals) = self.col(i);
-            if rows.is_empty() {
-                continue;
+            let g = &mut g[..=i];
+            g.fill(0.0);
+            for (&r, &v) in rows.iter().zip(vals) {
+                axpy(g, v, &yt[r * lt..r * lt + i + 1]);
             }
-            for j in 0..=i {
-                if self.start[j] == self.start[j + 1] {
-                    continue;
-                }
-                let yj = &y[j * ly..(j + 1) * ly];
-                let g = rows.iter().zip(vals).fold(0.0, |s, (&r, &v)| s + v * yj[r]);
-                h[j * lh + i] += g;
-                if i != j {
-                    h[i * lh + j] += g;
-                }
+            let hi = &mut h[i * lh..i * lh + i + 1];
+            for &j in &nonempty[..a] {
+                hi[j] += g[j];
             }
+            for &j in &nonempty[..=a] {
+                h[j * lh + i] += g[j];
+            }
+        }
+    }
+}
+
+impl Products for SparseColumns {
+    /// y ← y + M x (x has every column), each entry of y adding its terms
+    /// in column order.
+    #[inline(always)]
+    fn mul(&self, x: &[f64], y: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
+        }
+    }
+
+    /// y ← y + Mᵀ x over the first y.len() columns.
+    #[inline(always)]
+    fn tr_mul(&self, x: &[f64], y: &mut [f64]) {
+        for j in self.nonempty_below(y.len()) {
+            let (rows, vals) = self.col(j);
+            y[j] += rows.iter().zip(vals).fold(0.0, |s, (&i, &v)| s + v * x[i]);
+        }
+    }
+
+    /// y ← y + M x and w ← w + |M| |x| (x has every column).
+    #[inline(always)]
+    fn mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.ncols());
+        for (i, j, v) in self.entries() {
+            y[i] += v * x[j];
+            w[i] += v.abs() * x[j].abs();
+        }
+    }
+
+    /// y ← y + Mᵀ x and w ← w + |M|ᵀ |x| over the first y.len() columns.
+    #[inline(always)]
+    fn tr_mul_abs(&self, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        for j in self.nonempty_below(y.len()) {
+            let (rows, vals) = self.col(j);
+            let (mut s, mut a) = (0.0, 0.0);
+            for (&i, &v) in rows.iter().zip(vals) {
+                s += v * x[i];
+                a += v.abs() * x[i].abs();
+            }
+            y[j] += s;
+            w[j] += a;
         }
     }
 }

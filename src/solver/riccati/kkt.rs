@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
 use super::StageDims;
-use super::kernels::{Block, SparseColumns, axpy, col_mut};
+use super::kernels::{Block, Products, SparseColumns, axpy, col_mut};
 
 /// Matrices of stage k of the QP, in z_k = (x_k, u_k) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -340,8 +340,11 @@ struct StageWork {
     hh: DMatrix<f64>,
     /// The non-zeros of [A B] (read by each factorisation, used by its solves).
     ab: SparseColumns,
-    /// P_{k+1}[A B] (nx_{k+1} × nz).
+    /// P_{k+1}[A B] (nx_{k+1} × nz), its transpose and a row of Ĥ's
+    /// product (nz).
     pab: DMatrix<f64>,
+    pabt: DMatrix<f64>,
+    gram: Vec<f64>,
     /// Free u columns (nf = nu − ρ).
     free: Vec<usize>,
     /// T (nu × nf), K₀ (nu × nx), Ĥ_uu T (nu × nf), Ĥ_uu K₀ + Ĥ_ux (nu × nx).
@@ -397,6 +400,8 @@ impl StageWork {
             hh: DMatrix::zeros(nz, nz),
             ab: SparseColumns::new(nx_next, nz),
             pab: DMatrix::zeros(nx_next, nz),
+            pabt: DMatrix::zeros(nz, nx_next),
+            gram: vec![0.0; nz],
             free: vec![0; nu],
             t: DMatrix::zeros(nu, nu),
             k0: DMatrix::zeros(nu, nx),
@@ -428,22 +433,25 @@ impl StageWork {
 /// In-place Cholesky of the leading n × n block (lower triangle); `false`
 /// if it is not numerically positive definite.
 fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
+    let (ld, a) = (a.nrows(), a.as_mut_slice());
     for j in 0..n {
-        let mut d = a[(j, j)];
+        let ajj = a[j * ld + j];
+        let mut d = ajj;
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let ajk = a[k * ld + j];
+            d -= ajk * ajk;
         }
-        if d.is_nan() || d <= 1e-14 * a[(j, j)].abs().max(f64::MIN_POSITIVE) {
+        if d.is_nan() || d <= 1e-14 * ajj.abs().max(f64::MIN_POSITIVE) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
+        a[j * ld + j] = d;
         for i in j + 1..n {
-            let mut s = a[(i, j)];
+            let mut s = a[j * ld + i];
             for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
+                s -= a[k * ld + i] * a[k * ld + j];
             }
-            a[(i, j)] = s / d;
+            a[j * ld + i] = s / d;
         }
     }
     true
@@ -452,21 +460,26 @@ fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
 /// Solve (L Lᵀ) y = b in place for the first n entries of `b`.
 #[inline(always)]
 fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
-    let (ld, l) = (l.nrows(), l.as_slice());
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[k * ld + i] * b[k];
+    let (ld, l, b) = (l.nrows(), l.as_slice(), &mut b[..n]);
+    // L y = b by columns: entry i still subtracts l_ik y_k in the order of
+    // k, then divides by l_ii, as the row-wise substitution would.
+    for k in 0..n {
+        let col = &l[k * ld..k * ld + n];
+        let (head, tail) = b.split_at_mut(k + 1);
+        let bk = head[k] / col[k];
+        head[k] = bk;
+        for (bi, &lik) in tail.iter_mut().zip(&col[k + 1..]) {
+            *bi -= lik * bk;
         }
-        b[i] = s / l[i * ld + i];
     }
     for i in (0..n).rev() {
         let col = &l[i * ld..i * ld + n];
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= col[k] * b[k];
+        let (head, tail) = b.split_at_mut(i + 1);
+        let mut s = head[i];
+        for (&c, &bk) in col[i + 1..].iter().zip(tail.iter()) {
+            s -= c * bk;
         }
-        b[i] = s / col[i];
+        head[i] = s / col[i];
     }
 }
 
@@ -476,7 +489,7 @@ pub struct RiccatiKkt {
     stages: Vec<StageWork>,
     delta: f64,
     residual: KktVectors,
-    /// |K|·|sol| + |v| of the last residual.
+    /// |K|·|sol| + |v| of the first residual of the last solve.
     scale: KktVectors,
     correction: KktPoint,
     /// Maximum iterative-refinement steps per solve.
@@ -580,7 +593,8 @@ impl RiccatiKkt {
     /// and may need several slow steps. It stops at the round-off floor, when
     /// the normwise backward error ‖K·sol + v‖_∞ / ‖|K|·|sol| + |v|‖_∞ is at
     /// most the unit round-off ε/2 (the residual against the terms it sums,
-    /// which scales with the system however small v is), when a step cuts
+    /// which scales with the system however small v is; |K|·|sol| is that
+    /// of the first solution, which the corrections hardly move), when a step cuts
     /// the residual by less than 10 %, or after `refinement_steps`. Returns the final residual
     /// ‖K·sol + v‖_∞ relative to max(1, ‖v‖_∞). Call after a successful
     /// [`RiccatiKkt::factor`] with the same matrices (the solve takes
@@ -610,7 +624,11 @@ impl RiccatiKkt {
         let delta = self.delta;
         let (st, out, size) = (&mut self.stages, &mut self.residual, &mut self.scale);
         solve_once(st, m, delta, v, sol);
-        let (mut res, mut terms) = residual_with(m, &st[..], delta, v, sol, out, size);
+        // The terms |K|·|sol| + |v| are summed for the first solution only:
+        // the corrections are at the level of its residual, far below sol,
+        // so they move the terms negligibly, and the later residual passes
+        // skip the sums of absolute values (about half of their work).
+        let (mut res, terms) = residual_with::<_, true>(m, &st[..], delta, v, sol, out, size);
         for _ in 0..self.refinement_steps {
             // A residual within the unit round-off u = ε/2 of the terms it
             // sums (LAPACK's stop) is what an exact solve would leave: a
@@ -625,9 +643,9 @@ impl RiccatiKkt {
                 axpy(sol.lambda[k].as_mut_slice(), 1.0, c.lambda[k].as_slice());
                 axpy(sol.mu[k].as_mut_slice(), 1.0, c.mu[k].as_slice());
             }
-            let (new, t) = residual_with(m, &st[..], delta, v, sol, out, size);
+            let new = residual_with::<_, false>(m, &st[..], delta, v, sol, out, size).0;
             let stalled = new >= 0.9 * res;
-            (res, terms) = (new, t);
+            res = new;
             if stalled {
                 break;
             }
@@ -712,7 +730,7 @@ fn factor_stage(
         // Ĥ = H + [A B]ᵀ P_{k+1} [A B], by the non-zeros of [A B].
         s.ab.gather(&mk.dynamics);
         s.ab.left_mul(Block::of(&t.p, 0, 0, t.nx), &mut s.pab, 0, |j| j);
-        s.ab.add_gram(&s.pab, &mut s.hh);
+        s.ab.add_gram(&s.pab, &mut s.pabt, &mut s.gram, &mut s.hh);
         // Γ_{k+1}[B A], u columns first.
         if m_next > 0 {
             let gamma = Block::of(&t.el.w, t.el.rank_u, t.nu, m_next);
@@ -829,9 +847,10 @@ fn factor_stage(
         Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
         Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
     }
+    let p = s.p.as_mut_slice();
     for j in 0..nx {
         for i in j + 1..nx {
-            s.p[(j, i)] = s.p[(i, j)];
+            p[i * nx + j] = p[j * nx + i];
         }
     }
     true
@@ -840,61 +859,68 @@ fn factor_stage(
 /// Products with the stages' [A_k B_k] and [C_k D_k], from the matrices
 /// themselves or from what a factorisation gathered: [A B] by its non-zeros
 /// and only the rows of [C D] with finite R (the others have μ = 0 in the
-/// solve's points and no residual, so skipping them changes no sum). Each
-/// also adds the product of the absolute values into `w`, the scale of the
-/// residual's rows (see [`residual_with`]).
+/// solve's points and no residual, so skipping them changes no sum). With
+/// `ABS` each also adds the product of the absolute values into `w`, the
+/// scale of the residual's rows (see [`residual_with`]); y is summed the
+/// same way either way.
 trait StageProducts {
     /// y ← y + [A_k B_k] x, w ← w + |[A_k B_k]| |x|.
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [A_k B_k]ᵀ x, w ← w + |[A_k B_k]|ᵀ |x| over the first
     /// y.len() columns.
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [C_k D_k] z, w ← w + |[C_k D_k]| |z| (y, w have ne_k entries).
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]);
     /// y ← y + [C_k D_k]ᵀ μ, w ← w + |[C_k D_k]|ᵀ |μ| over the first y.len()
     /// columns.
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]);
 }
 
 impl StageProducts for [StageMatrices] {
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].dynamics).mul_add_abs(x, y, w);
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).product::<false, ABS>(x, y, w);
     }
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].dynamics).tr_mul_add_abs(x, y, w);
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].dynamics).product::<true, ABS>(x, y, w);
     }
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].eq).mul_add_abs(z, y, w);
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).product::<false, ABS>(z, y, w);
     }
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
-        Block::all(&self[k].eq).tr_mul_add_abs(mu, y, w);
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+        Block::all(&self[k].eq).product::<true, ABS>(mu, y, w);
     }
 }
 
 impl StageProducts for [StageWork] {
     #[inline(always)]
-    fn dynamics_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        self[k].ab.mul_add_abs(x, y, w);
+    fn ab_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.product::<false, ABS>(x, y, w);
     }
     #[inline(always)]
-    fn dynamics_tr_mul_add(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
-        self[k].ab.tr_mul_add_abs(x, y, w);
+    fn ab_tr_mul<const ABS: bool>(&self, k: usize, x: &[f64], y: &mut [f64], w: &mut [f64]) {
+        self[k].ab.product::<true, ABS>(x, y, w);
     }
     #[inline(always)]
-    fn eq_mul_add(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_mul<const ABS: bool>(&self, k: usize, z: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, &zc) in z.iter().enumerate() {
             let a = zc.abs();
             for (&i, &ec) in s.hard[..s.ne_h].iter().zip(e.col(c)) {
                 y[i] += zc * ec;
-                w[i] += a * ec.abs();
+                if ABS {
+                    w[i] += a * ec.abs();
+                }
             }
         }
     }
     #[inline(always)]
-    fn eq_tr_mul_add(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
+    fn eq_tr_mul<const ABS: bool>(&self, k: usize, mu: &[f64], y: &mut [f64], w: &mut [f64]) {
         let s = &self[k];
+        if !ABS {
+            s.eq_tr_mul_add(mu, y);
+            return;
+        }
         let e = Block::of(&s.eq_hard, 0, 0, s.ne_h);
         for (c, (yc, wc)) in y.iter_mut().zip(w).enumerate() {
             let (mut acc, mut a) = (0.0, 0.0);
@@ -949,7 +975,7 @@ fn solve_once(
             let b = vk.dynamics.as_slice();
             s.pb.as_mut_slice().copy_from_slice(t.pvec.as_slice());
             Block::of(&t.p, 0, 0, t.nx).mul_add(1.0, b, s.pb.as_mut_slice());
-            s.ab.tr_mul_add(s.pb.as_slice(), s.hvec.as_mut_slice());
+            s.ab.tr_mul(s.pb.as_slice(), s.hvec.as_mut_slice());
             let mn = t.el.rows_x;
             let mv = &mut s.mvec.as_mut_slice()[ne..ne + mn];
             mv.copy_from_slice(&t.mvec.as_slice()[t.el.rank_u..t.el.rank_u + mn]);
@@ -1011,11 +1037,13 @@ fn solve_once(
             let (xs, us) = z.split_at_mut(nx);
             us.copy_from_slice(s.kvec.as_slice());
             Block::of(&s.kk, 0, 0, nu).mul_add(1.0, xs, us);
-            // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
-            let vu = s.vu.as_mut_slice();
-            vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
-            Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
-            s.el.multipliers(s.vu.as_slice(), s.omega.as_mut_slice());
+            if s.el.rank_u > 0 {
+                // g_u = Ĥ_ux x + Ĥ_uu u + ĥ_u.
+                let vu = s.vu.as_mut_slice();
+                vu.copy_from_slice(&s.hvec.as_slice()[nx..]);
+                Block::of(&s.hh, nx, 0, nu).mul_add(1.0, z, vu);
+                s.el.multipliers(s.vu.as_slice(), s.omega.as_mut_slice());
+            }
         }
         let (r, mx) = (s.el.rank_u, s.el.rows_x);
         s.omega.as_mut_slice()[r..r + mx].copy_from_slice(&s.nu_x.as_slice()[..mx]);
@@ -1031,7 +1059,7 @@ fn solve_once(
             let (a, b) = sol.z.split_at_mut(k + 1);
             let xn = &mut b[0].as_mut_slice()[..t.nx];
             xn.copy_from_slice(v.stages[k].dynamics.as_slice());
-            s.ab.mul_add(a[k].as_slice(), xn);
+            s.ab.mul(a[k].as_slice(), xn);
         }
     }
     // Backward: costates from stationarity in x.
@@ -1045,7 +1073,7 @@ fn solve_once(
         axpy(lam, delta, &z[..nx]);
         st[k].eq_tr_mul_add(sol.mu[k].as_slice(), lam);
         if let Some(ln) = tail.first() {
-            st[k].ab.tr_mul_add(ln.as_slice(), lam);
+            st[k].ab.tr_mul(ln.as_slice(), lam);
         }
     }
 }
@@ -1060,15 +1088,17 @@ pub fn residual(
     out: &mut KktVectors,
 ) -> f64 {
     let mut scale = out.clone();
-    residual_with(m, m, delta, v, sol, out, &mut scale).0
+    residual_with::<_, true>(m, m, delta, v, sol, out, &mut scale).0
 }
 
 /// out ← K·sol + v as [`residual`], with the products with [A_k B_k] and
-/// [C_k D_k] taken from `ab`, and `scale` ← |K|·|sol| + |v| (each row's sum
-/// of the absolute values of its terms, the size its round-off is relative
-/// to); returns ‖out‖_∞ and ‖scale‖_∞.
+/// [C_k D_k] taken from `ab`; returns ‖out‖_∞. With `SCALE` also
+/// `scale` ← |K|·|sol| + |v| (each row's sum of the absolute values of its
+/// terms, the size its round-off is relative to) and returns ‖scale‖_∞
+/// second (0 without; `scale` is then untouched). `out` is the same either
+/// way.
 #[inline(always)]
-fn residual_with<D: StageProducts + ?Sized>(
+fn residual_with<D: StageProducts + ?Sized, const SCALE: bool>(
     m: &[StageMatrices],
     ab: &D,
     delta: f64,
@@ -1082,9 +1112,13 @@ fn residual_with<D: StageProducts + ?Sized>(
     // max |r_i| (NaN entries skipped, as by `KktVectors::norm_inf`) and
     // max w_i.
     let mut fold = |r: &[f64], w: &[f64]| {
-        for (&ri, &wi) in r.iter().zip(w) {
+        for &ri in r {
             norm = norm.max(ri.abs());
-            size = size.max(wi);
+        }
+        if SCALE {
+            for &wi in w {
+                size = size.max(wi);
+            }
         }
     };
     let nx0 = sol.lambda[0].len();
@@ -1096,7 +1130,9 @@ fn residual_with<D: StageProducts + ?Sized>(
         .zip(v.x0.as_slice().iter().zip(&sol.z[0].as_slice()[..nx0]))
     {
         *o = x0 - z0;
-        *w = x0.abs() + z0.abs();
+        if SCALE {
+            *w = x0.abs() + z0.abs();
+        }
     }
     fold(out.x0.as_slice(), scale.x0.as_slice());
     for k in 0..=n {
@@ -1106,56 +1142,73 @@ fn residual_with<D: StageProducts + ?Sized>(
         let ne = mk.eq.nrows();
         let (grad, wg) = (o.grad.as_mut_slice(), w.grad.as_mut_slice());
         grad.copy_from_slice(vk.grad.as_slice());
-        for (wi, hi) in wg.iter_mut().zip(vk.grad.as_slice()) {
-            *wi = hi.abs();
+        let hess = Block::of(&mk.hess, 0, 0, z.len());
+        if SCALE {
+            for (wi, hi) in wg.iter_mut().zip(vk.grad.as_slice()) {
+                *wi = hi.abs();
+            }
+            hess.mul_add_abs(z, grad, wg);
+        } else {
+            hess.mul_add(1.0, z, grad);
         }
-        Block::of(&mk.hess, 0, 0, z.len()).mul_add_abs(z, grad, wg);
         let ad = delta.abs();
         for ((g, wi), &zi) in grad.iter_mut().zip(wg.iter_mut()).zip(z) {
             *g += delta * zi;
-            *wi += ad * zi.abs();
+            if SCALE {
+                *wi += ad * zi.abs();
+            }
         }
-        ab.eq_tr_mul_add(k, mu, grad, wg);
+        ab.eq_tr_mul::<SCALE>(k, mu, grad, wg);
         for ((g, wi), l) in grad
             .iter_mut()
             .zip(wg.iter_mut())
             .zip(sol.lambda[k].as_slice())
         {
             *g -= l;
-            *wi += l.abs();
+            if SCALE {
+                *wi += l.abs();
+            }
         }
         let (eq, we) = (o.eq.as_mut_slice(), w.eq.as_mut_slice());
         eq.copy_from_slice(vk.eq.as_slice());
-        for (wi, ei) in we.iter_mut().zip(vk.eq.as_slice()) {
-            *wi = ei.abs();
+        if SCALE {
+            for (wi, ei) in we.iter_mut().zip(vk.eq.as_slice()) {
+                *wi = ei.abs();
+            }
         }
-        ab.eq_mul_add(k, z, eq, we);
+        ab.eq_mul::<SCALE>(k, z, eq, we);
         for i in 0..ne {
             let r = mk.eq_reg[i];
             if r < f64::INFINITY {
                 eq[i] -= r * mu[i];
-                we[i] += r * mu[i].abs();
+                if SCALE {
+                    we[i] += r * mu[i].abs();
+                }
             } else {
                 eq[i] = 0.0;
             }
         }
         if k < n {
             let lam = sol.lambda[k + 1].as_slice();
-            ab.dynamics_tr_mul_add(k, lam, grad, wg);
+            ab.ab_tr_mul::<SCALE>(k, lam, grad, wg);
             let nxn = lam.len();
             let (dynamics, wd) = (o.dynamics.as_mut_slice(), w.dynamics.as_mut_slice());
             dynamics.copy_from_slice(vk.dynamics.as_slice());
-            for (wi, bi) in wd.iter_mut().zip(vk.dynamics.as_slice()) {
-                *wi = bi.abs();
+            if SCALE {
+                for (wi, bi) in wd.iter_mut().zip(vk.dynamics.as_slice()) {
+                    *wi = bi.abs();
+                }
             }
-            ab.dynamics_mul_add(k, z, dynamics, wd);
+            ab.ab_mul::<SCALE>(k, z, dynamics, wd);
             for ((d, wi), x) in dynamics
                 .iter_mut()
                 .zip(wd.iter_mut())
                 .zip(&sol.z[k + 1].as_slice()[..nxn])
             {
                 *d -= x;
-                *wi += x.abs();
+                if SCALE {
+                    *wi += x.abs();
+                }
             }
             fold(o.dynamics.as_slice(), w.dynamics.as_slice());
         }
