@@ -542,7 +542,7 @@ impl<D: Dynamics> Terms<D> {
             return true;
         }
         let (x, u) = (&z[..nx], &z[nx + nu..]);
-        sc.h_xu.as_mut_slice().fill(0.0);
+        // Both Hessian calls write h_xu out whole.
         let taped = tape.filter(|t| t.valid && t.at[..nx] == *x && t.at[nx..] == *u);
         let lambda = &m.dynamics[..nx];
         let ok = if let Some(t) = taped {
