@@ -358,7 +358,7 @@ struct StageWork {
     /// K (nu × nx), P_k (nx × nx).
     kk: DMatrix<f64>,
     p: DMatrix<f64>,
-    /// Kᵀ (nx × nu).
+    /// Kᵀ (nx × nu); without u pivots Wᵀ = (L⁻¹Ĥ_ux)ᵀ instead.
     kt: DMatrix<f64>,
     // Vectors of the solve.
     hvec: DVector<f64>,
@@ -460,6 +460,13 @@ fn cholesky(a: &mut DMatrix<f64>, n: usize) -> bool {
 /// Solve (L Lᵀ) y = b in place for the first n entries of `b`.
 #[inline(always)]
 fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
+    forward_solve(l, n, b);
+    back_solve(l, n, b);
+}
+
+/// Solve L y = b in place for the first n entries of `b`.
+#[inline(always)]
+fn forward_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
     let (ld, l, b) = (l.nrows(), l.as_slice(), &mut b[..n]);
     // L y = b by columns: entry i still subtracts l_ik y_k in the order of
     // k, then divides by l_ii, as the row-wise substitution would.
@@ -472,6 +479,12 @@ fn cholesky_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
             *bi -= lik * bk;
         }
     }
+}
+
+/// Solve Lᵀ y = b in place for the first n entries of `b`.
+#[inline(always)]
+fn back_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
+    let (ld, l, b) = (l.nrows(), l.as_slice(), &mut b[..n]);
     for i in (0..n).rev() {
         let col = &l[i * ld..i * ld + n];
         let (head, tail) = b.split_at_mut(i + 1);
@@ -812,40 +825,59 @@ fn factor_stage(
     if !cholesky(&mut s.hv, nf) {
         return false;
     }
-    for j in 0..nx {
-        cholesky_solve(&s.hv, nf, col_mut(&mut s.hvx, 0, j, nf));
-    }
-    // K = K₀ − T H_v⁻¹ H_vx (−H_v⁻¹ H_vx without pivots).
     let rank_u = s.el.rank_u;
-    for j in 0..nx {
-        let hvx = Block::of(&s.hvx, 0, j, nf).col(0);
-        let y = col_mut(&mut s.kk, 0, j, nu);
-        if rank_u == 0 {
-            for (yi, &v) in y.iter_mut().zip(hvx) {
-                *yi = -v;
+    if rank_u == 0 {
+        // No pivots: with L Lᵀ = Ĥ_uu and W = L⁻¹Ĥ_ux, K = −L⁻ᵀW and
+        // P = Ĥ_xx − WᵀW (the Schur complement, symmetric by construction
+        // and a third of the general form's products). Wᵀ goes to `kt`.
+        for j in 0..nx {
+            let w = col_mut(&mut s.hvx, 0, j, nu);
+            forward_solve(&s.hv, nu, w);
+            let y = col_mut(&mut s.kk, 0, j, nu);
+            y.copy_from_slice(Block::of(&s.hvx, 0, j, nu).col(0));
+            back_solve(&s.hv, nu, y);
+            for yi in y.iter_mut() {
+                *yi = -*yi;
             }
-        } else {
+            for c in 0..nu {
+                s.kt[(j, c)] = s.hvx[(c, j)];
+            }
+        }
+        for j in 0..nx {
+            let rows = nx - j;
+            let y = col_mut(&mut s.p, j, j, rows);
+            y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
+            Block::of(&s.kt, j, 0, rows).mul_add(-1.0, Block::of(&s.hvx, 0, j, nu).col(0), y);
+        }
+    } else {
+        for j in 0..nx {
+            cholesky_solve(&s.hv, nf, col_mut(&mut s.hvx, 0, j, nf));
+        }
+        // K = K₀ − T H_v⁻¹ H_vx.
+        for j in 0..nx {
+            let hvx = Block::of(&s.hvx, 0, j, nf).col(0);
+            let y = col_mut(&mut s.kk, 0, j, nu);
             y.copy_from_slice(Block::of(&s.k0, 0, j, nu).col(0));
             Block::of(&s.t, 0, 0, nu).mul_add(-1.0, hvx, y);
         }
-    }
-    // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K) on the lower triangle, by
-    // columns: Kᵀ is kept by columns for the last term.
-    let kk = Block::of(&s.kk, 0, 0, nu);
-    for j in 0..nx {
-        let y = col_mut(&mut s.huk, 0, j, nu);
-        y.copy_from_slice(hux.col(j));
-        huu.mul_add(1.0, kk.col(j), y);
-        for c in 0..nu {
-            s.kt[(j, c)] = s.kk[(c, j)];
+        // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K) on the lower triangle, by
+        // columns: Kᵀ is kept by columns for the last term.
+        let kk = Block::of(&s.kk, 0, 0, nu);
+        for j in 0..nx {
+            let y = col_mut(&mut s.huk, 0, j, nu);
+            y.copy_from_slice(hux.col(j));
+            huu.mul_add(1.0, kk.col(j), y);
+            for c in 0..nu {
+                s.kt[(j, c)] = s.kk[(c, j)];
+            }
         }
-    }
-    for j in 0..nx {
-        let rows = nx - j;
-        let y = col_mut(&mut s.p, j, j, rows);
-        y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
-        Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
-        Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
+        for j in 0..nx {
+            let rows = nx - j;
+            let y = col_mut(&mut s.p, j, j, rows);
+            y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
+            Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
+            Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
+        }
     }
     let p = s.p.as_mut_slice();
     for j in 0..nx {
@@ -991,12 +1023,25 @@ fn solve_once(
         let rank_u = s.el.rank_u;
         let huu = Block::of(&s.hh, nx, nx, nu);
         let t = Block::of(&s.t, 0, 0, nu);
-        // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v (T = I, k₀ = 0
-        // without pivots).
         let vf = &mut s.vf.as_mut_slice()[..nf];
         if rank_u == 0 {
+            // The Schur form of the factorisation: y = L⁻¹ĥ_u, k = −L⁻ᵀy,
+            // p = ĥ_x − Wᵀy (Wᵀ in `kt`).
             vf.copy_from_slice(&hvec[nx..]);
-        } else {
+            forward_solve(&s.hv, nu, vf);
+            let pvec = s.pvec.as_mut_slice();
+            pvec.copy_from_slice(&hvec[..nx]);
+            Block::of(&s.kt, 0, 0, nx).mul_add(-1.0, vf, pvec);
+            let kvec = s.kvec.as_mut_slice();
+            kvec.copy_from_slice(vf);
+            back_solve(&s.hv, nu, kvec);
+            for ki in kvec.iter_mut() {
+                *ki = -*ki;
+            }
+            continue;
+        }
+        // h_v = Tᵀ(Ĥ_uu k₀ + ĥ_u); k = k₀ − T H_v⁻¹ h_v.
+        {
             s.k0v.as_mut_slice().fill(0.0);
             let mv = &s.mvec;
             s.el.back_substitute(s.k0v.as_mut_slice(), |i| mv[i]);
@@ -1007,14 +1052,8 @@ fn solve_once(
         }
         cholesky_solve(&s.hv, nf, vf);
         let kvec = s.kvec.as_mut_slice();
-        if rank_u == 0 {
-            for (ki, &v) in kvec.iter_mut().zip(vf.iter()) {
-                *ki = -v;
-            }
-        } else {
-            kvec.copy_from_slice(s.k0v.as_slice());
-            t.mul_add(-1.0, vf, kvec);
-        }
+        kvec.copy_from_slice(s.k0v.as_slice());
+        t.mul_add(-1.0, vf, kvec);
         // p = ĥ_x + Ĥ_xu k + Kᵀ(Ĥ_uu k + ĥ_u).
         let vu = s.vu.as_mut_slice();
         vu.copy_from_slice(&hvec[nx..]);
