@@ -123,14 +123,13 @@ fn assert_same_optima(cases: &[Case]) {
         // First derivatives only at accepted iterates: one pass per iterate
         // 0..=iterations, and where an unreliable step is undone the rejected
         // iterate (not counted in `iterations`) and the restored one again;
-        // a Hessian
-        // pass per derivative pass plus one per least-squares multiplier
-        // update, which a factorisation accompanies.
+        // a Hessian pass per Newton step, none at the final iterate (one
+        // more where the undone step's is counted).
         let n = c.riccati.counts;
         assert!(
             n.derivatives <= c.riccati.iterations + 3
-                && n.hessians >= n.derivatives
-                && n.hessians - n.derivatives <= n.factorisations
+                && (c.riccati.iterations..=c.riccati.iterations + 1).contains(&n.hessians)
+                && n.hessians < n.derivatives
                 && n.values > c.riccati.iterations,
             "{}: {n:?} after {} iterations",
             c.name,

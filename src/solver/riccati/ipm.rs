@@ -356,9 +356,8 @@ pub struct IpmCounts {
     pub values: usize,
     /// [`StagewiseProblem::derivatives`] passes: once per accepted iterate.
     pub derivatives: usize,
-    /// [`StagewiseProblem::hessian`] passes: once per accepted iterate, and
-    /// again at the same point when the least-squares multipliers replace
-    /// those of an inexact step.
+    /// [`StagewiseProblem::hessian`] passes: once per Newton step (not at
+    /// the final iterate).
     pub hessians: usize,
     /// Riccati factorisations (the inertia correction's retries and the
     /// least-squares multiplier systems included).
@@ -956,7 +955,8 @@ impl IpmSolver {
         })
     }
 
-    /// First derivatives and the Lagrangian's Hessian at the current point.
+    /// First derivatives at the current point (the Hessian follows in
+    /// [`IpmSolver::hessians`] once the iterate is known not to be final).
     fn derivatives(&mut self, problem: &mut impl StagewiseProblem) -> bool {
         self.counts.derivatives += 1;
         let slots = Slots::new(&mut self.st, &mut self.qm, false);
@@ -971,7 +971,7 @@ impl IpmSolver {
                 && all_finite(s.jc.as_slice())
                 && all_finite(s.jg.as_slice())
         });
-        ok && finite && self.hessians(problem)
+        ok && finite
     }
 
     /// The Lagrangian's Hessian at the current point and multipliers (the
@@ -1476,10 +1476,15 @@ impl IpmSolver {
 
         for iter in 0..=o.max_iter {
             let t = Instant::now();
-            let ok = self.derivatives(problem) && (!inexact || self.lsq_multipliers(problem));
+            let ok = self.derivatives(problem);
             self.times.evaluation += t.elapsed().as_secs_f64();
             if !ok {
                 return (IpmStatus::EvaluationFailed, iter, mu);
+            }
+            if inexact {
+                let t = Instant::now();
+                self.lsq_multipliers();
+                self.times.kkt += t.elapsed().as_secs_f64();
             }
             let [dual, primal, compl, _, s_d, s_c] = self.errors(0.0);
             let e0 = (dual / s_d).max(primal).max(compl / s_c);
@@ -1538,6 +1543,13 @@ impl IpmSolver {
                 .is_some_and(|budget| start.elapsed().as_secs_f64() >= budget)
             {
                 return (IpmStatus::MaxWallTime, iter, mu);
+            }
+            // The Hessian only now: a converged or stopped iterate needs none.
+            let t = Instant::now();
+            let ok = self.hessians(problem);
+            self.times.evaluation += t.elapsed().as_secs_f64();
+            if !ok {
+                return (IpmStatus::EvaluationFailed, iter, mu);
             }
             // Barrier update.
             if adaptive {
@@ -1685,10 +1697,9 @@ impl IpmSolver {
     /// with the other multipliers fixed (Ipopt's multiplier initialisation):
     /// the KKT system with H = I, h = ∇f − z_L + z_U + Gᵀy and no primal
     /// residual, whose QP multipliers are that estimate. Kept only if it
-    /// lowers the dual infeasibility; the Hessian then follows the new
-    /// multipliers (at the same point, so only the Hessian is re-evaluated).
-    /// `false` if a callback fails.
-    fn lsq_multipliers(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+    /// lowers the dual infeasibility (the Hessian, evaluated after this,
+    /// then follows the new multipliers).
+    fn lsq_multipliers(&mut self) {
         let before = self.errors(0.0)[0];
         for (k, s) in self.st.iter_mut().enumerate() {
             let (q, v) = (&mut self.qm[k], &mut self.qv.stages[k]);
@@ -1709,7 +1720,7 @@ impl IpmSolver {
         self.qv.x0.fill(0.0);
         self.counts.factorisations += 1;
         if self.kkt.factor(&self.qm, 0.0).is_err() {
-            return true;
+            return;
         }
         self.counts.solves += 1;
         self.kkt.solve(&self.qm, &self.qv, &mut self.sol);
@@ -1722,9 +1733,7 @@ impl IpmSolver {
                 s.lam.copy_from(&s.lam_keep);
                 s.mu.copy_from(&s.mu_keep);
             }
-            return true;
         }
-        self.hessians(problem)
     }
 
     /// Recover ds and the bound-multiplier steps from the QP solution for
