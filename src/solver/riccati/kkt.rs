@@ -605,7 +605,7 @@ impl RiccatiKkt {
     /// factorisation is of a nearby matrix, so refinement converges linearly
     /// and may need several slow steps. It stops at the round-off floor, when
     /// the normwise backward error ‖K·sol + v‖_∞ / ‖|K|·|sol| + |v|‖_∞ is at
-    /// most the unit round-off ε/2 (the residual against the terms it sums,
+    /// most the machine epsilon ε (the residual against the terms it sums,
     /// which scales with the system however small v is; |K|·|sol| is that
     /// of the first solution, which the corrections hardly move), when a step cuts
     /// the residual by less than 10 %, or after `refinement_steps`. Returns the final residual
@@ -643,10 +643,11 @@ impl RiccatiKkt {
         // skip the sums of absolute values (about half of their work).
         let (mut res, terms) = residual_with::<_, true>(m, &st[..], delta, v, sol, out, size);
         for _ in 0..self.refinement_steps {
-            // A residual within the unit round-off u = ε/2 of the terms it
-            // sums (LAPACK's stop) is what an exact solve would leave: a
-            // further step only stirs round-off.
-            if res <= 0.5 * f64::EPSILON * terms {
+            // A residual within ε of the terms it sums is what an exact
+            // solve would leave: a further step only stirs round-off (ε/2,
+            // LAPACK's stop, often costs one more pass that halves a
+            // residual already at round-off, and no iteration less).
+            if res <= f64::EPSILON * terms {
                 break;
             }
             let c = &mut self.correction;

@@ -96,7 +96,7 @@
 //! λ_k = H_xx x_k + H_xu u_k + h_x + A_kᵀλ_{k+1} + C_kᵀμ_k (λ_0 belongs to
 //! x_0 = x̄_0). Iterative refinement re-solves with the KKT residual r
 //! until the normwise backward error ‖r‖_∞ / ‖|K|·|sol| + |v|‖_∞ reaches the
-//! unit round-off (the first residual pass sums the absolute values of each
+//! machine epsilon ε (the first residual pass sums the absolute values of each
 //! row's terms alongside; the corrections hardly move them), the residual
 //! stalls, or the pass limit is reached.
 
