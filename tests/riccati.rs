@@ -457,6 +457,46 @@ fn riccati_refinement_stop_is_invariant_under_scaling_the_right_hand_side() {
     assert_eq!(flatten(&tiny), flatten(&sol) * scale);
 }
 
+/// `solve_within` with zero targets is `solve` bit for bit; with loose ones
+/// the refinement stops once both targets hold, short of round-off, and the
+/// solution is as accurate as they say. The stiff rows make refinement
+/// necessary (the factorisation takes their R as 0).
+#[test]
+fn riccati_refinement_stops_early_only_where_both_loose_targets_hold() {
+    let mut rng = Rng(0xbead_5eed);
+    let sizes: Vec<(usize, usize, usize)> = (0..=5)
+        .map(|k| (4, if k == 5 { 0 } else { 3 }, if k == 5 { 2 } else { 1 }))
+        .collect();
+    let mut qp = random_qp(&mut rng, &sizes);
+    for m in &mut qp.m {
+        for i in 0..m.eq_reg.len() {
+            m.eq_reg[i] = 1e-4;
+        }
+    }
+    let (f, full, full_res) = riccati_solution(&qp);
+    f.unwrap();
+    assert!(full_res <= 1e-12, "refined residual {full_res:e}");
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    kkt.factor(&qp.m, 0.0).unwrap();
+    let mut same = KktPoint::zeros(&qp.dims);
+    let res = kkt.solve_within(&qp.m, &qp.v, &mut same, 0.0, 0.0);
+    assert_eq!(res, full_res);
+    assert_eq!(flatten(&same), flatten(&full));
+    let mut loose = KktPoint::zeros(&qp.dims);
+    let res = kkt.solve_within(&qp.m, &qp.v, &mut loose, 1e-5, 1e-5);
+    assert!(res <= 1e-5, "loose residual {res:e}");
+    assert!(res > full_res, "stopped early: {res:e} vs {full_res:e}");
+    let (k_mat, rhs) = dense_kkt(&qp);
+    let rel = (&k_mat * &flatten(&loose) - &rhs).amax() / rhs.amax().max(1.0);
+    assert!(rel <= 1e-5, "dense residual of the loose solution {rel:e}");
+    // A loose backward error alone does not stop it: the residual target
+    // of 0 keeps the refinement going to round-off.
+    let mut strict = KktPoint::zeros(&qp.dims);
+    let res = kkt.solve_within(&qp.m, &qp.v, &mut strict, 1e-5, 0.0);
+    assert_eq!(res, full_res);
+    assert_eq!(flatten(&strict), flatten(&full));
+}
+
 #[test]
 fn riccati_accepts_curvature_that_is_negative_only_on_constrained_directions() {
     let mut rng = Rng(42);

@@ -552,6 +552,14 @@ const STIFF_SIGMA: f64 = 1e6;
 const DEFERRAL: f64 = 1e-3;
 const STIFF_DEFERRAL: f64 = 1e-4;
 
+/// The refinement stop of the predictor (affine-scaling) solve
+/// ([`RiccatiKkt::solve_within`]): its solution only sets the complementarity
+/// prediction and the corrector's second-order term, for which a backward
+/// error of 1e-13 serves as well as round-off. Its scaled residual must also
+/// be at most [`INEXACT_RESIDUAL`], so that stopping early never turns the
+/// retry test of [`IpmSolver::newton`] on.
+const PREDICTOR_BACKWARD_ERROR: f64 = 1e-13;
+
 /// Scaled KKT residual (of [`RiccatiKkt::solve`]) above which a Newton step
 /// counts as inexact: far above the round-off of a well-conditioned solve.
 const INEXACT_RESIDUAL: f64 = 1e-9;
@@ -1285,15 +1293,27 @@ impl IpmSolver {
     /// solved again with the stiff barrier terms as rows (see the module
     /// docs): round-off in a P swollen by huge Σ is the usual cause near
     /// the solution. Later right-hand sides ([`IpmSolver::rhs`]) are solved
-    /// on whichever factorisation this keeps.
-    fn newton(&mut self, centre: Centre, delta_last: &mut f64) -> (Result<f64, IpmStatus>, f64) {
+    /// on whichever factorisation this keeps. A `predictor` solve stops its
+    /// refinement at [`PREDICTOR_BACKWARD_ERROR`].
+    fn newton(
+        &mut self,
+        centre: Centre,
+        predictor: bool,
+        delta_last: &mut f64,
+    ) -> (Result<f64, IpmStatus>, f64) {
+        let (backward, residual) = if predictor {
+            (PREDICTOR_BACKWARD_ERROR, INEXACT_RESIDUAL)
+        } else {
+            (0.0, 0.0)
+        };
         let attempt = |this: &mut Self, stiff: f64, delta: &mut f64| {
             this.assemble(stiff);
             this.rhs(centre);
             let factored = this.factor(delta);
             let kres = if factored.is_ok() {
                 this.counts.solves += 1;
-                this.kkt.solve(&this.qm, &this.qv, &mut this.sol)
+                this.kkt
+                    .solve_within(&this.qm, &this.qv, &mut this.sol, backward, residual)
             } else {
                 0.0
             };
@@ -1594,7 +1614,7 @@ impl IpmSolver {
                 && (adaptive && free || !o.skip_corr_in_monotone_mode);
             let t = Instant::now();
             let first = Centre::Mu(if predict { 0.0 } else { mu });
-            let (factored, mut kres) = self.newton(first, &mut delta_last);
+            let (factored, mut kres) = self.newton(first, predict, &mut delta_last);
             self.times.kkt += t.elapsed().as_secs_f64();
             let delta = match factored {
                 Ok(delta) => delta,

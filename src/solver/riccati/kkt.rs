@@ -613,12 +613,29 @@ impl RiccatiKkt {
     /// [`RiccatiKkt::factor`] with the same matrices (the solve takes
     /// [A_k B_k] from what the factorisation gathered).
     pub fn solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
+        self.solve_within(m, v, sol, 0.0, 0.0)
+    }
+
+    /// [`RiccatiKkt::solve`] whose refinement may also stop before the
+    /// round-off floor: once the normwise backward error is at most
+    /// `backward` and the returned scaled residual at most `residual`. For
+    /// a right-hand side whose solution only steers a later solve (the
+    /// predictor step of a predictor–corrector interior point). With both
+    /// 0 it is [`RiccatiKkt::solve`].
+    pub fn solve_within(
+        &mut self,
+        m: &[StageMatrices],
+        v: &KktVectors,
+        sol: &mut KktPoint,
+        backward: f64,
+        residual: f64,
+    ) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::available() {
             // SAFETY: AVX2 and FMA were detected at run time just above.
-            return unsafe { self.solve_avx2(m, v, sol) };
+            return unsafe { self.solve_avx2(m, v, sol, (backward, residual)) };
         }
-        self.refined_solve(m, v, sol)
+        self.refined_solve(m, v, sol, (backward, residual))
     }
 
     /// [`RiccatiKkt::refined_solve`] compiled for AVX2 (the same arithmetic:
@@ -627,14 +644,28 @@ impl RiccatiKkt {
     /// closure, which LLVM declined to inline for a body this large.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn solve_avx2(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
-        self.refined_solve(m, v, sol)
+    fn solve_avx2(
+        &mut self,
+        m: &[StageMatrices],
+        v: &KktVectors,
+        sol: &mut KktPoint,
+        early: (f64, f64),
+    ) -> f64 {
+        self.refined_solve(m, v, sol, early)
     }
 
-    /// The body of [`RiccatiKkt::solve`].
+    /// The body of [`RiccatiKkt::solve_within`], with `early` = (backward,
+    /// residual).
     #[inline(always)]
-    fn refined_solve(&mut self, m: &[StageMatrices], v: &KktVectors, sol: &mut KktPoint) -> f64 {
+    fn refined_solve(
+        &mut self,
+        m: &[StageMatrices],
+        v: &KktVectors,
+        sol: &mut KktPoint,
+        (backward, residual): (f64, f64),
+    ) -> f64 {
         let delta = self.delta;
+        let v_scale = v.norm_inf().max(1.0);
         let (st, out, size) = (&mut self.stages, &mut self.residual, &mut self.scale);
         solve_once(st, m, delta, v, sol);
         // The terms |K|·|sol| + |v| are summed for the first solution only:
@@ -647,7 +678,8 @@ impl RiccatiKkt {
             // solve would leave: a further step only stirs round-off (ε/2,
             // LAPACK's stop, often costs one more pass that halves a
             // residual already at round-off, and no iteration less).
-            if res <= f64::EPSILON * terms {
+            if res <= f64::EPSILON * terms || (res <= backward * terms && res <= residual * v_scale)
+            {
                 break;
             }
             let c = &mut self.correction;
@@ -664,7 +696,7 @@ impl RiccatiKkt {
                 break;
             }
         }
-        res / v.norm_inf().max(1.0)
+        res / v_scale
     }
 
     /// The primal regularisation δ_w of the last factorisation.

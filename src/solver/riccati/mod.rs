@@ -98,7 +98,9 @@
 //! until the normwise backward error ‖r‖_∞ / ‖|K|·|sol| + |v|‖_∞ reaches the
 //! machine epsilon ε (the first residual pass sums the absolute values of each
 //! row's terms alongside; the corrections hardly move them), the residual
-//! stalls, or the pass limit is reached.
+//! stalls, or the pass limit is reached. The interior point's predictor
+//! (affine-scaling) solve, which only steers the corrected step, stops at a
+//! backward error of 1e-13 ([`RiccatiKkt::solve_within`]).
 
 mod flat;
 pub mod ipm;
