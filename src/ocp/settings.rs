@@ -273,7 +273,7 @@ impl RobustSettings {
 
     /// Relative offsets δ_j of the copies' ω_n (the nominal copy, 0, in the
     /// middle): `copies` points evenly spaced over [−sδ, sδ], s =
-    /// [`RobustSettings::spread`]; [0] for [`RobustMethod::Sensitivity`],
+    /// [`RobustSettings::spread`]; `[0]` for [`RobustMethod::Sensitivity`],
     /// whose model carries the nominal beam only.
     pub fn offsets(&self) -> Vec<f64> {
         match self.method {
