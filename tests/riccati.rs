@@ -993,3 +993,85 @@ fn riccati_matches_a_dense_lu_with_small_input_matrices_and_many_terminal_rows()
     );
     assert!((&x - &reference).amax() <= 1e-5 * reference.amax());
 }
+
+use beam_handling::model::SetupModel;
+
+/// Stage k's values (F_k, then ℓ_k) from `stages` at z.
+fn stage_values(
+    stages: &mut OcpStages<SetupModel>,
+    d: StageDims,
+    nxn: usize,
+    k: usize,
+    z: &[f64],
+) -> Vec<f64> {
+    let (mut cost, mut next, mut g, mut c) =
+        (0.0, vec![0.0; nxn], vec![0.0; d.ng], vec![0.0; d.ne]);
+    let out = StageValues {
+        cost: &mut cost,
+        next: &mut next,
+        ineq: &mut g,
+        eq: &mut c,
+    };
+    assert!(stages.evaluate(k, z, out));
+    next.push(cost);
+    next
+}
+
+/// Stage k's [A B] from `stages` at z.
+fn stage_dynamics(
+    stages: &mut OcpStages<SetupModel>,
+    d: StageDims,
+    nxn: usize,
+    k: usize,
+    z: &[f64],
+) -> DMatrix<f64> {
+    let (mut grad, mut a) = (vec![0.0; d.nz()], DMatrix::zeros(nxn, d.nz()));
+    let (mut jg, mut jc) = (DMatrix::zeros(d.ng, d.nz()), DMatrix::zeros(d.ne, d.nz()));
+    let out = StageDerivatives {
+        grad: &mut grad,
+        dynamics: &mut a,
+        ineq: &mut jg,
+        eq: &mut jc,
+    };
+    assert!(stages.derivatives(k, z, out));
+    a
+}
+
+/// A value pass takes the step's sensitivities along for the derivative
+/// pass at the same point; whatever the order of the calls, every value and
+/// [A B] equals that of a fresh evaluation bit for bit.
+#[test]
+fn stagewise_ocp_reuses_a_value_passs_sensitivities_only_at_its_point() {
+    let planner = Planner::panda(OcpSettings::default()).unwrap();
+    let task = PaperTask::T1.task(0.44);
+    let nlp = planner.build_beam(&task).unwrap();
+    let mut a = OcpStages::new(&planner, &task, &nlp).unwrap();
+    let mut b = OcpStages::new(&planner, &task, &nlp).unwrap();
+    let dims = validate(&a).unwrap();
+    let k = 7;
+    let (d, nxn) = (dims[k], dims[k + 1].nx);
+    let mut z1 = vec![0.0; d.nz()];
+    a.initial_guess(k, &mut z1);
+    let z2: Vec<f64> = z1
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v + 1e-3 * (i as f64 + 1.0).sin())
+        .collect();
+    // Fresh references from b: derivatives first (no value pass before).
+    let a_z1 = stage_dynamics(&mut b, d, nxn, k, &z1);
+    let a_z2 = stage_dynamics(&mut b, d, nxn, k, &z2);
+    // Plain values: b's second value pass in a row (the first one was not
+    // followed by a derivative pass at its point, so b steps without
+    // sensitivities).
+    stage_values(&mut b, d, nxn, k, &z1);
+    let plain_z2 = stage_values(&mut b, d, nxn, k, &z2);
+    // Accepted trial point: the derivative pass reuses the value pass's.
+    let v = stage_values(&mut a, d, nxn, k, &z2);
+    assert_eq!(v, plain_z2);
+    assert_eq!(stage_dynamics(&mut a, d, nxn, k, &z2), a_z2);
+    // Rejected trial point (z2), then accepted z1: recomputed at z1.
+    stage_values(&mut a, d, nxn, k, &z2);
+    stage_values(&mut a, d, nxn, k, &z1);
+    assert_eq!(stage_dynamics(&mut a, d, nxn, k, &z1), a_z1);
+    assert_eq!(stage_dynamics(&mut a, d, nxn, k, &z2), a_z2);
+}

@@ -98,11 +98,44 @@ struct Scratch<W> {
 }
 
 /// Stage k's taped forward pass and the (x_k, u_k) it was taken at (`valid`
-/// says whether there is one).
+/// says whether there is one), with the step's sensitivities there.
+///
+/// A value pass at a trial point takes the sensitivities and the tape
+/// along (`pending`): when the trial point is accepted, as the first one
+/// mostly is, the derivative pass there reuses them instead of stepping
+/// again. A trial point that is not accepted (a second value pass comes
+/// before any derivative pass) makes the stage `cooling`: plain value
+/// passes until the next derivative pass, so that a backtracking line
+/// search wastes one such step per iteration at most. Bit for bit the same
+/// values either way (both steps run the same arithmetic).
 struct StageTape {
     tape: Rk4Tape,
     at: Vec<f64>,
     valid: bool,
+    /// ∂F/∂x and ∂F/∂u at `at`.
+    dfdx: DMatrix<f64>,
+    dfdu: DMatrix<f64>,
+    /// Taken by a value pass and not yet used by a derivative pass.
+    pending: bool,
+    cooling: bool,
+}
+
+impl StageTape {
+    /// Whether the next value pass should take the sensitivities along.
+    fn speculate(&mut self) -> bool {
+        if self.pending {
+            // The last trial point was not accepted.
+            self.pending = false;
+            self.cooling = true;
+        }
+        !self.cooling
+    }
+
+    /// Whether the tape and sensitivities were taken at (x, u).
+    fn taken_at(&self, x: &[f64], u: &[f64]) -> bool {
+        let nx = x.len();
+        self.valid && self.at[..nx] == *x && self.at[nx..] == *u
+    }
 }
 
 /// Chunks per thread of rayon's pool in a batch call: more than one, so
@@ -194,6 +227,10 @@ impl<D: Dynamics + Clone> OcpStages<D> {
                 tape: hws.new_tape(),
                 at: vec![0.0; nx + nu],
                 valid: false,
+                dfdx: DMatrix::zeros(nx, nx),
+                dfdu: DMatrix::zeros(nx, nu),
+                pending: false,
+                cooling: false,
             })
             .collect();
         let terms = Terms {
@@ -346,6 +383,7 @@ impl<D: Dynamics> Terms<D> {
     fn evaluate(
         &self,
         sc: &mut Scratch<D::Workspace>,
+        tape: Option<&mut StageTape>,
         k: usize,
         z: &[f64],
         out: StageValues<'_>,
@@ -388,8 +426,31 @@ impl<D: Dynamics> Terms<D> {
             }
         }
         *out.cost = cost;
-        self.rk4
-            .step(&self.model, &mut sc.ws, x, u, &mut out.next[..nx]);
+        let speculated = match tape {
+            Some(t) if self.curved => t.speculate().then_some(t),
+            _ => None,
+        };
+        match speculated {
+            Some(t) => {
+                self.rk4.step_with_sensitivities_taped(
+                    &self.model,
+                    &mut sc.ws,
+                    x,
+                    u,
+                    &mut out.next[..nx],
+                    &mut t.dfdx,
+                    &mut t.dfdu,
+                    &mut t.tape,
+                );
+                t.at[..nx].copy_from_slice(x);
+                t.at[nx..].copy_from_slice(u);
+                t.valid = true;
+                t.pending = true;
+            }
+            _ => self
+                .rk4
+                .step(&self.model, &mut sc.ws, x, u, &mut out.next[..nx]),
+        }
         out.next[nx..].copy_from_slice(u);
         true
     }
@@ -460,20 +521,25 @@ impl<D: Dynamics> Terms<D> {
         let a = &mut *out.dynamics;
         a.as_mut_slice().fill(0.0);
         // x_{k+1} rows: [∂F/∂x 0 ∂F/∂u]; w_{k+1} rows: [0 0 I].
-        if let (true, Some(t)) = (self.curved, tape) {
-            self.rk4.step_with_sensitivities_taped(
-                &self.model,
-                &mut sc.ws,
-                x,
-                u,
-                &mut sc.next,
-                &mut sc.dfdx,
-                &mut sc.dfdu,
-                &mut t.tape,
-            );
-            t.at[..nx].copy_from_slice(x);
-            t.at[nx..].copy_from_slice(u);
-            t.valid = true;
+        let (fx, fu) = if let (true, Some(t)) = (self.curved, tape) {
+            // Taken at this point already (by its value pass): reuse.
+            if !t.taken_at(x, u) {
+                self.rk4.step_with_sensitivities_taped(
+                    &self.model,
+                    &mut sc.ws,
+                    x,
+                    u,
+                    &mut sc.next,
+                    &mut t.dfdx,
+                    &mut t.dfdu,
+                    &mut t.tape,
+                );
+                t.at[..nx].copy_from_slice(x);
+                t.at[nx..].copy_from_slice(u);
+                t.valid = true;
+            }
+            (t.pending, t.cooling) = (false, false);
+            (t.dfdx.as_slice(), t.dfdu.as_slice())
         } else {
             self.rk4.step_with_sensitivities(
                 &self.model,
@@ -484,11 +550,12 @@ impl<D: Dynamics> Terms<D> {
                 &mut sc.dfdx,
                 &mut sc.dfdu,
             );
-        }
+            (sc.dfdx.as_slice(), sc.dfdu.as_slice())
+        };
         // Column by column (all column-major): ∂F/∂x into columns 0..nx,
         // ∂F/∂u into nx + nu.., rows 0..nx.
         let rows = a.nrows();
-        let (dst, fx, fu) = (a.as_mut_slice(), sc.dfdx.as_slice(), sc.dfdu.as_slice());
+        let dst = a.as_mut_slice();
         for (c, col) in fx.chunks_exact(nx).enumerate() {
             dst[c * rows..c * rows + nx].copy_from_slice(col);
         }
@@ -660,7 +727,8 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
     }
 
     fn evaluate(&mut self, k: usize, z: &[f64], out: StageValues<'_>) -> bool {
-        self.terms.evaluate(&mut self.scratch[0], k, z, out)
+        let tape = self.tapes.get_mut(k);
+        self.terms.evaluate(&mut self.scratch[0], tape, k, z, out)
     }
 
     fn derivatives(&mut self, k: usize, z: &[f64], out: StageDerivatives<'_>) -> bool {
@@ -682,9 +750,9 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
     }
 
     fn evaluate_all(&mut self, batch: impl ValuesBatch) -> bool {
-        self.chunked(batch, &|terms, sc, _, k, b, i| {
+        self.chunked(batch, &|terms, sc, tape, k, b, i| {
             let (z, out) = b.values(i);
-            terms.evaluate(sc, k, z, out)
+            terms.evaluate(sc, tape, k, z, out)
         })
     }
 
