@@ -360,6 +360,8 @@ struct StageWork {
     p: DMatrix<f64>,
     /// Kᵀ (nx × nu); without u pivots Wᵀ = (L⁻¹Ĥ_ux)ᵀ instead.
     kt: DMatrix<f64>,
+    /// Without u pivots, −Kᵀ = (L⁻ᵀW)ᵀ (nx × nu) on its way to K.
+    neg_kt: DMatrix<f64>,
     // Vectors of the solve.
     hvec: DVector<f64>,
     mvec: DVector<f64>,
@@ -412,6 +414,7 @@ impl StageWork {
             kk: DMatrix::zeros(nu, nx),
             p: DMatrix::zeros(nx, nx),
             kt: DMatrix::zeros(nx, nu),
+            neg_kt: DMatrix::zeros(nx, nu),
             hvec: DVector::zeros(nz),
             mvec: DVector::zeros(r),
             kvec: DVector::zeros(nu),
@@ -863,17 +866,45 @@ fn factor_stage(
         // No pivots: with L Lᵀ = Ĥ_uu and W = L⁻¹Ĥ_ux, K = −L⁻ᵀW and
         // P = Ĥ_xx − WᵀW (the Schur complement, symmetric by construction
         // and a third of the general form's products). Wᵀ goes to `kt`.
-        for j in 0..nx {
-            let w = col_mut(&mut s.hvx, 0, j, nu);
-            forward_solve(&s.hv, nu, w);
-            let y = col_mut(&mut s.kk, 0, j, nu);
-            y.copy_from_slice(Block::of(&s.hvx, 0, j, nu).col(0));
-            back_solve(&s.hv, nu, y);
-            for yi in y.iter_mut() {
-                *yi = -*yi;
+        // The nx right-hand sides side by side: the substitutions run on the
+        // transposes (Wᵀ, then (L⁻ᵀW)ᵀ), one step an axpy over all of them;
+        // each entry sums its terms in the order of `forward_solve` and
+        // `back_solve` on one column.
+        let (ld, l) = (s.hv.nrows(), s.hv.as_slice());
+        let wt = s.kt.as_mut_slice();
+        for (c, col) in wt.chunks_exact_mut(nx).enumerate() {
+            for (j, w) in col.iter_mut().enumerate() {
+                *w = s.hvx[(c, j)];
             }
-            for c in 0..nu {
-                s.kt[(j, c)] = s.hvx[(c, j)];
+        }
+        for k in 0..nu {
+            let (head, tail) = wt.split_at_mut((k + 1) * nx);
+            let col_k = &mut head[k * nx..];
+            let lkk = l[k * ld + k];
+            for w in col_k.iter_mut() {
+                *w /= lkk;
+            }
+            for (i, col_i) in tail.chunks_exact_mut(nx).enumerate() {
+                axpy(col_i, -l[k * ld + k + 1 + i], col_k);
+            }
+        }
+        let yt = s.neg_kt.as_mut_slice();
+        yt.copy_from_slice(wt);
+        for i in (0..nu).rev() {
+            let (head, tail) = yt.split_at_mut((i + 1) * nx);
+            let col_i = &mut head[i * nx..];
+            for (k, col_k) in tail.chunks_exact(nx).enumerate() {
+                axpy(col_i, -l[i * ld + i + 1 + k], col_k);
+            }
+            let lii = l[i * ld + i];
+            for y in col_i.iter_mut() {
+                *y /= lii;
+            }
+        }
+        for (c, (wc, yc)) in wt.chunks_exact(nx).zip(yt.chunks_exact(nx)).enumerate() {
+            for j in 0..nx {
+                s.hvx[(c, j)] = wc[j];
+                s.kk[(c, j)] = -yc[j];
             }
         }
         for j in 0..nx {
