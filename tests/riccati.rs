@@ -421,6 +421,29 @@ fn riccati_refinement_recovers_small_dual_regularisation_of_stiff_rows() {
     }
 }
 
+/// A random six-stage QP whose every equality row has dual regularisation
+/// `r` (stiff rows held as rows: the factorisation takes R as 0, so the
+/// solve needs refinement), and its stage sizes.
+fn stiff_qp(rng: &mut Rng, r: f64) -> (RandomQp, Vec<(usize, usize, usize)>) {
+    let sizes: Vec<(usize, usize, usize)> = (0..=5)
+        .map(|k| (4, if k == 5 { 0 } else { 3 }, if k == 5 { 2 } else { 1 }))
+        .collect();
+    let mut qp = random_qp(rng, &sizes);
+    for m in &mut qp.m {
+        m.eq_reg.fill(r);
+    }
+    (qp, sizes)
+}
+
+/// The solution of a QP that factorises, refined to a scaled residual of at
+/// most 1e-12, and that residual.
+fn refined_solution(qp: &RandomQp) -> (KktPoint, f64) {
+    let (f, sol, res) = riccati_solution(qp);
+    f.unwrap();
+    assert!(res <= 1e-12, "refined residual {res:e}");
+    (sol, res)
+}
+
 /// The refinement's stop is relative to the system's own sizes, not to 1:
 /// scaling the right-hand side by a power of two (exact in floating point)
 /// scales every pass exactly, so the scaled solve takes the same passes and
@@ -430,18 +453,8 @@ fn riccati_refinement_recovers_small_dual_regularisation_of_stiff_rows() {
 #[test]
 fn riccati_refinement_stop_is_invariant_under_scaling_the_right_hand_side() {
     let mut rng = Rng(0x5ca1_ab1e);
-    let sizes: Vec<(usize, usize, usize)> = (0..=5)
-        .map(|k| (4, if k == 5 { 0 } else { 3 }, if k == 5 { 2 } else { 1 }))
-        .collect();
-    let mut qp = random_qp(&mut rng, &sizes);
-    for m in &mut qp.m {
-        for i in 0..m.eq_reg.len() {
-            m.eq_reg[i] = 1e-6;
-        }
-    }
-    let (f, sol, res) = riccati_solution(&qp);
-    f.unwrap();
-    assert!(res <= 1e-12, "refined residual {res:e}");
+    let (qp, sizes) = stiff_qp(&mut rng, 1e-6);
+    let (sol, _) = refined_solution(&qp);
     let scale = 2f64.powi(-60);
     let mut small = random_qp(&mut rng, &sizes);
     small.m = qp.m.clone();
@@ -464,18 +477,8 @@ fn riccati_refinement_stop_is_invariant_under_scaling_the_right_hand_side() {
 #[test]
 fn riccati_refinement_stops_early_only_where_both_loose_targets_hold() {
     let mut rng = Rng(0xbead_5eed);
-    let sizes: Vec<(usize, usize, usize)> = (0..=5)
-        .map(|k| (4, if k == 5 { 0 } else { 3 }, if k == 5 { 2 } else { 1 }))
-        .collect();
-    let mut qp = random_qp(&mut rng, &sizes);
-    for m in &mut qp.m {
-        for i in 0..m.eq_reg.len() {
-            m.eq_reg[i] = 1e-4;
-        }
-    }
-    let (f, full, full_res) = riccati_solution(&qp);
-    f.unwrap();
-    assert!(full_res <= 1e-12, "refined residual {full_res:e}");
+    let (qp, _) = stiff_qp(&mut rng, 1e-4);
+    let (full, full_res) = refined_solution(&qp);
     let mut kkt = RiccatiKkt::new(&qp.dims);
     kkt.factor(&qp.m, 0.0).unwrap();
     let mut same = KktPoint::zeros(&qp.dims);
@@ -796,18 +799,9 @@ fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
     stages.initial_state(&mut z[0].as_mut_slice()[..dims[0].nx]);
     let mut cost_sum = 0.0;
     for k in 0..=n {
-        let d = dims[k];
         let nxn = if k < n { dims[k + 1].nx } else { 0 };
-        let (mut cost, mut next, mut g, mut c) =
-            (0.0, vec![0.0; nxn], vec![0.0; d.ng], vec![0.0; d.ne]);
-        let out = StageValues {
-            cost: &mut cost,
-            next: &mut next,
-            ineq: &mut g,
-            eq: &mut c,
-        };
-        assert!(stages.evaluate(k, z[k].as_slice(), out));
-        cost_sum += cost;
+        let values = stage_values(&mut stages, dims[k], nxn, k, z[k].as_slice());
+        cost_sum += values[nxn];
     }
     let mut x = vec![0.0; nlp.num_variables()];
     nlp.initial_point(&mut x);

@@ -380,6 +380,31 @@ impl<D: Dynamics> Terms<D> {
     }
 
     /// [`StagewiseProblem::evaluate`] of stage k with scratch `sc`.
+    /// The RK4 step from (x, u) into `next`, its sensitivities and tape into
+    /// `t`, which then holds them at (x, u).
+    fn taped_step(
+        &self,
+        ws: &mut Rk4Workspace<D::Workspace>,
+        t: &mut StageTape,
+        x: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+    ) {
+        self.rk4.step_with_sensitivities_taped(
+            &self.model,
+            ws,
+            x,
+            u,
+            next,
+            &mut t.dfdx,
+            &mut t.dfdu,
+            &mut t.tape,
+        );
+        t.at[..x.len()].copy_from_slice(x);
+        t.at[x.len()..].copy_from_slice(u);
+        t.valid = true;
+    }
+
     fn evaluate(
         &self,
         sc: &mut Scratch<D::Workspace>,
@@ -432,19 +457,7 @@ impl<D: Dynamics> Terms<D> {
         };
         match speculated {
             Some(t) => {
-                self.rk4.step_with_sensitivities_taped(
-                    &self.model,
-                    &mut sc.ws,
-                    x,
-                    u,
-                    &mut out.next[..nx],
-                    &mut t.dfdx,
-                    &mut t.dfdu,
-                    &mut t.tape,
-                );
-                t.at[..nx].copy_from_slice(x);
-                t.at[nx..].copy_from_slice(u);
-                t.valid = true;
+                self.taped_step(&mut sc.ws, t, x, u, &mut out.next[..nx]);
                 t.pending = true;
             }
             _ => self
@@ -524,19 +537,7 @@ impl<D: Dynamics> Terms<D> {
         let (fx, fu) = if let (true, Some(t)) = (self.curved, tape) {
             // Taken at this point already (by its value pass): reuse.
             if !t.taken_at(x, u) {
-                self.rk4.step_with_sensitivities_taped(
-                    &self.model,
-                    &mut sc.ws,
-                    x,
-                    u,
-                    &mut sc.next,
-                    &mut t.dfdx,
-                    &mut t.dfdu,
-                    &mut t.tape,
-                );
-                t.at[..nx].copy_from_slice(x);
-                t.at[nx..].copy_from_slice(u);
-                t.valid = true;
+                self.taped_step(&mut sc.ws, t, x, u, &mut sc.next);
             }
             (t.pending, t.cooling) = (false, false);
             (t.dfdx.as_slice(), t.dfdu.as_slice())
