@@ -352,7 +352,8 @@ struct StageWork {
     k0: DMatrix<f64>,
     hut: DMatrix<f64>,
     huk: DMatrix<f64>,
-    /// Cholesky factor of H_v (nf × nf, lower), H_vx then H_v⁻¹H_vx (nf × nx).
+    /// Cholesky factor of H_v (nf × nf, lower), H_vx then H_v⁻¹H_vx (nf × nx;
+    /// without u pivots W = L⁻¹Ĥ_ux).
     hv: DMatrix<f64>,
     hvx: DMatrix<f64>,
     /// K (nu × nx), P_k (nx × nx).
@@ -814,12 +815,10 @@ fn factor_stage(
     let huu = Block::of(&s.hh, nx, nx, nu);
     let hux = Block::of(&s.hh, nx, 0, nu);
     if s.el.rank_u == 0 {
-        // No pivots: T = I and K₀ = 0, so H_v = Ĥ_uu and H_vx = Ĥ_ux.
+        // No pivots: T = I and K₀ = 0, so H_v = Ĥ_uu (and H_vx = Ĥ_ux, which
+        // the Schur form below reads from Ĥ).
         for q in 0..nu {
             col_mut(&mut s.hv, 0, q, nu).copy_from_slice(huu.col(q));
-        }
-        for j in 0..nx {
-            col_mut(&mut s.hvx, 0, j, nu).copy_from_slice(hux.col(j));
         }
     } else {
         // T and K₀ column by column (u = T v + K₀ x + k₀ meets the pivot rows).
@@ -872,9 +871,9 @@ fn factor_stage(
         // `back_solve` on one column.
         let (ld, l) = (s.hv.nrows(), s.hv.as_slice());
         let wt = s.kt.as_mut_slice();
-        for (c, col) in wt.chunks_exact_mut(nx).enumerate() {
-            for (j, w) in col.iter_mut().enumerate() {
-                *w = s.hvx[(c, j)];
+        for (j, ux) in (0..nx).map(|j| hux.col(j)).enumerate() {
+            for (c, &h) in ux.iter().enumerate() {
+                wt[c * nx + j] = h;
             }
         }
         for k in 0..nu {

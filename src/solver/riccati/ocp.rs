@@ -46,10 +46,10 @@ pub struct OcpStages<D: Dynamics> {
     terms: Terms<D>,
     /// One scratch per chunk of a batch call (see the module docs).
     scratch: Vec<Scratch<D::Workspace>>,
-    /// Per stage k < N: the forward pass of the last
-    /// [`StagewiseProblem::derivatives`], so that the Hessian at the same
-    /// point (the solver asks for both at every iterate) runs the reverse
-    /// pass only.
+    /// Per stage k < N: the last taped forward pass (of a derivative pass,
+    /// or of a value pass at a trial point) with its sensitivities, so that
+    /// the derivatives and the Hessian at the same point run only what is
+    /// left (see [`StageTape`]).
     tapes: Vec<StageTape>,
 }
 
@@ -88,7 +88,8 @@ struct Scratch<W> {
     hws: Rk4HessianWorkspace<W>,
     kin: FrameKinematics,
     eo_jac: Matrix3xX<f64>,
-    /// ∂F/∂x, ∂F/∂u, the RK4 curvature over (x, u).
+    /// ∂F/∂x, ∂F/∂u of a model without curvature (a curved model's go to
+    /// its stage's [`StageTape`]), the RK4 curvature over (x, u).
     dfdx: DMatrix<f64>,
     dfdu: DMatrix<f64>,
     h_xu: DMatrix<f64>,
@@ -379,7 +380,6 @@ impl<D: Dynamics> Terms<D> {
         self.chain.pose_jacobian(&z[..n], kin).is_ok()
     }
 
-    /// [`StagewiseProblem::evaluate`] of stage k with scratch `sc`.
     /// The RK4 step from (x, u) into `next`, its sensitivities and tape into
     /// `t`, which then holds them at (x, u).
     fn taped_step(
@@ -405,6 +405,9 @@ impl<D: Dynamics> Terms<D> {
         t.valid = true;
     }
 
+    /// [`StagewiseProblem::evaluate`] of stage k with scratch `sc`, taking
+    /// the step's sensitivities into `tape` (stage k's) where
+    /// [`StageTape::speculate`] says so.
     fn evaluate(
         &self,
         sc: &mut Scratch<D::Workspace>,
@@ -611,7 +614,7 @@ impl<D: Dynamics> Terms<D> {
         }
         let (x, u) = (&z[..nx], &z[nx + nu..]);
         // Both Hessian calls write h_xu out whole.
-        let taped = tape.filter(|t| t.valid && t.at[..nx] == *x && t.at[nx..] == *u);
+        let taped = tape.filter(|t| t.taken_at(x, u));
         let lambda = &m.dynamics[..nx];
         let ok = if let Some(t) = taped {
             self.rk4
