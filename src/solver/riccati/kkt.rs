@@ -634,34 +634,17 @@ impl RiccatiKkt {
         backward: f64,
         residual: f64,
     ) -> f64 {
-        #[cfg(target_arch = "x86_64")]
         if crate::simd::available() {
-            // SAFETY: AVX2 and FMA were detected at run time just above.
-            return unsafe { self.solve_avx2(m, v, sol, (backward, residual)) };
+            return self.refined_solve::<true>(m, v, sol, (backward, residual));
         }
-        self.refined_solve(m, v, sol, (backward, residual))
-    }
-
-    /// [`RiccatiKkt::refined_solve`] compiled for AVX2 (the same arithmetic:
-    /// Rust never contracts a·b + c into an FMA, so the results are
-    /// identical). Its own function rather than [`crate::simd::with_avx2`]'s
-    /// closure, which LLVM declined to inline for a body this large.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn solve_avx2(
-        &mut self,
-        m: &[StageMatrices],
-        v: &KktVectors,
-        sol: &mut KktPoint,
-        early: (f64, f64),
-    ) -> f64 {
-        self.refined_solve(m, v, sol, early)
+        self.refined_solve::<false>(m, v, sol, (backward, residual))
     }
 
     /// The body of [`RiccatiKkt::solve_within`], with `early` = (backward,
-    /// residual).
+    /// residual); its passes run compiled for AVX2 with `AVX` (only where
+    /// [`crate::simd::available`]).
     #[inline(always)]
-    fn refined_solve(
+    fn refined_solve<const AVX: bool>(
         &mut self,
         m: &[StageMatrices],
         v: &KktVectors,
@@ -671,12 +654,12 @@ impl RiccatiKkt {
         let delta = self.delta;
         let v_scale = v.norm_inf().max(1.0);
         let (st, out, size) = (&mut self.stages, &mut self.residual, &mut self.scale);
-        solve_once(st, m, delta, v, sol);
+        solve_pass::<AVX>(st, m, delta, v, sol);
         // The terms |K|·|sol| + |v| are summed for the first solution only:
         // the corrections are at the level of its residual, far below sol,
         // so they move the terms negligibly, and the later residual passes
         // skip the sums of absolute values (about half of their work).
-        let (mut res, terms) = residual_with::<_, true>(m, &st[..], delta, v, sol, out, size);
+        let (mut res, terms) = residual_pass::<AVX, true>(m, st, delta, v, sol, out, size);
         for _ in 0..self.refinement_steps {
             // A residual within ε of the terms it sums is what an exact
             // solve would leave: a further step only stirs round-off (ε/2,
@@ -687,13 +670,13 @@ impl RiccatiKkt {
                 break;
             }
             let c = &mut self.correction;
-            solve_once(st, m, delta, out, c);
+            solve_pass::<AVX>(st, m, delta, out, c);
             for k in 0..sol.z.len() {
                 axpy(sol.z[k].as_mut_slice(), 1.0, c.z[k].as_slice());
                 axpy(sol.lambda[k].as_mut_slice(), 1.0, c.lambda[k].as_slice());
                 axpy(sol.mu[k].as_mut_slice(), 1.0, c.mu[k].as_slice());
             }
-            let new = residual_with::<_, false>(m, &st[..], delta, v, sol, out, size).0;
+            let new = residual_pass::<AVX, false>(m, st, delta, v, sol, out, size).0;
             let stalled = new >= 0.9 * res;
             res = new;
             if stalled {
@@ -726,7 +709,7 @@ fn factor_stages(
     Ok(())
 }
 
-/// [`factor_stages`] compiled for AVX2, as [`RiccatiKkt::solve_avx2`].
+/// [`factor_stages`] compiled for AVX2 and FMA (the same arithmetic, so the same results).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn factor_avx2(
@@ -1042,6 +1025,70 @@ impl StageWork {
                 .fold(0.0, |acc, (&i, &ec)| acc + ec * mu[i]);
         }
     }
+}
+
+/// [`solve_once`], compiled for AVX2 and FMA with `AVX` (the same
+/// arithmetic, so the same results). A call of its own, as is
+/// [`residual_pass`]: inlined into the refinement loop, the two passes
+/// took about a tenth more instructions.
+#[inline(always)]
+fn solve_pass<const AVX: bool>(
+    st: &mut [StageWork],
+    m: &[StageMatrices],
+    delta: f64,
+    v: &KktVectors,
+    sol: &mut KktPoint,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        #[target_feature(enable = "avx2,fma")]
+        #[inline(never)]
+        fn avx2(
+            st: &mut [StageWork],
+            m: &[StageMatrices],
+            delta: f64,
+            v: &KktVectors,
+            sol: &mut KktPoint,
+        ) {
+            solve_once(st, m, delta, v, sol)
+        }
+        // SAFETY: `AVX` is set only where AVX2 and FMA were detected.
+        return unsafe { avx2(st, m, delta, v, sol) };
+    }
+    solve_once(st, m, delta, v, sol)
+}
+
+/// [`residual_with`] over the factorisation's products, compiled for AVX2
+/// and FMA with `AVX` (see [`solve_pass`]).
+#[inline(always)]
+fn residual_pass<const AVX: bool, const SCALE: bool>(
+    m: &[StageMatrices],
+    st: &[StageWork],
+    delta: f64,
+    v: &KktVectors,
+    sol: &KktPoint,
+    out: &mut KktVectors,
+    scale: &mut KktVectors,
+) -> (f64, f64) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        #[target_feature(enable = "avx2,fma")]
+        #[inline(never)]
+        fn avx2<const SCALE: bool>(
+            m: &[StageMatrices],
+            st: &[StageWork],
+            delta: f64,
+            v: &KktVectors,
+            sol: &KktPoint,
+            out: &mut KktVectors,
+            scale: &mut KktVectors,
+        ) -> (f64, f64) {
+            residual_with::<_, SCALE>(m, st, delta, v, sol, out, scale)
+        }
+        // SAFETY: `AVX` is set only where AVX2 and FMA were detected.
+        return unsafe { avx2::<SCALE>(m, st, delta, v, sol, out, scale) };
+    }
+    residual_with::<_, SCALE>(m, st, delta, v, sol, out, scale)
 }
 
 /// One pass of the vector recursion (backward), the forward primal and
