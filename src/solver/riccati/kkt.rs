@@ -185,8 +185,8 @@ struct Elimination {
     rows_x: usize,
     /// E[M_u M_x] (r × (nu + nx)), u columns first.
     w: DMatrix<f64>,
-    /// Elimination multipliers (r × r, strictly lower part; entry (i, j)
-    /// at the row index i had at step j).
+    /// Elimination multipliers (r × min(r, nu + nx), one column per pivot;
+    /// strictly lower part, entry (i, j) at the row index i had at step j).
     l: DMatrix<f64>,
     /// Row swapped with pivot row j.
     swaps: Vec<usize>,
@@ -392,7 +392,8 @@ impl StageWork {
                 rank_u: 0,
                 rows_x: 0,
                 w: DMatrix::zeros(r, nz),
-                l: DMatrix::zeros(r, r),
+                // One column per pivot: at most one per column of w.
+                l: DMatrix::zeros(r, r.min(nz)),
                 swaps: vec![0; r],
                 pivcol: vec![0; r],
                 used: vec![false; nz],
