@@ -10,9 +10,10 @@
 //! a run with 0 is the plan alone), `riccati` (the T1 plan at t_f = 0.44 s with
 //! the Riccati backend: build the transcription, its stagewise form and the
 //! interior point, solve; `riccati T3` the T3 plan at t_f = 0.81 s; it prints the
-//! status, iterations, callback counts per kind and the time split of
-//! `IpmSolution::timings` and the wall times of the three steps before the solve; `riccati T1 par` with the stages in parallel
-//! chunks, `IpmOptions::parallel_stages`, `riccati T1 seq` without) or `all`
+//! status, iterations, callback counts per kind, the time split of
+//! `IpmSolution::timings` and the wall times of the three steps before the
+//! solve; `riccati T1 par` with the stages in parallel chunks,
+//! `IpmOptions::parallel_stages`, `riccati T1 seq` without) or `all`
 //! (Jacobian then Hessian, REPS times).
 //! Run it with REPS and with 0: the difference over REPS is the cost of one call.
 //!
