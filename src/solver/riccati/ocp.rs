@@ -535,7 +535,6 @@ impl<D: Dynamics> Terms<D> {
             }
         }
         let a = &mut *out.dynamics;
-        a.as_mut_slice().fill(0.0);
         // x_{k+1} rows: [∂F/∂x 0 ∂F/∂u]; w_{k+1} rows: [0 0 I].
         let (fx, fu) = if let (true, Some(t)) = (self.curved, tape) {
             // Taken at this point already (by its value pass): reuse.
@@ -557,15 +556,19 @@ impl<D: Dynamics> Terms<D> {
             (sc.dfdx.as_slice(), sc.dfdu.as_slice())
         };
         // Column by column (all column-major): ∂F/∂x into columns 0..nx,
-        // ∂F/∂u into nx + nu.., rows 0..nx.
+        // ∂F/∂u into nx + nu.., rows 0..nx; every other entry 0 but the
+        // identity of the w_{k+1} rows (each entry written once).
         let rows = a.nrows();
         let dst = a.as_mut_slice();
         for (c, col) in fx.chunks_exact(nx).enumerate() {
             dst[c * rows..c * rows + nx].copy_from_slice(col);
+            dst[c * rows + nx..(c + 1) * rows].fill(0.0);
         }
+        dst[nx * rows..(nx + nu) * rows].fill(0.0);
         for (c, col) in fu.chunks_exact(nx).enumerate() {
             let at = (nx + nu + c) * rows;
             dst[at..at + nx].copy_from_slice(col);
+            dst[at + nx..at + rows].fill(0.0);
         }
         for j in 0..nu {
             a[(nx + j, nx + nu + j)] = 1.0;
@@ -585,10 +588,10 @@ impl<D: Dynamics> Terms<D> {
         hess: &mut DMatrix<f64>,
     ) -> bool {
         let (nx, nu, big_n) = (self.layout.nx(), self.layout.nu(), self.layout.intervals);
-        // Slice fills: a matrix's own `fill` goes entry by entry.
-        hess.as_mut_slice().fill(0.0);
         let sigma = m.objective;
         if k == big_n {
+            // Slice fills: a matrix's own `fill` goes entry by entry.
+            hess.as_mut_slice().fill(0.0);
             if self.pose_rows() > 0 {
                 if !self.terminal_pose(&mut sc.kin, z) {
                     return false;
@@ -627,13 +630,16 @@ impl<D: Dynamics> Terms<D> {
             return false;
         }
         // (x, u) → (x, w, u): u moves from column nx to nx + nu (and so do
-        // its rows); the w rows and columns stay zero.
+        // its rows); the w rows and columns are zero (written here, so that
+        // every entry is written once).
         let (nz, rows) = (nx + nu, hess.nrows());
         let dst = hess.as_mut_slice();
+        dst[nx * rows..nz * rows].fill(0.0);
         for (j, src) in sc.h_xu.as_slice().chunks_exact(nz).enumerate() {
             let c = if j < nx { j } else { j + nu };
             let col = &mut dst[c * rows..(c + 1) * rows];
             col[..nx].copy_from_slice(&src[..nx]);
+            col[nx..nz].fill(0.0);
             col[nz..nz + nu].copy_from_slice(&src[nx..]);
         }
         for i in 0..nx {
