@@ -9,8 +9,8 @@ use beam_handling::execution::{Execution, SimulationOptions, plan_and_execute};
 use beam_handling::kinematics::{Chain, FrameKinematics, KinematicsError, Limits};
 use beam_handling::model::BeamAcceleration;
 use beam_handling::ocp::{
-    OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, Target, TargetOrientation, Task,
-    TimeGrid,
+    OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, SolverBackend, Target,
+    TargetOrientation, Task, TimeGrid,
 };
 use beam_handling::solver::ipopt::HessianApproximation as HessianMode;
 use nalgebra::{DMatrix, Vector3};
@@ -40,6 +40,15 @@ fn plan(planner: &Planner, task: &Task, model: PlanModel) -> Plan {
 
 /// A planner on the authors' URDF (frame `pendulum_rod`) with its position limits, as the reference used.
 fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Planner {
+    authors_planner_on(SolverBackend::Ipopt, hessian, acceleration)
+}
+
+/// [`authors_planner`] with the given backend.
+fn authors_planner_on(
+    solver: SolverBackend,
+    hessian: HessianMode,
+    acceleration: BeamAcceleration,
+) -> Planner {
     let chain = Chain::from_urdf_file(data::authors_urdf(), "panda_link0", "pendulum_rod")
         .expect("authors' URDF loads");
     let panda = Limits::panda();
@@ -50,6 +59,7 @@ fn authors_planner(hessian: HessianMode, acceleration: BeamAcceleration) -> Plan
     Planner::new(
         chain,
         OcpSettings::default()
+            .with_solver(solver)
             .with_hessian(hessian)
             .with_acceleration(acceleration)
             .with_limits(limits),
@@ -151,6 +161,47 @@ fn t1_matches_reference_with_exact_hessian() {
     let planner = authors_planner(HessianMode::Exact, BeamAcceleration::Classical);
     let plan = plan(&planner, &PaperTask::T1.task(0.44), PlanModel::RigidArm);
     check_against_reference(&plan, "T1_aOCP_N44.csv", 28568.935938);
+}
+
+/// The Riccati backend reaches the independent optima too: it relaxes the
+/// bounds by 1e-8 relative as Ipopt does (CasADi's and ours), so its
+/// objectives equal the default Ipopt backend's to 1e-10 relative, and the
+/// references' within the other solver's tolerance.
+#[test]
+fn t1_matches_reference_with_the_riccati_backend() {
+    for (acc, model, file, objective) in [
+        (
+            BeamAcceleration::Classical,
+            PlanModel::Beam,
+            "T1_OCP_N44_classical.csv",
+            33416.244415594,
+        ),
+        (
+            BeamAcceleration::Spatial,
+            PlanModel::Beam,
+            "T1_OCP_N44_spatial.csv",
+            33393.882715,
+        ),
+        (
+            BeamAcceleration::Classical,
+            PlanModel::RigidArm,
+            "T1_aOCP_N44.csv",
+            28568.935938,
+        ),
+    ] {
+        let task = PaperTask::T1.task(0.44);
+        let riccati = authors_planner_on(SolverBackend::Riccati, HessianMode::Exact, acc);
+        let r = plan(&riccati, &task, model);
+        assert_eq!(r.stats.backend, SolverBackend::Riccati, "{file}");
+        assert_eq!(r.stats.fallback, None, "{file}");
+        check_against_reference(&r, file, objective);
+        let ipopt = plan(&authors_planner(HessianMode::Exact, acc), &task, model);
+        let (f, g) = (r.stats.objective, ipopt.stats.objective);
+        assert!(
+            (f - g).abs() <= 1e-10 * g.abs(),
+            "{file}: Riccati {f} vs Ipopt {g}"
+        );
+    }
 }
 
 #[test]

@@ -574,12 +574,11 @@ fn both(
     .unwrap();
     let sol = ipm.solve(&mut p).unwrap();
     let mut flat = StagewiseNlp::new(cart).unwrap();
-    // Ipopt relaxes every bound by 1e-8 relative unless told not to.
-    let mut options = IpoptOptions {
+    // Both relax every bound by 1e-8 relative (their defaults).
+    let options = IpoptOptions {
         tol,
         ..IpoptOptions::default()
     };
-    options.set_num("bound_relax_factor", 0.0);
     let reference = IpoptSolver::new(options)
         .unwrap()
         .solve(&mut flat)

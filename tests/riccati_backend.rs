@@ -49,13 +49,10 @@ fn assert_same_optimum(riccati: &Optimum, ipopt: &Optimum) {
     assert!(du.is_finite(), "controls {du}");
 }
 
-/// Ipopt on the NLP exactly as the Riccati backend sees it: by default Ipopt
-/// relaxes every bound by `bound_relax_factor` (1e-8 relative), which moves
-/// the T3 optimum by about 1e-7 relative.
-fn exact_bounds_ipopt() -> OcpSettings {
-    let mut settings = OcpSettings::default();
-    settings.ipopt.set_num("bound_relax_factor", 0.0);
-    settings
+/// Ipopt with its defaults, which relax every bound by 1e-8 relative as the
+/// Riccati backend's do ([`IpmOptions::bound_relax_factor`]): the same NLP.
+fn default_ipopt() -> OcpSettings {
+    OcpSettings::default()
 }
 
 /// Plan `task` at `t_f` with both backends: the Riccati one converges by
@@ -63,7 +60,7 @@ fn exact_bounds_ipopt() -> OcpSettings {
 fn assert_riccati_reaches_ipopt(task: PaperTask, t_f: f64) {
     let task = task.task(t_f);
     let r = planner(riccati()).plan(&task, PlanModel::Beam).unwrap();
-    let i = planner(exact_bounds_ipopt())
+    let i = planner(default_ipopt())
         .plan(&task, PlanModel::Beam)
         .unwrap();
     assert_eq!(
@@ -316,7 +313,7 @@ fn a_sweep_on_the_riccati_backend_finds_ipopts_optima() {
     options.mismatches = vec![Mismatch::Nominal];
     options.shapers = vec![ShaperKind::Zv];
     let r = sweep(&planner(riccati()), &task, &options).unwrap();
-    let i = sweep(&planner(exact_bounds_ipopt()), &task, &options).unwrap();
+    let i = sweep(&planner(default_ipopt()), &task, &options).unwrap();
     assert_eq!(r.points.len(), 3);
     for (pr, pi) in r.points.iter().zip(&i.points) {
         assert_eq!(pr.intervals, pi.intervals);
@@ -473,6 +470,20 @@ fn settings_the_riccati_backend_cannot_take_are_typed_errors() {
             "bound_frac",
             IpmOptions {
                 bound_frac: 0.7,
+                ..IpmOptions::default()
+            },
+        ),
+        (
+            "bound_relax_factor",
+            IpmOptions {
+                bound_relax_factor: -1e-8,
+                ..IpmOptions::default()
+            },
+        ),
+        (
+            "bound_relax_factor",
+            IpmOptions {
+                bound_relax_factor: f64::NAN,
                 ..IpmOptions::default()
             },
         ),

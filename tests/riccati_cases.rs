@@ -2,15 +2,15 @@
 //! (task, t_f) cases of Table II, the three aOCPs at the shortest times, and
 //! the spatial beam acceleration on two tasks (Table II runs the classical
 //! one). Each case is solved once by each backend; the cases of a test share
-//! one planner. Ipopt solves the transcription with the planner's options
-//! except that it keeps the bounds as given (`bound_relax_factor` 0; by
-//! default Ipopt relaxes them by 1e-8 relative, which moves these optima by
-//! about that much), so both solve the same NLP.
+//! one planner. Both run with their defaults, which relax every bound by
+//! 1e-8 relative (Ipopt's `bound_relax_factor`,
+//! [`IpmOptions::bound_relax_factor`]), so both solve the same NLP.
 
 use std::time::Instant;
 
 use beam_handling::model::{BeamAcceleration, Dynamics};
 use beam_handling::ocp::{OcpNlp, OcpSettings, PaperTask, PlanModel, Planner};
+use beam_handling::solver::Nlp;
 use beam_handling::solver::riccati::{
     IpmCorrector, IpmOptions, IpmSolution, IpmSolver, IpmStatus, OcpStages,
 };
@@ -21,6 +21,10 @@ struct Case {
     ipopt_iterations: usize,
     ipopt_objective: f64,
     riccati: IpmSolution,
+    /// The transcription's objective at the Riccati solution's variables
+    /// (projected into the bounds, as Ipopt's are), the same measure as
+    /// Ipopt's.
+    riccati_objective: f64,
     /// max |x_k − x_k,Ipopt| over the states of every stage.
     dx: f64,
     /// max |u_k − u_k,Ipopt| over the controls.
@@ -29,7 +33,7 @@ struct Case {
 
 impl Case {
     fn relative_objective_error(&self) -> f64 {
-        (self.riccati.objective - self.ipopt_objective).abs() / self.ipopt_objective.abs().max(1.0)
+        (self.riccati_objective - self.ipopt_objective).abs() / self.ipopt_objective.abs().max(1.0)
     }
 }
 
@@ -63,8 +67,8 @@ fn solve_both_with<D: Dynamics + Clone>(
     );
     let mut ipm = IpmSolver::new(&stages, options).unwrap();
     let riccati = ipm.solve(&mut stages).unwrap();
-    let mut x = vec![0.0; reference.solution.x.len()];
-    stages.to_nlp_variables(&riccati.z, &mut x);
+    let x = stages.nlp_variables(&riccati);
+    let riccati_objective = nlp.objective(&x, true).unwrap();
     // The issue's measure is the states; the controls are reported apart
     // (near a flat direction an acceptable stop leaves them less settled).
     let layout = nlp.layout();
@@ -85,6 +89,7 @@ fn solve_both_with<D: Dynamics + Clone>(
         ipopt_iterations: reference.stats.iterations,
         ipopt_objective: reference.stats.objective,
         riccati,
+        riccati_objective,
         dx,
         du,
     };
@@ -96,7 +101,7 @@ fn solve_both_with<D: Dynamics + Clone>(
         case.riccati.iterations,
         case.riccati.status,
         case.riccati.regularised_iterations,
-        case.riccati.objective,
+        case.riccati_objective,
         case.ipopt_objective,
         case.relative_objective_error(),
         case.dx,
@@ -107,8 +112,9 @@ fn solve_both_with<D: Dynamics + Clone>(
 }
 
 /// Every case converged (solved or acceptable, as Ipopt's success) to
-/// Ipopt's optimum: objective within 1e-8 relative, states within 1e-6,
-/// controls within 1e-4;
+/// Ipopt's optimum: objective within 1e-10 relative (the issue asks 1e-8;
+/// the two solve the same relaxed NLP and agree to about 2e-11), states
+/// within 1e-6, controls within 1e-4;
 /// and the time split and work counts of every solve are consistent.
 fn assert_same_optima(cases: &[Case]) {
     for c in cases {
@@ -140,7 +146,7 @@ fn assert_same_optima(cases: &[Case]) {
         .iter()
         .filter(|c| {
             !c.riccati.status.is_success()
-                || c.relative_objective_error() > 1e-8
+                || c.relative_objective_error() > 1e-10
                 || c.dx > 1e-6
                 || c.du > 1e-4
         })
@@ -187,9 +193,8 @@ fn beam_cases(planner: &Planner, task: PaperTask, times: &[f64]) -> Vec<Case> {
         .collect()
 }
 
-/// The planner of `settings` with Ipopt keeping the bounds exactly.
-fn planner(mut settings: OcpSettings) -> Planner {
-    settings.ipopt.set_num("bound_relax_factor", 0.0);
+/// The planner of `settings`.
+fn planner(settings: OcpSettings) -> Planner {
     Planner::panda(settings).unwrap()
 }
 

@@ -7,11 +7,14 @@ use beam_handling::ocp::{OcpSettings, Optimum, PaperTask, PlanModel, Planner, So
 use beam_handling::solver::Nlp;
 use beam_handling::solver::ipopt::Solution;
 
-/// Ipopt on the NLP exactly as the Riccati backend sees it (no bound
-/// relaxation), so that both have the same optimum and multipliers.
+/// Both backends on the NLP with its bounds as given (no bound relaxation,
+/// which both apply by default), so that both have the same optimum and
+/// multipliers, and the returned x (which either backend would project back
+/// into the bounds) is the point the multipliers make stationary.
 fn exact_bounds(solver: SolverBackend) -> OcpSettings {
     let mut settings = OcpSettings::default().with_solver(solver);
     settings.ipopt.set_num("bound_relax_factor", 0.0);
+    settings.riccati.options.bound_relax_factor = 0.0;
     settings.riccati.fallback = false;
     settings
 }

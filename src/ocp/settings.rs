@@ -572,6 +572,14 @@ impl RiccatiSettings {
                 return Err(rule(name, v, "must be finite and > 0", fix));
             }
         }
+        if !(o.bound_relax_factor.is_finite() && o.bound_relax_factor >= 0.0) {
+            return Err(rule(
+                "bound_relax_factor",
+                o.bound_relax_factor,
+                "must be finite and ≥ 0",
+                "e.g. 1e-8 (Ipopt's default), or 0 to keep the bounds as given",
+            ));
+        }
         if o.bound_frac > 0.5 {
             return Err(rule(
                 "bound_frac",

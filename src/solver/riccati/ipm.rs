@@ -116,6 +116,14 @@ pub struct IpmOptions {
     pub bound_push: f64,
     /// See [`IpmOptions::bound_push`].
     pub bound_frac: f64,
+    /// Every finite bound of z_k and of the inequalities is relaxed by this
+    /// factor × max(1, |bound|), at most `constr_viol_tol` (Ipopt
+    /// `bound_relax_factor`, default 1e-8 as Ipopt's), so the solution's z
+    /// may pass a bound by that much; the optimum is then Ipopt's with its
+    /// defaults. [`super::OcpStages::nlp_variables`] projects it back into
+    /// the transcription's bounds, as Ipopt's `honor_original_bounds` does.
+    /// 0 keeps the bounds as given; must be finite and ≥ 0.
+    pub bound_relax_factor: f64,
     /// |z| beyond which the iterates are diverging (`diverging_iterates_tol`).
     pub diverging_iterates_tol: f64,
     /// ℓ1 penalty beyond which the problem is declared infeasible.
@@ -210,6 +218,7 @@ impl Default for IpmOptions {
             tau_min: 0.99,
             bound_push: 1e-2,
             bound_frac: 1e-2,
+            bound_relax_factor: 1e-8,
             diverging_iterates_tol: 1e20,
             max_penalty: 1e12,
             mu_strategy: IpmMuStrategy::Adaptive,
@@ -917,6 +926,22 @@ impl IpmSolver {
                 for i in 0..nx {
                     s.lo[i] = f64::NEG_INFINITY;
                     s.hi[i] = f64::INFINITY;
+                }
+            }
+            let relax = self.options.bound_relax_factor;
+            if relax > 0.0 {
+                // Ipopt's relaxation (OrigIpoptNLP::relax_bounds), before the push.
+                let cap = self.options.constr_viol_tol;
+                let by = |b: f64| (relax * b.abs().max(1.0)).min(cap);
+                for (lo, hi) in [(&mut s.lo, &mut s.hi), (&mut s.glo, &mut s.ghi)] {
+                    for (l, h) in lo.iter_mut().zip(hi.iter_mut()) {
+                        if finite(*l) {
+                            *l -= by(*l);
+                        }
+                        if finite(*h) {
+                            *h += by(*h);
+                        }
+                    }
                 }
             }
             for i in 0..s.d.nz() {

@@ -281,10 +281,21 @@ pub fn check_supported(layout: &Layout) -> Result<(), crate::ocp::OcpError> {
 
 impl<D: Dynamics> OcpStages<D> {
     /// The transcription's variables (its [`Layout`]) of a solution of this
-    /// problem: x_k and u_k of each z_k (w_k = u_{k−1} dropped).
+    /// problem: x_k and u_k of each z_k (w_k = u_{k−1} dropped), projected
+    /// into the transcription's bounds as Ipopt's `honor_original_bounds`
+    /// does (with [`super::IpmOptions::bound_relax_factor`] the solution may
+    /// pass them by that factor × max(1, |bound|)).
     pub fn nlp_variables(&self, solution: &super::IpmSolution) -> Vec<f64> {
         let mut x = vec![0.0; self.terms.lower.len()];
         self.to_nlp_variables(&solution.z, &mut x);
+        for ((xi, &lo), &hi) in x.iter_mut().zip(&self.terms.lower).zip(&self.terms.upper) {
+            // (A NaN stays as it is.)
+            if *xi < lo {
+                *xi = lo;
+            } else if *xi > hi {
+                *xi = hi;
+            }
+        }
         x
     }
 
