@@ -1,6 +1,11 @@
 //! The stagewise primal-dual interior point (barrier method, ℓ1-merit
 //! backtracking line search), whose Newton steps come from [`RiccatiKkt`].
 //!
+//! The bounds are relaxed by [`IpmOptions::bound_relax_factor`] × max(1,
+//! |bound|) as Ipopt's are (so both backends solve the same NLP), and the
+//! starting point is pushed into their interior (`bound_push`,
+//! `bound_frac`).
+//!
 //! Per iteration: evaluate first and second derivatives; measure the
 //! optimality error E_0 = max(‖∇L‖_∞/s_d, ‖c‖_∞, ‖Z·dist‖_∞/s_c) with Ipopt's
 //! scalings s_d, s_c (s_max = 100); update the barrier parameter
