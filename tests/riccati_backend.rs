@@ -11,9 +11,9 @@ use beam_handling::ocp::{
     Fallback, OcpError, OcpSettings, Optimum, PaperTask, PlanModel, Planner, RobustMethod,
     RobustSettings, ScenarioTerminal, SolverBackend, Task,
 };
-use beam_handling::solver::SolverError;
 use beam_handling::solver::ipopt::{HessianApproximation, SolveStatus};
 use beam_handling::solver::riccati::{IpmOptions, IpmStatus};
+use beam_handling::solver::{Nlp, SolverError};
 
 fn planner(settings: OcpSettings) -> Planner {
     Planner::panda(settings).unwrap()
@@ -84,6 +84,24 @@ fn assert_riccati_reaches_ipopt(task: PaperTask, t_f: f64) {
     assert!(r.stats.timings.callbacks > 0.0);
     assert!(r.stats.timings.callbacks <= r.stats.timings.solve);
     assert_same_optimum(&r, &i);
+    // The interior point relaxes the bounds by 1e-8 relative; the plan is
+    // projected back into them as given, as Ipopt's is.
+    let nlp = planner(riccati()).build_beam(&task).unwrap();
+    let n = nlp.num_variables();
+    let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
+    nlp.variable_bounds(&mut lo, &mut hi);
+    let x = &r.solution.x;
+    assert!(
+        (0..n).all(|j| lo[j] <= x[j] && x[j] <= hi[j]),
+        "{}: a variable outside its bounds",
+        task.name
+    );
+    // Some bound is active, so the check is not vacuous.
+    assert!(
+        (0..n).any(|j| lo[j] < hi[j] && (x[j] == lo[j] || x[j] == hi[j])),
+        "{}: no active bound",
+        task.name
+    );
     eprintln!(
         "{} {t_f} s: Riccati {} iterations {:.1} ms, Ipopt {} iterations {:.1} ms",
         task.name,
