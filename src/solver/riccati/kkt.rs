@@ -340,29 +340,17 @@ struct StageWork {
     hh: DMatrix<f64>,
     /// The non-zeros of [A B] (read by each factorisation, used by its solves).
     ab: SparseColumns,
-    /// P_{k+1}[A B] (nx_{k+1} × nz), its transpose and a row of Ĥ's
-    /// product (nz).
-    pab: DMatrix<f64>,
-    pabt: DMatrix<f64>,
-    gram: Vec<f64>,
     /// Free u columns (nf = nu − ρ).
     free: Vec<usize>,
-    /// T (nu × nf), K₀ (nu × nx), Ĥ_uu T (nu × nf), Ĥ_uu K₀ + Ĥ_ux (nu × nx).
+    /// T (nu × nf).
     t: DMatrix<f64>,
-    k0: DMatrix<f64>,
-    hut: DMatrix<f64>,
-    huk: DMatrix<f64>,
-    /// Cholesky factor of H_v (nf × nf, lower), H_vx then H_v⁻¹H_vx (nf × nx;
-    /// without u pivots W = L⁻¹Ĥ_ux).
+    /// Cholesky factor of H_v (nf × nf, lower).
     hv: DMatrix<f64>,
-    hvx: DMatrix<f64>,
     /// K (nu × nx), P_k (nx × nx).
     kk: DMatrix<f64>,
     p: DMatrix<f64>,
     /// Kᵀ (nx × nu); without u pivots Wᵀ = (L⁻¹Ĥ_ux)ᵀ instead.
     kt: DMatrix<f64>,
-    /// Without u pivots, −Kᵀ = (L⁻ᵀW)ᵀ (nx × nu) on its way to K.
-    neg_kt: DMatrix<f64>,
     // Vectors of the solve.
     hvec: DVector<f64>,
     mvec: DVector<f64>,
@@ -403,20 +391,12 @@ impl StageWork {
             eq_hard: DMatrix::zeros(ne, nz),
             hh: DMatrix::zeros(nz, nz),
             ab: SparseColumns::new(nx_next, nz),
-            pab: DMatrix::zeros(nx_next, nz),
-            pabt: DMatrix::zeros(nz, nx_next),
-            gram: vec![0.0; nz],
             free: vec![0; nu],
             t: DMatrix::zeros(nu, nu),
-            k0: DMatrix::zeros(nu, nx),
-            hut: DMatrix::zeros(nu, nu),
-            huk: DMatrix::zeros(nu, nx),
             hv: DMatrix::zeros(nu, nu),
-            hvx: DMatrix::zeros(nu, nx),
             kk: DMatrix::zeros(nu, nx),
             p: DMatrix::zeros(nx, nx),
             kt: DMatrix::zeros(nx, nu),
-            neg_kt: DMatrix::zeros(nx, nu),
             hvec: DVector::zeros(nz),
             mvec: DVector::zeros(r),
             kvec: DVector::zeros(nu),
@@ -432,6 +412,43 @@ impl StageWork {
 
     fn nf(&self) -> usize {
         self.nu - self.el.rank_u
+    }
+}
+
+/// The blocks one stage's factorisation needs only while it runs, shared by
+/// every stage (the recursion factorises one stage at a time), each sized
+/// for the largest stage: a stage uses their leading rows and columns.
+#[derive(Debug, Clone)]
+struct FactorScratch {
+    /// P_{k+1}[A B] (nx_{k+1} × nz), its transpose and a row of Ĥ's
+    /// product (nz).
+    pab: DMatrix<f64>,
+    pabt: DMatrix<f64>,
+    gram: Vec<f64>,
+    /// K₀ (nu × nx), Ĥ_uu T (nu × nf), Ĥ_uu K₀ + Ĥ_ux (nu × nx).
+    k0: DMatrix<f64>,
+    hut: DMatrix<f64>,
+    huk: DMatrix<f64>,
+    /// H_vx then H_v⁻¹H_vx (nf × nx; without u pivots W = L⁻¹Ĥ_ux).
+    hvx: DMatrix<f64>,
+    /// Without u pivots, −Kᵀ = (L⁻ᵀW)ᵀ (nx × nu) on its way to K.
+    neg_kt: DMatrix<f64>,
+}
+
+impl FactorScratch {
+    fn new(dims: &[StageDims]) -> Self {
+        let max = |f: &dyn Fn(&StageDims) -> usize| dims.iter().map(f).max().unwrap_or(0);
+        let (nx, nu, nz) = (max(&|d| d.nx), max(&|d| d.nu), max(&|d| d.nx + d.nu));
+        Self {
+            pab: DMatrix::zeros(nx, nz),
+            pabt: DMatrix::zeros(nz, nx),
+            gram: vec![0.0; nz],
+            k0: DMatrix::zeros(nu, nx),
+            hut: DMatrix::zeros(nu, nu),
+            huk: DMatrix::zeros(nu, nx),
+            hvx: DMatrix::zeros(nu, nx),
+            neg_kt: DMatrix::zeros(nx, nu),
+        }
     }
 }
 
@@ -505,6 +522,7 @@ fn back_solve(l: &DMatrix<f64>, n: usize, b: &mut [f64]) {
 #[derive(Debug, Clone)]
 pub struct RiccatiKkt {
     stages: Vec<StageWork>,
+    scratch: FactorScratch,
     delta: f64,
     residual: KktVectors,
     /// |K|·|sol| + |v| of the first residual of the last solve.
@@ -526,6 +544,7 @@ impl RiccatiKkt {
             stages: (0..=n)
                 .map(|k| StageWork::new(&dims[k], if k < n { dims[k + 1].nx } else { 0 }))
                 .collect(),
+            scratch: FactorScratch::new(dims),
             delta: 0.0,
             residual: KktVectors::zeros(dims),
             scale: KktVectors::zeros(dims),
@@ -587,16 +606,16 @@ impl RiccatiKkt {
     pub fn factor(&mut self, m: &[StageMatrices], delta_w: f64) -> Result<(), KktFailure> {
         self.check_shapes(m)?;
         self.delta = delta_w;
-        let (stages, deferral) = (&mut self.stages, self.deferral);
+        let (stages, f, deferral) = (&mut self.stages, &mut self.scratch, self.deferral);
         #[cfg(target_arch = "x86_64")]
         if crate::simd::available() {
             // SAFETY: AVX2 and FMA were detected at run time just above.
-            unsafe { factor_avx2(stages, m, delta_w, deferral) }?;
+            unsafe { factor_avx2(stages, f, m, delta_w, deferral) }?;
         } else {
-            factor_stages(stages, m, delta_w, deferral)?;
+            factor_stages(stages, f, m, delta_w, deferral)?;
         }
         #[cfg(not(target_arch = "x86_64"))]
-        factor_stages(stages, m, delta_w, deferral)?;
+        factor_stages(stages, f, m, delta_w, deferral)?;
         if self.stages[0].el.rows_x > 0 {
             return Err(KktFailure::DependentConstraints {
                 rows: self.stages[0].el.rows_x,
@@ -697,13 +716,14 @@ impl RiccatiKkt {
 #[inline(always)]
 fn factor_stages(
     stages: &mut [StageWork],
+    f: &mut FactorScratch,
     m: &[StageMatrices],
     delta_w: f64,
     deferral: f64,
 ) -> Result<(), KktFailure> {
     for k in (0..stages.len()).rev() {
         let (head, tail) = stages.split_at_mut(k + 1);
-        if !factor_stage(&mut head[k], tail.first(), &m[k], delta_w, deferral) {
+        if !factor_stage(&mut head[k], f, tail.first(), &m[k], delta_w, deferral) {
             return Err(KktFailure::WrongInertia { stage: k });
         }
     }
@@ -715,11 +735,12 @@ fn factor_stages(
 #[target_feature(enable = "avx2,fma")]
 fn factor_avx2(
     stages: &mut [StageWork],
+    f: &mut FactorScratch,
     m: &[StageMatrices],
     delta_w: f64,
     deferral: f64,
 ) -> Result<(), KktFailure> {
-    factor_stages(stages, m, delta_w, deferral)
+    factor_stages(stages, f, m, delta_w, deferral)
 }
 
 /// One stage of the backward matrix recursion; `false` if the reduced
@@ -727,6 +748,7 @@ fn factor_avx2(
 #[inline(always)]
 fn factor_stage(
     s: &mut StageWork,
+    fs: &mut FactorScratch,
     next: Option<&StageWork>,
     mk: &StageMatrices,
     delta_w: f64,
@@ -763,8 +785,8 @@ fn factor_stage(
     if let Some(t) = next {
         // Ĥ = H + [A B]ᵀ P_{k+1} [A B], by the non-zeros of [A B].
         s.ab.gather(&mk.dynamics);
-        s.ab.left_mul(Block::of(&t.p, 0, 0, t.nx), &mut s.pab, 0, |j| j);
-        s.ab.add_gram(&s.pab, &mut s.pabt, &mut s.gram, &mut s.hh);
+        s.ab.left_mul(Block::of(&t.p, 0, 0, t.nx), &mut fs.pab, 0, |j| j);
+        s.ab.add_gram(&fs.pab, &mut fs.pabt, &mut fs.gram, &mut s.hh);
         // Γ_{k+1}[B A], u columns first.
         if m_next > 0 {
             let gamma = Block::of(&t.el.w, t.el.rank_u, t.nu, m_next);
@@ -816,29 +838,29 @@ fn factor_stage(
             s.vu.fill(0.0);
             let w = &s.el.w;
             s.el.back_substitute(s.vu.as_mut_slice(), |i| w[(i, nu + j)]);
-            s.k0.set_column(j, &s.vu);
+            col_mut(&mut fs.k0, 0, j, nu).copy_from_slice(s.vu.as_slice());
         }
         // H_v = Tᵀ Ĥ_uu T, H_vx = Tᵀ(Ĥ_uu K₀ + Ĥ_ux).
         let t = Block::of(&s.t, 0, 0, nu);
         for q in 0..nf {
-            let y = col_mut(&mut s.hut, 0, q, nu);
+            let y = col_mut(&mut fs.hut, 0, q, nu);
             y.fill(0.0);
             huu.mul_add(1.0, t.col(q), y);
         }
         for j in 0..nx {
-            let y = col_mut(&mut s.huk, 0, j, nu);
+            let y = col_mut(&mut fs.huk, 0, j, nu);
             y.copy_from_slice(hux.col(j));
-            huu.mul_add(1.0, Block::of(&s.k0, 0, j, nu).col(0), y);
+            huu.mul_add(1.0, Block::of(&fs.k0, 0, j, nu).col(0), y);
         }
         for q in 0..nf {
             let y = col_mut(&mut s.hv, 0, q, nf);
             y.fill(0.0);
-            t.tr_mul_add(Block::of(&s.hut, 0, q, nu).col(0), y);
+            t.tr_mul_add(Block::of(&fs.hut, 0, q, nu).col(0), y);
         }
         for j in 0..nx {
-            let y = col_mut(&mut s.hvx, 0, j, nf);
+            let y = col_mut(&mut fs.hvx, 0, j, nf);
             y.fill(0.0);
-            t.tr_mul_add(Block::of(&s.huk, 0, j, nu).col(0), y);
+            t.tr_mul_add(Block::of(&fs.huk, 0, j, nu).col(0), y);
         }
     }
     if !cholesky(&mut s.hv, nf) {
@@ -871,7 +893,7 @@ fn factor_stage(
                 axpy(col_i, -l[k * ld + k + 1 + i], col_k);
             }
         }
-        let yt = s.neg_kt.as_mut_slice();
+        let yt = &mut fs.neg_kt.as_mut_slice()[..wt.len()];
         yt.copy_from_slice(wt);
         for i in (0..nu).rev() {
             let (head, tail) = yt.split_at_mut((i + 1) * nx);
@@ -886,7 +908,7 @@ fn factor_stage(
         }
         for (c, (wc, yc)) in wt.chunks_exact(nx).zip(yt.chunks_exact(nx)).enumerate() {
             for j in 0..nx {
-                s.hvx[(c, j)] = wc[j];
+                fs.hvx[(c, j)] = wc[j];
                 s.kk[(c, j)] = -yc[j];
             }
         }
@@ -894,24 +916,24 @@ fn factor_stage(
             let rows = nx - j;
             let y = col_mut(&mut s.p, j, j, rows);
             y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
-            Block::of(&s.kt, j, 0, rows).mul_add(-1.0, Block::of(&s.hvx, 0, j, nu).col(0), y);
+            Block::of(&s.kt, j, 0, rows).mul_add(-1.0, Block::of(&fs.hvx, 0, j, nu).col(0), y);
         }
     } else {
         for j in 0..nx {
-            cholesky_solve(&s.hv, nf, col_mut(&mut s.hvx, 0, j, nf));
+            cholesky_solve(&s.hv, nf, col_mut(&mut fs.hvx, 0, j, nf));
         }
         // K = K₀ − T H_v⁻¹ H_vx.
         for j in 0..nx {
-            let hvx = Block::of(&s.hvx, 0, j, nf).col(0);
+            let hvx = Block::of(&fs.hvx, 0, j, nf).col(0);
             let y = col_mut(&mut s.kk, 0, j, nu);
-            y.copy_from_slice(Block::of(&s.k0, 0, j, nu).col(0));
+            y.copy_from_slice(Block::of(&fs.k0, 0, j, nu).col(0));
             Block::of(&s.t, 0, 0, nu).mul_add(-1.0, hvx, y);
         }
         // P = Ĥ_xx + Ĥ_xu K + Kᵀ(Ĥ_ux + Ĥ_uu K) on the lower triangle, by
         // columns: Kᵀ is kept by columns for the last term.
         let kk = Block::of(&s.kk, 0, 0, nu);
         for j in 0..nx {
-            let y = col_mut(&mut s.huk, 0, j, nu);
+            let y = col_mut(&mut fs.huk, 0, j, nu);
             y.copy_from_slice(hux.col(j));
             huu.mul_add(1.0, kk.col(j), y);
             for c in 0..nu {
@@ -923,7 +945,7 @@ fn factor_stage(
             let y = col_mut(&mut s.p, j, j, rows);
             y.copy_from_slice(Block::of(&s.hh, j, j, rows).col(0));
             Block::of(&s.hh, j, nx, rows).mul_add(1.0, kk.col(j), y);
-            Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&s.huk, 0, j, nu).col(0), y);
+            Block::of(&s.kt, j, 0, rows).mul_add(1.0, Block::of(&fs.huk, 0, j, nu).col(0), y);
         }
     }
     let p = s.p.as_mut_slice();
