@@ -498,6 +498,60 @@ fn contraction_matches_finite_differences_of_the_model_jacobians() {
 }
 
 #[test]
+fn contraction_from_a_saved_point_equals_the_direct_one() {
+    let mut rng = Rng(77);
+    for (label, model) in models() {
+        let (n, nx, nu) = (model.dof(), model.nx(), model.nu());
+        let nz = nx + nu;
+        assert_eq!(model.saved_point_len(), 6 * n + 9, "{label}");
+        let mut ws = model.new_workspace();
+        let (mut xdot, mut fx, mut fu) = (
+            vec![0.0; nx],
+            DMatrix::zeros(nx, nx),
+            DMatrix::zeros(nx, nu),
+        );
+        let mut saved = vec![0.0; model.saved_point_len()];
+        let (mut direct, mut from_saved) = (DMatrix::zeros(nz, nz), DMatrix::zeros(nz, nz));
+        for _ in 0..4 {
+            let (x, u) = random_xu(&mut rng, n);
+            let weights = rng.vec(nx, -2.0, 2.0);
+            model.eval_with_jacobians(&mut ws, &x, &u, &mut xdot, &mut fx, &mut fu);
+            model.save_point(&ws, &mut saved);
+            // Another point in between: the saved data alone carries (x, u)'s pose.
+            let (x2, u2) = random_xu(&mut rng, n);
+            model.eval_with_jacobians(&mut ws, &x2, &u2, &mut xdot, &mut fx, &mut fu);
+            assert!(model.hessian_contraction(&mut ws, &x, &u, &weights, &mut direct));
+            model.eval_with_jacobians(&mut ws, &x2, &u2, &mut xdot, &mut fx, &mut fu);
+            from_saved.fill(f64::NAN);
+            assert!(model.hessian_contraction_saved(
+                &mut ws,
+                &saved,
+                &x,
+                &u,
+                &weights,
+                &mut from_saved
+            ));
+            assert_eq!(direct, from_saved, "{label}: saved point differs");
+            // A non-finite configuration gives NaN, as the direct contraction.
+            let mut bad = x.clone();
+            bad[1] = f64::INFINITY;
+            assert!(model.hessian_contraction_saved(
+                &mut ws,
+                &saved,
+                &bad,
+                &u,
+                &weights,
+                &mut from_saved
+            ));
+            assert!(
+                from_saved.iter().all(|v| v.is_nan()),
+                "{label}: non-finite q"
+            );
+        }
+    }
+}
+
+#[test]
 fn contraction_allocates_nothing() {
     let (_, model) = models().swap_remove(0);
     let n = model.dof();

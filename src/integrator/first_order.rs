@@ -62,9 +62,11 @@ impl<W> Rk4Workspace<W> {
 
 /// What the forward pass hands to a recorder at every stage j = 4m + i:
 /// the stage state X_i, A_i = ∂f/∂x there, and ∂X_i as lanes (entry (r, c)
-/// of it flattened at [`Rk4Workspace::sensitivity_offset`]).
-pub(super) struct StageRecord<'a> {
+/// of it flattened at [`Rk4Workspace::sensitivity_offset`]), with the
+/// model's workspace right after its evaluation there.
+pub(super) struct StageRecord<'a, W> {
     pub j: usize,
+    pub model: &'a W,
     pub state: &'a [f64],
     pub dfdx: &'a DMatrix<f64>,
     pub sensitivity: &'a [Lane],
@@ -146,7 +148,7 @@ impl Rk4 {
         x_next: &mut [f64],
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
-        record: impl FnMut(StageRecord<'_>),
+        record: impl FnMut(StageRecord<'_, D::Workspace>),
     ) {
         ws.check(x.len(), u.len(), x_next.len());
         let (nx, nu) = (ws.nx, ws.nu);
@@ -178,7 +180,7 @@ impl Rk4 {
         ws: &mut Rk4Workspace<D::Workspace>,
         x: &[f64],
         u: &[f64],
-        mut record: impl FnMut(StageRecord<'_>),
+        mut record: impl FnMut(StageRecord<'_, D::Workspace>),
     ) {
         let Rk4Workspace {
             model: mws,
@@ -207,6 +209,7 @@ impl Rk4 {
                 let src: &[Lane] = if stage == 0 { &s[..] } else { &ds[..] };
                 record(StageRecord {
                     j: 4 * substep + stage,
+                    model: &*mws,
                     state: xs,
                     dfdx: a,
                     sensitivity: src,

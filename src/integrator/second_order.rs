@@ -40,6 +40,8 @@ struct TapeStructure {
     /// pattern confirms: then `y_entries` holds only the rows of the other
     /// curved variables and the contraction runs by blocks ([`ArmProduct`]).
     arm: Option<ArmBlocks>,
+    /// [`Dynamics::saved_point_len`] of the model.
+    point_len: usize,
 }
 
 /// The largest double integrator contracted by blocks ([`ArmProduct`] has
@@ -170,6 +172,9 @@ pub struct Rk4Tape {
     y: Vec<Vec<f64>>,
     a: Vec<Vec<f64>>,
     y_values: Vec<Vec<f64>>,
+    /// Per stage: what the model kept of its evaluation there
+    /// ([`Dynamics::save_point`]).
+    points: Vec<Vec<f64>>,
 }
 
 impl Rk4Tape {
@@ -189,15 +194,19 @@ impl Rk4Tape {
             u: vec![0.0; nu],
             y: vec![vec![0.0; nx]; m],
             a: vec![vec![0.0; structure.a_entries.len()]; m],
+            points: vec![vec![0.0; structure.point_len]; m],
             y_values,
             structure,
         }
     }
 
     /// Record one stage of the forward pass.
-    fn record(&mut self, rec: StageRecord<'_>) {
+    fn record<D: Dynamics>(&mut self, model: &D, rec: StageRecord<'_, D::Workspace>) {
         let st = &*self.structure;
         self.y[rec.j].copy_from_slice(rec.state);
+        if st.point_len > 0 {
+            model.save_point(rec.model, &mut self.points[rec.j]);
+        }
         let a = rec.dfdx.as_slice();
         for (v, &o) in self.a[rec.j].iter_mut().zip(&st.a_offsets) {
             *v = a[o];
@@ -260,8 +269,9 @@ impl<W> Adjoint<W> {
         tape: &Rk4Tape,
         j: usize,
     ) -> bool {
-        model.hessian_contraction(
+        model.hessian_contraction_saved(
             &mut self.first.model,
+            &tape.points[j],
             &tape.y[j],
             &tape.u,
             &self.kbar[j],
@@ -387,9 +397,12 @@ impl Rk4 {
         let ps = product_stride(nz);
         let (blocks, others) = (arm.is_some(), arm.as_ref().map_or(0, |a| a.others.len()));
         let octets = arm.as_ref().is_some_and(|a| a.octets.is_some());
+        let curved = curved_var.iter().any(|&v| v);
         let structure = Arc::new(TapeStructure {
             nx,
             nu,
+            // An affine model's Hessian needs nothing of its points.
+            point_len: if curved { model.saved_point_len() } else { 0 },
             a_offsets: a_entries.iter().map(|&(r, c)| c * nx + r).collect(),
             a_entries,
             y_entries,
@@ -398,7 +411,6 @@ impl Rk4 {
             w_lanes,
             arm,
         });
-        let curved = curved_var.iter().any(|&v| v);
         Rk4HessianWorkspace {
             tape: Rk4Tape::new(structure),
             adjoint: Adjoint {
@@ -448,7 +460,9 @@ impl Rk4 {
             u.len()
         );
         tape.u.copy_from_slice(u);
-        self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |rec| tape.record(rec));
+        self.sensitivities_recording(model, ws, x, u, x_next, dfdx, dfdu, |rec| {
+            tape.record(model, rec)
+        });
     }
 
     /// ∇²_z(λᵀF)(x, u), z = (x, u), written into `out` ((nx+nu)×(nx+nu),
@@ -477,7 +491,9 @@ impl Rk4 {
             // Forward pass: stage inputs, model Jacobians and input sensitivities.
             let tape = &mut ws.tape;
             tape.u.copy_from_slice(u);
-            self.propagate(model, &mut ws.adjoint.first, x, u, |rec| tape.record(rec));
+            self.propagate(model, &mut ws.adjoint.first, x, u, |rec| {
+                tape.record(model, rec)
+            });
         }
         self.contract(model, &mut ws.adjoint, &ws.tape, lambda, out)
     }

@@ -314,16 +314,57 @@ impl Chain {
     #[inline(always)]
     fn pose_jacobian_body(&self, q: &[f64], out: &mut FrameKinematics) {
         self.pose_pass::<false>(q, &[], &[], out);
-        let p = out.position;
+        let FrameKinematics {
+            motion,
+            jacobian,
+            joint_axes,
+            joint_origins,
+            ..
+        } = out;
+        self.jacobian_columns(joint_axes, joint_origins, &motion.position, |j, v, w| {
+            set6(jacobian, j, v, w)
+        });
+        out.jacobian_dot.fill(0.0);
+    }
+
+    /// The columns (linear, angular) of J, joint by joint, from the joint
+    /// axes and origins and the frame origin of one pose pass.
+    #[inline(always)]
+    fn jacobian_columns(
+        &self,
+        axes: &Matrix3xX<f64>,
+        origins: &Matrix3xX<f64>,
+        position: &Vector3<f64>,
+        mut column: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>),
+    ) {
         for j in 0..self.joints.len() {
-            let w = col3(&out.joint_axes, j);
+            let w = col3(axes, j);
             if self.joints[j].kind == JointType::Revolute {
-                let jv = w.cross(&(p - col3(&out.joint_origins, j)));
-                set6(&mut out.jacobian, j, &jv, &w);
+                let jv = w.cross(&(position - col3(origins, j)));
+                column(j, &jv, &w);
             } else {
-                set6(&mut out.jacobian, j, &w, &Vector3::zeros());
+                column(j, &w, &Vector3::zeros());
             }
         }
-        out.jacobian_dot.fill(0.0);
+    }
+
+    /// J (6×n, column-major, linear rows first) and R_b (column-major) into
+    /// `out` (6n + 9 entries) from the pose that the last pass left in `kin`:
+    /// what [`Chain::pose_jacobian`] computes at the same q, bit for bit,
+    /// without another pose pass. Any pass of this module that fills the
+    /// joint axes and origins ([`Chain::motion_gradient`] too) will do.
+    pub(crate) fn save_pose_jacobian(&self, kin: &FrameKinematics, out: &mut [f64]) {
+        let n = self.joints.len();
+        let (jac, rot) = out.split_at_mut(6 * n);
+        self.jacobian_columns(
+            &kin.joint_axes,
+            &kin.joint_origins,
+            &kin.position,
+            |j, v, w| {
+                jac[6 * j..6 * j + 3].copy_from_slice(v.as_slice());
+                jac[6 * j + 3..6 * j + 6].copy_from_slice(w.as_slice());
+            },
+        );
+        rot.copy_from_slice(kin.rotation.as_slice());
     }
 }

@@ -79,6 +79,35 @@ pub trait Dynamics: Send + Sync {
         let _ = (ws, x, u, weights, out);
         false
     }
+    /// Number of floats that [`Dynamics::save_point`] keeps of one evaluation
+    /// with Jacobians: what ∇²f at a point shares with ∂f there (for
+    /// [`SetupModel`], J and R_b of the beam frame), so that the RK4 Hessian
+    /// at the point of a taped forward pass does not compute it again
+    /// ([`crate::integrator::Rk4::tape_hessian`]). The default keeps nothing.
+    fn saved_point_len(&self) -> usize {
+        0
+    }
+    /// Right after [`Dynamics::eval_with_jacobians`] with `ws`: what
+    /// [`Dynamics::hessian_contraction_saved`] needs of that point into
+    /// `saved` ([`Dynamics::saved_point_len`] entries).
+    fn save_point(&self, ws: &Self::Workspace, saved: &mut [f64]) {
+        let _ = (ws, saved);
+    }
+    /// [`Dynamics::hessian_contraction`] at (x, u) from what
+    /// [`Dynamics::save_point`] kept there: the same values. The default
+    /// ignores `saved`.
+    fn hessian_contraction_saved(
+        &self,
+        ws: &mut Self::Workspace,
+        saved: &[f64],
+        x: &[f64],
+        u: &[f64],
+        weights: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        let _ = saved;
+        self.hessian_contraction(ws, x, u, weights, out)
+    }
     /// Structural non-zeros of ∂f/∂x and ∂f/∂u (entries outside it are zero at
     /// every (x, u)), declared once per model: the integrator skips the other
     /// entries when propagating sensitivities, and the OCP's sparsity of the RK4

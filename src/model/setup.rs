@@ -382,13 +382,59 @@ impl Dynamics for SetupModel {
         weights: &[f64],
         out: &mut DMatrix<f64>,
     ) -> bool {
+        let ok = self
+            .chain
+            .pose_jacobian(&x[self.layout().q()], &mut ws.kinematics)
+            .is_ok();
+        self.pendulum_hessian(ws, ok, x, u, weights, out)
+    }
+    /// J (6n) and R_b (9) of the beam frame.
+    fn saved_point_len(&self) -> usize {
+        6 * self.chain.dof() + 9
+    }
+    /// J and R_b from the pose of the gradient pass ([`Chain::motion_gradient`]
+    /// leaves the joint axes and origins in `ws.kinematics`, but not J).
+    fn save_point(&self, ws: &SetupWorkspace, saved: &mut [f64]) {
+        self.chain.save_pose_jacobian(&ws.kinematics, saved);
+    }
+    fn hessian_contraction_saved(
+        &self,
+        ws: &mut SetupWorkspace,
+        saved: &[f64],
+        x: &[f64],
+        u: &[f64],
+        weights: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
+        // As `pose_jacobian` would: a non-finite q gives a NaN Hessian.
+        let ok = x[self.layout().q()].iter().all(|v| v.is_finite());
+        let kin = &mut ws.kinematics;
+        let (jac, rot) = saved.split_at(kin.jacobian.len());
+        kin.jacobian.as_mut_slice().copy_from_slice(jac);
+        kin.motion.rotation.as_mut_slice().copy_from_slice(rot);
+        self.pendulum_hessian(ws, ok, x, u, weights, out)
+    }
+}
+
+impl SetupModel {
+    /// `weights[2n+1]`·∇²θ̈ into `out` at the J and R_b in `ws.kinematics`
+    /// (NaN if `ok` is false: the kinematics rejected q).
+    fn pendulum_hessian(
+        &self,
+        ws: &mut SetupWorkspace,
+        ok: bool,
+        x: &[f64],
+        u: &[f64],
+        weights: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> bool {
         let s = self.layout();
         let SetupWorkspace {
             kinematics: kin,
             hessian,
             ..
         } = ws;
-        let ok = self.chain.pose_jacobian(&x[s.q()], kin).is_ok() && {
+        let ok = ok && {
             let point = PendulumPoint {
                 jacobian: &kin.jacobian,
                 rotation: &kin.rotation,
