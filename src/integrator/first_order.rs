@@ -205,7 +205,9 @@ impl Rk4 {
         plan.set_identity(s);
         for substep in 0..self.substeps {
             rk4::substep(delta, state, xs, k, acc, |stage, xs, k| {
-                model.eval_with_jacobians(mws, xs, u, k, a, b);
+                // `a` and `b` are zero off the pattern (made so, never written
+                // there) and only read on it.
+                model.eval_with_pattern_jacobians(mws, xs, u, k, a, b);
                 let src: &[Lane] = if stage == 0 { &s[..] } else { &ds[..] };
                 record(StageRecord {
                     j: 4 * substep + stage,

@@ -61,6 +61,23 @@ pub trait Dynamics: Send + Sync {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     );
+    /// [`Dynamics::eval_with_jacobians`] that writes only the structural
+    /// non-zeros of [`Dynamics::jacobian_pattern`] into `dfdx` and `dfdu`,
+    /// leaving their other entries as they are: for callers that keep those
+    /// zero and read only the pattern (the RK4 sensitivities), so that
+    /// nothing clears the whole matrices at every evaluation. The default
+    /// writes every entry.
+    fn eval_with_pattern_jacobians(
+        &self,
+        ws: &mut Self::Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+    ) {
+        self.eval_with_jacobians(ws, x, u, xdot, dfdx, dfdu);
+    }
     /// Number of arm joints n (q = x[0..n]).
     fn dof(&self) -> usize;
     /// Second derivatives contracted with weights: Σ_c w_c ∇²f_c(x, u) over

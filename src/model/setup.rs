@@ -314,37 +314,18 @@ impl Dynamics for SetupModel {
         dfdx: &mut DMatrix<f64>,
         dfdu: &mut DMatrix<f64>,
     ) {
-        let (s, q, dq, theta, theta_dot) = split_state(self.layout(), x, u, xdot);
-        let (it, r) = (s.theta_index(), s.dtheta_index());
-        let (value, d_theta, d_theta_dot) = theta_ddot_gradient_on_chain(
-            &self.chain,
-            &self.pendulum,
-            ws,
-            q,
-            dq,
-            u,
-            theta,
-            theta_dot,
-        );
-        xdot[r] = value;
-        // Column-major slices: the matrices' own indexing checks every entry.
-        let (nx, n, dq0) = (s.nx(), s.n, s.dq());
-        let (fx, fu) = (dfdx.as_mut_slice(), dfdu.as_mut_slice());
-        fx.fill(0.0);
-        fu.fill(0.0);
-        // d(q, θ)/dt = (q̇, θ̇): the first n + 1 rows pick the velocity block.
-        for i in 0..=n {
-            fx[(dq0 + i) * nx + i] = 1.0;
-        }
-        let (gq, gdq, gddq) = (&ws.grad_q[..n], &ws.grad_dq[..n], &ws.grad_ddq[..n]);
-        for j in 0..n {
-            fx[j * nx + r] = gq[j];
-            fx[(dq0 + j) * nx + r] = gdq[j];
-            fu[j * nx + r] = gddq[j];
-            fu[j * nx + dq0 + j] = 1.0;
-        }
-        fx[it * nx + r] = d_theta;
-        fx[r * nx + r] = d_theta_dot;
+        self.setup_jacobians::<true>(ws, x, u, xdot, dfdx, dfdu);
+    }
+    fn eval_with_pattern_jacobians(
+        &self,
+        ws: &mut SetupWorkspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+    ) {
+        self.setup_jacobians::<false>(ws, x, u, xdot, dfdx, dfdu);
     }
     /// Ideal tracking: q̇ stays at q̇(t) with u = 0.
     fn at_rest(&self, x: &[f64], horizon: f64, _dt: f64) -> Option<super::RestingBeam> {
@@ -417,6 +398,53 @@ impl Dynamics for SetupModel {
 }
 
 impl SetupModel {
+    /// ẋ and the Jacobians of the setup; with `CLEAR` every entry of them
+    /// (else only [`Dynamics::jacobian_pattern`]'s).
+    #[inline(always)]
+    fn setup_jacobians<const CLEAR: bool>(
+        &self,
+        ws: &mut SetupWorkspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        dfdx: &mut DMatrix<f64>,
+        dfdu: &mut DMatrix<f64>,
+    ) {
+        let (s, q, dq, theta, theta_dot) = split_state(self.layout(), x, u, xdot);
+        let (it, r) = (s.theta_index(), s.dtheta_index());
+        let (value, d_theta, d_theta_dot) = theta_ddot_gradient_on_chain(
+            &self.chain,
+            &self.pendulum,
+            ws,
+            q,
+            dq,
+            u,
+            theta,
+            theta_dot,
+        );
+        xdot[r] = value;
+        // Column-major slices: the matrices' own indexing checks every entry.
+        let (nx, n, dq0) = (s.nx(), s.n, s.dq());
+        let (fx, fu) = (dfdx.as_mut_slice(), dfdu.as_mut_slice());
+        if CLEAR {
+            fx.fill(0.0);
+            fu.fill(0.0);
+        }
+        // d(q, θ)/dt = (q̇, θ̇): the first n + 1 rows pick the velocity block.
+        for i in 0..=n {
+            fx[(dq0 + i) * nx + i] = 1.0;
+        }
+        let (gq, gdq, gddq) = (&ws.grad_q[..n], &ws.grad_dq[..n], &ws.grad_ddq[..n]);
+        for j in 0..n {
+            fx[j * nx + r] = gq[j];
+            fx[(dq0 + j) * nx + r] = gdq[j];
+            fu[j * nx + r] = gddq[j];
+            fu[j * nx + dq0 + j] = 1.0;
+        }
+        fx[it * nx + r] = d_theta;
+        fx[r * nx + r] = d_theta_dot;
+    }
+
     /// `weights[2n+1]`·∇²θ̈ into `out` at the J and R_b in `ws.kinematics`
     /// (NaN if `ok` is false: the kinematics rejected q).
     fn pendulum_hessian(

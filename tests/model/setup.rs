@@ -101,6 +101,29 @@ fn check_jacobians<D: Dynamics>(model: &D, x: &[f64], u: &[f64]) -> f64 {
         ma.iter().chain(mb.iter()).all(|v| *v == 0.0),
         "non-zero outside the pattern"
     );
+    // The pattern-only variant writes the same values on the pattern (off
+    // it, the default writes zeros and the setup model nothing).
+    let (mut pa, mut pb) = (
+        DMatrix::from_element(nx, nx, f64::NAN),
+        DMatrix::from_element(nx, nu, f64::NAN),
+    );
+    let mut f2 = vec![0.0; nx];
+    model.eval_with_pattern_jacobians(&mut ws, x, u, &mut f2, &mut pa, &mut pb);
+    assert_eq!(f0, f2, "eval_with_pattern_jacobians: ẋ differs");
+    let on = |m: &DMatrix<f64>, entries: &[(usize, usize)]| {
+        let mut keep = DMatrix::from_element(m.nrows(), m.ncols(), f64::NAN);
+        entries.iter().for_each(|&(r, c)| keep[(r, c)] = m[(r, c)]);
+        keep
+    };
+    for (full, part, entries) in [(&a, &pa, &pattern.dfdx), (&b, &pb, &pattern.dfdu)] {
+        let (want, got) = (on(full, entries), on(part, entries));
+        assert!(
+            want.iter()
+                .zip(got.iter())
+                .all(|(w, g)| w == g || (w.is_nan() && g.is_nan())),
+            "eval_with_pattern_jacobians differs on the pattern"
+        );
+    }
     let eps = 1e-6;
     let (mut fp, mut fm) = (vec![0.0; nx], vec![0.0; nx]);
     let mut worst: f64 = 0.0;
