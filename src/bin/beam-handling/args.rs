@@ -83,11 +83,11 @@ pub struct SolverFlags {
     /// solve is reported as such, a robust model is an error).
     #[arg(long)]
     pub no_fallback: bool,
-    /// With --solver riccati: evaluate the OCP's stages in parallel chunks on
-    /// the thread pool rather than one at a time (the same plan bit for bit;
-    /// a sweep's plans, already on the pool, keep one chunk each).
+    /// With --solver riccati: evaluate the OCP's stages one at a time rather
+    /// than in two halves on this thread and the thread pool (the same plan
+    /// bit for bit; for a host whose cores are all busy).
     #[arg(long)]
-    pub parallel_stages: bool,
+    pub sequential_stages: bool,
 }
 
 impl SolverFlags {
@@ -96,8 +96,8 @@ impl SolverFlags {
         let mut settings = settings
             .with_solver(self.solver.into())
             .with_fallback(!self.no_fallback);
-        if self.parallel_stages {
-            settings.riccati.options.parallel_stages = true;
+        if self.sequential_stages {
+            settings.riccati.options.parallel_stages = false;
         }
         settings
     }

@@ -159,8 +159,8 @@ pub struct IpmOptions {
     /// a worker of that pool, as in a parallel sweep); `false`: one stage at a time
     /// through [`StagewiseProblem::evaluate`] and the other per-stage
     /// methods. Either way each stage's outputs are the same bit for bit
-    /// (default `false`: on a host whose cores are all busy the split does
-    /// not pay for its thread wake-ups; turn it on where a core is free).
+    /// (default `true`; on a host whose cores are all busy the split does
+    /// not pay for its thread wake-ups, turn it off there).
     pub parallel_stages: bool,
 }
 
@@ -231,7 +231,7 @@ impl Default for IpmOptions {
             corrector: IpmCorrector::AffineBacktracking,
             skip_corr_in_monotone_mode: false,
             adaptive_mu_monotone_init_factor: 0.8,
-            parallel_stages: false,
+            parallel_stages: true,
         }
     }
 }

@@ -15,10 +15,12 @@
 //! Each stage's values, derivatives and Hessian depend on z_k (and its
 //! multipliers) only, so the batch methods
 //! ([`StagewiseProblem::evaluate_all`] and the others) split the stages into
-//! a few contiguous chunks, each with its own scratch (built once, with the
-//! problem), and run them on rayon's pool with feature `parallel` (without
-//! it, or on a single thread, chunk by chunk). A solve that already runs on
-//! a worker of rayon's pool (a plan of a parallel sweep, which keeps the pool
+//! contiguous chunks, each with its own scratch (built once, with the
+//! problem), and run them in parallel with feature `parallel` (without it,
+//! or on a single thread, chunk by chunk): from a thread outside rayon's
+//! pool in two halves, the calling thread's and one worker's, so that a
+//! batch waits for one thread wake-up only. A solve that already runs on a
+//! worker of rayon's pool (a plan of a parallel sweep, which keeps the pool
 //! busy) goes stage by stage on that worker. The per-stage forward-pass
 //! tapes belong to their stages, not to a chunk, and no stage reads another's
 //! scratch before overwriting it, so every stage's outputs are those of the
@@ -814,7 +816,8 @@ impl<D: Dynamics> OcpStages<D> {
         let parts = if rayon::current_thread_index().is_some() {
             1
         } else {
-            self.scratch.len()
+            // Two halves: this thread's and one worker's (see `chunks`).
+            self.scratch.len().min(2)
         };
         #[cfg(not(feature = "parallel"))]
         let parts = 1;
@@ -841,6 +844,17 @@ fn chunks<D: Dynamics, B: StageBatch>(
         let (sa, sb) = scratch.split_at_mut(half);
         let (ta, tb) = tapes.split_at_mut(at.min(tapes.len()));
         let (ba, bb) = batch.split_at(at);
+        if rayon::current_thread_index().is_none() {
+            // Outside the pool this thread takes the first half itself: the
+            // section then waits for one worker's wake-up, not for the pool
+            // to wake up and then this thread (tens of µs each on a VM).
+            let mut b = false;
+            let a = rayon::in_place_scope(|s| {
+                s.spawn(|_| b = chunks(terms, sb, tb, bb, call));
+                chunks(terms, sa, ta, ba, call)
+            });
+            return a && b;
+        }
         let (a, b) = rayon::join(
             || chunks(terms, sa, ta, ba, call),
             || chunks(terms, sb, tb, bb, call),
