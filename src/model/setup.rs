@@ -373,7 +373,7 @@ impl Dynamics for SetupModel {
     fn saved_point_len(&self) -> usize {
         6 * self.chain.dof() + 9
     }
-    /// J and R_b from the pose of the gradient pass ([`Chain::motion_gradient`]
+    /// J and R_b from the pose of the gradient pass (`Chain::motion_gradient`
     /// leaves the joint axes and origins in `ws.kinematics`, but not J).
     fn save_point(&self, ws: &SetupWorkspace, saved: &mut [f64]) {
         self.chain.save_pose_jacobian(&ws.kinematics, saved);
