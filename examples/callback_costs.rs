@@ -12,8 +12,9 @@
 //! interior point, solve; `riccati T3` the T3 plan at t_f = 0.81 s; it prints the
 //! status, iterations, callback counts per kind, the time split of
 //! `IpmSolution::timings` and the wall times of the three steps before the
-//! solve; `riccati T1 par` with the stages in parallel chunks,
-//! `IpmOptions::parallel_stages`, `riccati T1 seq` without) or `all`
+//! solve; `riccati T1 par` on a worker of rayon's pool with the stages in
+//! parallel chunks, as the planner solves, `riccati T1 seq` on this thread one
+//! stage at a time) or `all`
 //! (Jacobian then Hessian, REPS times).
 //! Run it with REPS and with 0: the difference over REPS is the cost of one call.
 //!
@@ -140,46 +141,54 @@ fn main() {
 fn riccati(planner: &Planner, reps: usize) {
     use beam_handling::solver::riccati::{IpmSolver, OcpStages};
     let which = std::env::args().nth(3).unwrap_or("T1".into());
-    // A fourth argument `par` or `seq`: the stages in parallel chunks or one
-    // at a time (without: the planner's setting).
+    // A fourth argument `par` or `seq`: the solves on a worker of rayon's pool
+    // with the stages in parallel chunks, as the planner runs them, or on this
+    // thread one stage at a time (without: the planner's setting).
     let parallel_stages = match std::env::args().nth(4).as_deref() {
         Some("par") => true,
         Some("seq") => false,
-        _ => planner.settings().riccati.options.parallel_stages,
+        _ => planner.settings().parallel_stages,
     };
     let task = match which.as_str() {
         "T3" => PaperTask::T3.task(0.81),
         _ => PaperTask::T1.task(0.44),
     };
-    for _ in 0..reps {
-        let t0 = std::time::Instant::now();
-        let nlp = planner.build_beam(&task).unwrap();
-        let t1 = std::time::Instant::now();
-        let mut stages = OcpStages::new(planner, &task, &nlp).unwrap();
-        let t2 = std::time::Instant::now();
-        let options = beam_handling::solver::riccati::IpmOptions {
-            parallel_stages,
-            ..planner.settings().riccati.options.clone()
-        };
-        let mut ipm = IpmSolver::new(&stages, options).unwrap();
-        let t3 = std::time::Instant::now();
-        let sol = ipm.solve(&mut stages).unwrap();
-        let t = &sol.timings;
-        let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
-        println!(
-            "riccati {which} {} {:?} it {} obj {:.15e} {:?} total {:.2} ms: evaluation {:.2} kkt {:.2} line search {:.2}; before it: build {:.2} stages {:.2} solver {:.2} ms",
-            if parallel_stages { "par" } else { "seq" },
-            sol.status,
-            sol.iterations,
-            sol.objective,
-            sol.counts,
-            t.total * 1e3,
-            t.evaluation * 1e3,
-            t.kkt * 1e3,
-            t.line_search * 1e3,
-            ms(t0, t1),
-            ms(t1, t2),
-            ms(t2, t3),
-        );
+    let solves = || {
+        for _ in 0..reps {
+            let t0 = std::time::Instant::now();
+            let nlp = planner.build_beam(&task).unwrap();
+            let t1 = std::time::Instant::now();
+            let mut stages = OcpStages::new(planner, &task, &nlp).unwrap();
+            let t2 = std::time::Instant::now();
+            let options = beam_handling::solver::riccati::IpmOptions {
+                parallel_stages,
+                ..planner.settings().riccati.options.clone()
+            };
+            let mut ipm = IpmSolver::new(&stages, options).unwrap();
+            let t3 = std::time::Instant::now();
+            let sol = ipm.solve(&mut stages).unwrap();
+            let t = &sol.timings;
+            let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+            println!(
+                "riccati {which} {} {:?} it {} obj {:.15e} {:?} total {:.2} ms: evaluation {:.2} kkt {:.2} line search {:.2}; before it: build {:.2} stages {:.2} solver {:.2} ms",
+                if parallel_stages { "par" } else { "seq" },
+                sol.status,
+                sol.iterations,
+                sol.objective,
+                sol.counts,
+                t.total * 1e3,
+                t.evaluation * 1e3,
+                t.kkt * 1e3,
+                t.line_search * 1e3,
+                ms(t0, t1),
+                ms(t1, t2),
+                ms(t2, t3),
+            );
+        }
+    };
+    if parallel_stages {
+        rayon::scope(|_| solves());
+    } else {
+        solves();
     }
 }

@@ -881,10 +881,10 @@ fn stagewise_t1_ocp_reaches_the_transcriptions_optimum_with_both_backends() {
 }
 
 /// The T1 plan with the stages handed to the problem at once
-/// (`parallel_stages`: OcpStages splits them in chunks on rayon's pool with
-/// feature `parallel`) and one stage at a time gives the same solve bit for
-/// bit: from the test's thread (in chunks on the global pool), and from a
-/// worker of another pool (a plan of a parallel sweep: one chunk there).
+/// (`parallel_stages`: OcpStages splits them in chunks with `rayon::join` on
+/// a worker of rayon's pool, feature `parallel`) and one stage at a time
+/// gives the same solve bit for bit: from the test's thread (the chunks one
+/// after another) and from a worker of a pool of three (in parallel).
 #[test]
 fn stagewise_t1_ocp_in_parallel_chunks_gives_the_stage_by_stage_iterates_bit_for_bit() {
     let planner = Planner::panda(OcpSettings::default()).unwrap();

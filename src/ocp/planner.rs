@@ -823,7 +823,9 @@ impl Planner {
                 SolverBackend::Ipopt,
                 None,
             ),
-            SolverBackend::Riccati => self.solve_riccati(task, nlp, warm)?,
+            SolverBackend::Riccati => on_pool(self.settings.parallel_stages, || {
+                self.solve_riccati(task, nlp, warm)
+            })?,
         };
         let solve = t_solve.elapsed().as_secs_f64();
         let iterations = solution.iterations
@@ -942,4 +944,20 @@ impl Planner {
 /// is spent, the smallest positive budget, which stops a solve at iteration 0.
 pub(super) fn budget_left(budget: f64, spent: f64) -> f64 {
     (budget - spent).max(f64::MIN_POSITIVE)
+}
+
+/// The Riccati `solve` on a worker of rayon's pool if `parallel` (feature
+/// `parallel`; on a worker already, as in a parallel sweep, it runs in
+/// place), so that its stage passes can split with `rayon::join`
+/// ([`OcpSettings::parallel_stages`]); else on this thread. Not for Ipopt:
+/// a worker waiting in a `join` runs other jobs of the pool, and one that
+/// holds Ipopt's lock must not start another Ipopt solve
+/// ([`crate::solver::SolverError::NestedSolve`]).
+fn on_pool<R: Send>(parallel: bool, solve: impl FnOnce() -> R + Send) -> R {
+    #[cfg(feature = "parallel")]
+    if parallel {
+        return rayon::scope(|_| solve());
+    }
+    let _ = parallel;
+    solve()
 }

@@ -663,6 +663,17 @@ pub struct OcpSettings {
     /// Options and fallback of [`SolverBackend::Riccati`] (default
     /// [`RiccatiSettings::default`]; unused with Ipopt).
     pub riccati: RiccatiSettings,
+    /// Evaluate the Riccati backend's stages in parallel (default `true`;
+    /// with feature `parallel`): its solve runs on a worker of rayon's pool
+    /// and splits the value, derivative and Hessian passes into chunks with
+    /// `rayon::join`, which an idle worker takes over and a busy pool (a
+    /// parallel sweep) leaves to the solve's own worker. The same plan bit
+    /// for bit either way; `false` keeps the solve on the calling thread,
+    /// which is faster on a host whose cores are busy. Ipopt's callbacks run
+    /// on the calling thread either way (a worker that waits in a `join`
+    /// runs other jobs of the pool, and inside a callback it would hold
+    /// Ipopt's process-wide lock).
+    pub parallel_stages: bool,
 }
 
 /// Ipopt options for the OCP: the adapter's defaults (exact Hessian, tol 1e-8,
@@ -708,6 +719,7 @@ impl Default for OcpSettings {
             robust: None,
             solver: SolverBackend::Ipopt,
             riccati: RiccatiSettings::default(),
+            parallel_stages: true,
         }
     }
 }

@@ -83,9 +83,10 @@ pub struct SolverFlags {
     /// solve is reported as such, a robust model is an error).
     #[arg(long)]
     pub no_fallback: bool,
-    /// With --solver riccati: evaluate the OCP's stages one at a time rather
-    /// than in two halves on this thread and the thread pool (the same plan
-    /// bit for bit; for a host whose cores are all busy).
+    /// With --solver riccati: solve on the calling thread, one stage at a
+    /// time, rather than on the thread pool with the stages in parallel
+    /// chunks (the same plan bit for bit; faster on a host whose cores are
+    /// busy).
     #[arg(long)]
     pub sequential_stages: bool,
 }
@@ -97,7 +98,7 @@ impl SolverFlags {
             .with_solver(self.solver.into())
             .with_fallback(!self.no_fallback);
         if self.sequential_stages {
-            settings.riccati.options.parallel_stages = false;
+            settings.parallel_stages = false;
         }
         settings
     }

@@ -154,13 +154,12 @@ pub struct IpmOptions {
     pub adaptive_mu_monotone_init_factor: f64,
     /// Hand all stages to the problem at once
     /// ([`StagewiseProblem::evaluate_all`], `derivatives_all`, `hessian_all`),
-    /// which may evaluate them in parallel ([`super::OcpStages`] does, on
-    /// rayon's pool, with feature `parallel`, unless the solve itself runs on
-    /// a worker of that pool, as in a parallel sweep); `false`: one stage at a time
-    /// through [`StagewiseProblem::evaluate`] and the other per-stage
+    /// which may evaluate them in parallel ([`super::OcpStages`] does when
+    /// the solve runs on a worker of rayon's pool, with feature `parallel`,
+    /// [`crate::ocp::OcpSettings::parallel_stages`]); `false`: one stage at a
+    /// time through [`StagewiseProblem::evaluate`] and the other per-stage
     /// methods. Either way each stage's outputs are the same bit for bit
-    /// (default `true`; on a host whose cores are all busy the split does
-    /// not pay for its thread wake-ups, turn it off there).
+    /// (default `true`).
     pub parallel_stages: bool,
 }
 

@@ -16,12 +16,12 @@
 //! multipliers) only, so the batch methods
 //! ([`StagewiseProblem::evaluate_all`] and the others) split the stages into
 //! contiguous chunks, each with its own scratch (built once, with the
-//! problem), and run them in parallel with feature `parallel` (without it,
-//! or on a single thread, chunk by chunk): from a thread outside rayon's
-//! pool in two halves, the calling thread's and one worker's, so that a
-//! batch waits for one thread wake-up only. A solve that already runs on a
-//! worker of rayon's pool (a plan of a parallel sweep, which keeps the pool
-//! busy) goes stage by stage on that worker. The per-stage forward-pass
+//! problem), and, on a worker of rayon's pool (feature `parallel`; the
+//! planner runs its solves there, [`crate::ocp::OcpSettings::parallel_stages`]),
+//! split them with `rayon::join`: an idle worker takes over chunks, a busy
+//! pool (a parallel sweep) leaves them to the solve's own worker. Off the
+//! pool (`rayon::join` would park the caller and wake the pool at every
+//! batch) the chunks go one after another on the calling thread. The per-stage forward-pass
 //! tapes belong to their stages, not to a chunk, and no stage reads another's
 //! scratch before overwriting it, so every stage's outputs are those of the
 //! per-stage methods bit for bit, whatever the split.
@@ -214,13 +214,8 @@ impl<D: Dynamics + Clone> OcpStages<D> {
             next: vec![0.0; nx],
             term_h: DMatrix::zeros(n, n),
         };
-        // On a worker of rayon's pool the stages go in one chunk (see `chunked`).
         #[cfg(feature = "parallel")]
-        let chunks = if rayon::current_thread_index().is_some() {
-            1
-        } else {
-            (CHUNKS_PER_THREAD * rayon::current_num_threads()).clamp(1, big_n + 1)
-        };
+        let chunks = (CHUNKS_PER_THREAD * rayon::current_num_threads()).clamp(1, big_n + 1);
         #[cfg(not(feature = "parallel"))]
         let chunks = 1;
         let scratch: Vec<_> = (0..chunks).map(scratch).collect();
@@ -810,14 +805,12 @@ impl<D: Dynamics> OcpStages<D> {
     /// `call` on every stage of `batch`, in chunks (one per scratch).
     fn chunked<B: StageBatch>(&mut self, batch: B, call: &StageCall<D, B>) -> bool {
         let first = batch.first().min(self.tapes.len());
-        // A solve on a worker of rayon's pool is one of a parallel sweep's,
-        // which keeps the pool busy already: one chunk, on that worker.
+        // Off rayon's pool, one chunk (see the module docs).
         #[cfg(feature = "parallel")]
         let parts = if rayon::current_thread_index().is_some() {
-            1
+            self.scratch.len()
         } else {
-            // Two halves: this thread's and one worker's (see `chunks`).
-            self.scratch.len().min(2)
+            1
         };
         #[cfg(not(feature = "parallel"))]
         let parts = 1;
@@ -844,17 +837,6 @@ fn chunks<D: Dynamics, B: StageBatch>(
         let (sa, sb) = scratch.split_at_mut(half);
         let (ta, tb) = tapes.split_at_mut(at.min(tapes.len()));
         let (ba, bb) = batch.split_at(at);
-        if rayon::current_thread_index().is_none() {
-            // Outside the pool this thread takes the first half itself: the
-            // section then waits for one worker's wake-up, not for the pool
-            // to wake up and then this thread (tens of µs each on a VM).
-            let mut b = false;
-            let a = rayon::in_place_scope(|s| {
-                s.spawn(|_| b = chunks(terms, sb, tb, bb, call));
-                chunks(terms, sa, ta, ba, call)
-            });
-            return a && b;
-        }
         let (a, b) = rayon::join(
             || chunks(terms, sa, ta, ba, call),
             || chunks(terms, sb, tb, bb, call),
