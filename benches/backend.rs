@@ -4,7 +4,9 @@
 //! to 0.54 s) on a rayon pool of one and of two threads with each backend:
 //! Ipopt's process-wide lock serialises its solves, the Riccati backend's run
 //! concurrently. Before measuring, each case prints which backend produced
-//! its plans (a fallback to Ipopt would show there).
+//! its plans (a fallback to Ipopt would show there). `riccati-sequential`
+//! is the Riccati backend with `OcpSettings::parallel_stages` off (the solve
+//! on the calling thread, one stage at a time): the same plans bit for bit.
 
 use beam_handling::ocp::{OcpSettings, PaperTask, PlanModel, Planner, SolverBackend, Task};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -28,14 +30,22 @@ fn plans(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(5));
     for (task, t_f) in [(PaperTask::T1, 0.44), (PaperTask::T3, 0.81)] {
         let task = task.task(t_f);
-        for backend in BACKENDS {
-            let p = planner(backend);
+        let sequential = {
+            let mut s = OcpSettings::default().with_solver(SolverBackend::Riccati);
+            s.parallel_stages = false;
+            ("riccati-sequential".to_string(), Planner::panda(s).unwrap())
+        };
+        let cases = BACKENDS
+            .iter()
+            .map(|&b| (b.to_string(), planner(b)))
+            .chain([sequential]);
+        for (name, p) in cases {
             let o = p.plan(&task, PlanModel::Beam).unwrap();
             eprintln!(
-                "{} {t_f} s with {backend}: made by {}, {} iterations, f = {:.10}",
+                "{} {t_f} s with {name}: made by {}, {} iterations, f = {:.10}",
                 task.name, o.stats.backend, o.stats.iterations, o.stats.objective
             );
-            g.bench_function(format!("{backend}/OCP/{}", task.name), |b| {
+            g.bench_function(format!("{name}/OCP/{}", task.name), |b| {
                 b.iter(|| plan(&p, &task))
             });
         }
