@@ -21,10 +21,11 @@
 //! split them with `rayon::join`: an idle worker takes over chunks, a busy
 //! pool (a parallel sweep) leaves them to the solve's own worker. Off the
 //! pool (`rayon::join` would park the caller and wake the pool at every
-//! batch) the chunks go one after another on the calling thread. The per-stage forward-pass
-//! tapes belong to their stages, not to a chunk, and no stage reads another's
-//! scratch before overwriting it, so every stage's outputs are those of the
-//! per-stage methods bit for bit, whatever the split.
+//! batch) the chunks go one after another on the calling thread. The
+//! per-stage forward-pass tapes belong to their stages, not to a chunk, and
+//! no stage reads another's scratch before overwriting it, so every stage's
+//! outputs are those of the per-stage methods bit for bit, whatever the
+//! split.
 
 // Index loops mirror the maths (stage blocks of several arrays at once).
 #![allow(clippy::needless_range_loop)]
