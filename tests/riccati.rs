@@ -527,6 +527,56 @@ fn riccati_detects_wrong_inertia_and_regularisation_repairs_it() {
     assert!(kkt.solve(&qp.m, &qp.v, &mut sol) <= 1e-12);
 }
 
+/// `factor_start`, `factor_stage` for k = N…0 and `factor_finish` give
+/// `factor`'s factorisation bit for bit (the same solve afterwards), the
+/// same wrong-inertia stage, and refuse stages out of order.
+#[test]
+fn riccati_stagewise_factorisation_equals_the_whole_one_bit_for_bit() {
+    let mut rng = Rng(0x5eed);
+    let sizes = [(4, 2, 1), (4, 3, 0), (5, 2, 2), (4, 2, 0), (4, 0, 2)];
+    let qp = random_qp(&mut rng, &sizes);
+    let n = qp.dims.len() - 1;
+    let (whole, whole_sol, whole_res) = riccati_solution(&qp);
+    whole.unwrap();
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    kkt.factor_start(0.0);
+    for k in (0..=n).rev() {
+        kkt.factor_stage(k, &qp.m[k]).unwrap();
+    }
+    kkt.factor_finish().unwrap();
+    let mut sol = KktPoint::zeros(&qp.dims);
+    let res = kkt.solve(&qp.m, &qp.v, &mut sol);
+    assert_eq!(res.to_bits(), whole_res.to_bits());
+    let bits = |p: &KktPoint| -> Vec<u64> { flatten(p).iter().map(|x| x.to_bits()).collect() };
+    assert_eq!(bits(&sol), bits(&whole_sol));
+
+    // Out of order: stage N − 1 first, or finishing early.
+    let mut kkt = RiccatiKkt::new(&qp.dims);
+    kkt.factor_start(0.0);
+    assert!(matches!(
+        kkt.factor_stage(n - 1, &qp.m[n - 1]),
+        Err(KktFailure::Shape { stage, .. }) if stage == n - 1
+    ));
+    kkt.factor_start(0.0);
+    kkt.factor_stage(n, &qp.m[n]).unwrap();
+    assert!(matches!(kkt.factor_finish(), Err(KktFailure::Shape { .. })));
+
+    // Negative curvature at stage 1: the same failure stage by stage, and no
+    // finish after it.
+    let mut bad = random_qp(&mut Rng(7), &[(3, 2, 0), (3, 2, 0), (3, 2, 0), (3, 0, 1)]);
+    for i in 0..2 {
+        bad.m[1].hess[(3 + i, 3 + i)] -= 50.0;
+    }
+    let mut kkt = RiccatiKkt::new(&bad.dims);
+    kkt.factor_start(0.0);
+    let failed = (0..=3)
+        .rev()
+        .map(|k| kkt.factor_stage(k, &bad.m[k]))
+        .find(|r| r.is_err());
+    assert_eq!(failed, Some(Err(KktFailure::WrongInertia { stage: 1 })));
+    assert!(kkt.factor_finish().is_err());
+}
+
 #[test]
 fn riccati_drops_a_duplicated_terminal_row_and_reports_uncontrollable_rows() {
     let mut rng = Rng(11);

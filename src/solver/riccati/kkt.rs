@@ -533,6 +533,9 @@ pub struct RiccatiKkt {
     /// u pivots below this fraction of a stage's first pivot are deferred
     /// (default 1e-3; see the [module docs](super)).
     pub deferral: f64,
+    /// The stage [`RiccatiKkt::factor_stage`] expects next, if a stagewise
+    /// factorisation is under way.
+    next_stage: Option<usize>,
 }
 
 impl RiccatiKkt {
@@ -551,14 +554,13 @@ impl RiccatiKkt {
             correction: KktPoint::zeros(dims),
             refinement_steps: 10,
             deferral: 1e-3,
+            next_stage: None,
         }
     }
 
     fn check_shapes(&self, m: &[StageMatrices]) -> Result<(), KktFailure> {
         let n = self.stages.len() - 1;
-        for (k, s) in self.stages.iter().enumerate() {
-            let nz = s.nx + s.nu;
-            let nxn = if k < n { self.stages[k + 1].nx } else { 0 };
+        for k in 0..=n {
             let mk = m.get(k).ok_or(KktFailure::Shape {
                 stage: k,
                 what: "stage list",
@@ -567,32 +569,41 @@ impl RiccatiKkt {
                 expected_rows: n + 1,
                 expected_cols: 0,
             })?;
-            for (what, a, r, c) in [
-                ("H", &mk.hess, nz, nz),
-                ("[A B]", &mk.dynamics, nxn, nz),
-                ("[C D]", &mk.eq, s.ne, nz),
-            ] {
-                if a.shape() != (r, c) {
-                    return Err(KktFailure::Shape {
-                        stage: k,
-                        what,
-                        rows: a.nrows(),
-                        cols: a.ncols(),
-                        expected_rows: r,
-                        expected_cols: c,
-                    });
-                }
-            }
-            if mk.eq_reg.len() != s.ne {
+            self.check_stage_shape(k, mk)?;
+        }
+        Ok(())
+    }
+
+    fn check_stage_shape(&self, k: usize, mk: &StageMatrices) -> Result<(), KktFailure> {
+        let n = self.stages.len() - 1;
+        let s = &self.stages[k];
+        let nz = s.nx + s.nu;
+        let nxn = if k < n { self.stages[k + 1].nx } else { 0 };
+        for (what, a, r, c) in [
+            ("H", &mk.hess, nz, nz),
+            ("[A B]", &mk.dynamics, nxn, nz),
+            ("[C D]", &mk.eq, s.ne, nz),
+        ] {
+            if a.shape() != (r, c) {
                 return Err(KktFailure::Shape {
                     stage: k,
-                    what: "R",
-                    rows: mk.eq_reg.len(),
-                    cols: 1,
-                    expected_rows: s.ne,
-                    expected_cols: 1,
+                    what,
+                    rows: a.nrows(),
+                    cols: a.ncols(),
+                    expected_rows: r,
+                    expected_cols: c,
                 });
             }
+        }
+        if mk.eq_reg.len() != s.ne {
+            return Err(KktFailure::Shape {
+                stage: k,
+                what: "R",
+                rows: mk.eq_reg.len(),
+                cols: 1,
+                expected_rows: s.ne,
+                expected_cols: 1,
+            });
         }
         Ok(())
     }
@@ -616,6 +627,81 @@ impl RiccatiKkt {
         }
         #[cfg(not(target_arch = "x86_64"))]
         factor_stages(stages, f, m, delta_w, deferral)?;
+        self.check_first_stage()
+    }
+
+    /// Start [`RiccatiKkt::factor`] stage by stage, for a caller that has
+    /// the stage matrices one at a time in the recursion's order (k = N
+    /// first, e.g. while another thread evaluates the earlier stages): then
+    /// [`RiccatiKkt::factor_stage`] for k = N, N − 1, …, 0 and
+    /// [`RiccatiKkt::factor_finish`]. The same arithmetic as
+    /// [`RiccatiKkt::factor`], so the same factorisation bit for bit; the
+    /// solves take the same matrices as a slice.
+    pub fn factor_start(&mut self, delta_w: f64) {
+        self.delta = delta_w;
+        self.next_stage = Some(self.stages.len() - 1);
+    }
+
+    /// Stage k of a factorisation begun by [`RiccatiKkt::factor_start`].
+    ///
+    /// # Errors
+    /// As [`RiccatiKkt::factor`] for this stage; [`KktFailure::Shape`] for a
+    /// stage out of order. After an error the factorisation is abandoned.
+    pub fn factor_stage(&mut self, k: usize, mk: &StageMatrices) -> Result<(), KktFailure> {
+        // usize::MAX: abandoned (so that `factor_finish` fails too).
+        if self.next_stage != Some(k) {
+            self.next_stage = Some(usize::MAX);
+            return Err(KktFailure::Shape {
+                stage: k,
+                what: "stage order (k = N first, after factor_start)",
+                rows: 0,
+                cols: 0,
+                expected_rows: 0,
+                expected_cols: 0,
+            });
+        }
+        self.next_stage = Some(usize::MAX);
+        self.check_stage_shape(k, mk)?;
+        let (delta_w, deferral) = (self.delta, self.deferral);
+        let (head, tail) = self.stages.split_at_mut(k + 1);
+        let (s, f, next) = (&mut head[k], &mut self.scratch, tail.first());
+        #[cfg(target_arch = "x86_64")]
+        let ok = if crate::simd::available() {
+            // SAFETY: AVX2 and FMA were detected at run time just above.
+            unsafe { factor_stage_avx2(s, f, next, mk, delta_w, deferral) }
+        } else {
+            factor_stage(s, f, next, mk, delta_w, deferral)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let ok = factor_stage(s, f, next, mk, delta_w, deferral);
+        if !ok {
+            return Err(KktFailure::WrongInertia { stage: k });
+        }
+        self.next_stage = k.checked_sub(1);
+        Ok(())
+    }
+
+    /// End a factorisation after [`RiccatiKkt::factor_stage`] of stage 0.
+    ///
+    /// # Errors
+    /// [`KktFailure::DependentConstraints`] as [`RiccatiKkt::factor`];
+    /// [`KktFailure::Shape`] if a stage was not factorised.
+    pub fn factor_finish(&mut self) -> Result<(), KktFailure> {
+        if self.next_stage.is_some() {
+            return Err(KktFailure::Shape {
+                stage: self.next_stage.unwrap_or(0),
+                what: "stagewise factorisation not completed (every stage, no failure)",
+                rows: 0,
+                cols: 0,
+                expected_rows: 0,
+                expected_cols: 0,
+            });
+        }
+        self.check_first_stage()
+    }
+
+    /// Equality rows left at stage 0 after the recursion could not be met.
+    fn check_first_stage(&self) -> Result<(), KktFailure> {
         if self.stages[0].el.rows_x > 0 {
             return Err(KktFailure::DependentConstraints {
                 rows: self.stages[0].el.rows_x,
@@ -741,6 +827,21 @@ fn factor_avx2(
     deferral: f64,
 ) -> Result<(), KktFailure> {
     factor_stages(stages, f, m, delta_w, deferral)
+}
+
+/// [`factor_stage`] compiled for AVX2 and FMA (the same arithmetic, so the
+/// same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn factor_stage_avx2(
+    s: &mut StageWork,
+    fs: &mut FactorScratch,
+    next: Option<&StageWork>,
+    mk: &StageMatrices,
+    delta_w: f64,
+    deferral: f64,
+) -> bool {
+    factor_stage(s, fs, next, mk, delta_w, deferral)
 }
 
 /// One stage of the backward matrix recursion; `false` if the reduced
