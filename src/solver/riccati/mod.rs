@@ -9,7 +9,12 @@
 //! callbacks are independent and go to the problem as one batch
 //! ([`StagewiseProblem::evaluate_all`] and the others), which [`OcpStages`]
 //! splits across rayon's pool (feature `parallel`, with
-//! [`IpmOptions::parallel_stages`]).
+//! [`IpmOptions::parallel_stages`]). The Hessians also overlap the first
+//! factorisation of each iteration: with two evaluators
+//! ([`StagewiseProblem::hessian_workers`]) one thread evaluates the late
+//! stages and hands each over as the recursion, from stage N down, reaches
+//! it, while the other factorises them and evaluates the early stages
+//! (`IpmSolver::hessians_pipelined`; the same values bit for bit).
 //!
 //! # Problem ([`StagewiseProblem`])
 //! min Σ_{k=0}^{N} ℓ_k(x_k, u_k) s.t. x_0 = x̄_0, x_{k+1} = F_k(x_k, u_k),
@@ -118,9 +123,9 @@ pub use kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices, Stage
 pub use ocp::{OcpStages, check_supported};
 
 pub use problem::{
-    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
-    StageValues, StagewiseProblem, ValuesBatch, derivatives_each, evaluate_each, hessian_each,
-    validate,
+    DerivativesBatch, HessianBatch, NoHessianWorker, StageBatch, StageDerivatives, StageDims,
+    StageHessian, StageMultipliers, StageValues, StagewiseProblem, ValuesBatch, derivatives_each,
+    evaluate_each, hessian_each, validate,
 };
 
 use thiserror::Error;

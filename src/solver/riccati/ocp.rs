@@ -34,8 +34,8 @@ use nalgebra::{DMatrix, Matrix3xX, Vector3};
 
 use super::StagewiseProblem;
 use super::problem::{
-    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
-    StageValues, ValuesBatch, each_stage,
+    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageHessian,
+    StageMultipliers, StageValues, ValuesBatch, each_stage,
 };
 use crate::integrator::{Rk4, Rk4HessianWorkspace, Rk4Tape, Rk4Workspace};
 use crate::kinematics::{Chain, FrameKinematics, orientation_error, orientation_error_jacobian};
@@ -787,6 +787,41 @@ impl<D: Dynamics> StagewiseProblem for OcpStages<D> {
             let (z, m, hess) = b.hessian(i);
             terms.hessian(sc, tape.map(|t| &*t), k, z, m, hess)
         })
+    }
+
+    /// The first two scratches, each with the shared terms and tapes (none
+    /// with fewer than two: without feature `parallel`).
+    fn hessian_workers(&mut self) -> Option<[impl StageHessian + Send + '_; 2]> {
+        let (terms, tapes) = (&self.terms, &self.tapes[..]);
+        let [a, b, ..] = &mut self.scratch[..] else {
+            return None;
+        };
+        Some([a, b].map(|scratch| HessianWorker {
+            terms,
+            scratch,
+            tapes,
+        }))
+    }
+}
+
+/// One of [`OcpStages`]' two Hessian evaluators: the shared terms and tapes
+/// (which a Hessian only reads) with a scratch of its own.
+struct HessianWorker<'a, D: Dynamics> {
+    terms: &'a Terms<D>,
+    scratch: &'a mut Scratch<D::Workspace>,
+    tapes: &'a [StageTape],
+}
+
+impl<D: Dynamics> StageHessian for HessianWorker<'_, D> {
+    fn hessian(
+        &mut self,
+        k: usize,
+        z: &[f64],
+        m: StageMultipliers<'_>,
+        hess: &mut DMatrix<f64>,
+    ) -> bool {
+        self.terms
+            .hessian(self.scratch, self.tapes.get(k), k, z, m, hess)
     }
 }
 

@@ -146,6 +146,47 @@ pub trait StagewiseProblem {
     {
         hessian_each(self, batch)
     }
+    /// Two evaluators of [`StagewiseProblem::hessian`] that may run on two
+    /// threads at once (each with its own scratch), for a solver that
+    /// overlaps the Hessians with its factorisation; `None` (the default)
+    /// if the problem cannot split. Each must give the same values as
+    /// [`StagewiseProblem::hessian`].
+    fn hessian_workers(&mut self) -> Option<[impl StageHessian + Send + '_; 2]>
+    where
+        Self: Sized,
+    {
+        None::<[NoHessianWorker; 2]>
+    }
+}
+
+/// One evaluator of [`StagewiseProblem::hessian_workers`]'s pair: stage k's
+/// Hessian as [`StagewiseProblem::hessian`] gives it.
+pub trait StageHessian {
+    /// As [`StagewiseProblem::hessian`].
+    fn hessian(
+        &mut self,
+        k: usize,
+        z: &[f64],
+        multipliers: StageMultipliers<'_>,
+        hess: &mut DMatrix<f64>,
+    ) -> bool;
+}
+
+/// The evaluator type of the default [`StagewiseProblem::hessian_workers`]
+/// (which returns none).
+#[derive(Debug)]
+pub struct NoHessianWorker;
+
+impl StageHessian for NoHessianWorker {
+    fn hessian(
+        &mut self,
+        _k: usize,
+        _z: &[f64],
+        _multipliers: StageMultipliers<'_>,
+        _hess: &mut DMatrix<f64>,
+    ) -> bool {
+        false
+    }
 }
 
 /// The buffers of stages k = first, …, first + len − 1 for one batch call
