@@ -667,7 +667,9 @@ pub struct OcpSettings {
     /// with feature `parallel`): its solve runs on a worker of rayon's pool
     /// and splits the value, derivative and Hessian passes into chunks with
     /// `rayon::join`, which an idle worker takes over and a busy pool (a
-    /// parallel sweep) leaves to the solve's own worker. The same plan bit
+    /// parallel sweep) leaves to the solve's own worker; the Hessians also
+    /// overlap the first factorisation of each iteration (see
+    /// [`crate::solver::riccati`]). The same plan bit
     /// for bit either way; `false` keeps the solve on the calling thread,
     /// which is faster on a host whose cores are busy. Ipopt's callbacks run
     /// on the calling thread either way (a worker that waits in a `join`

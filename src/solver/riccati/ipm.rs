@@ -82,14 +82,17 @@
 #![allow(clippy::needless_range_loop)]
 
 use std::fmt;
+use std::ptr;
+use std::sync::atomic::{AtomicBool, AtomicPtr, Ordering};
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
 
 use super::kkt::{KktFailure, KktPoint, KktVectors, RiccatiKkt, StageMatrices};
 use super::problem::{
-    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageMultipliers,
-    StageValues, ValuesBatch, derivatives_each, evaluate_each, hessian_each, validate,
+    DerivativesBatch, HessianBatch, StageBatch, StageDerivatives, StageDims, StageHessian,
+    StageMultipliers, StageValues, ValuesBatch, derivatives_each, evaluate_each, hessian_each,
+    validate,
 };
 use super::{RiccatiError, StagewiseProblem};
 
@@ -350,7 +353,9 @@ pub struct IpmTimings {
     /// iterate is known (building the returned [`IpmSolution`] excluded), s.
     pub total: f64,
     /// The problem's callbacks (values, first derivatives, Hessian),
-    /// wherever they are called (the line search's trial points included), s.
+    /// wherever they are called (the line search's trial points included),
+    /// and the first factorisation where it overlaps the Hessians (see the
+    /// [module docs](super)), s.
     pub evaluation: f64,
     /// Forming, factorising and solving the Newton system: the Riccati
     /// recursion with inertia correction and iterative refinement, s.
@@ -558,6 +563,10 @@ impl FreeFilter {
 /// would carry such a Σ (times the gains of the terminal rows) into P and
 /// lose the moderate curvatures to round-off.
 const STIFF_SIGMA: f64 = 1e6;
+
+/// Fewest intervals N for which [`IpmSolver::hessians_pipelined`] splits
+/// the work (below it the hand-over costs more than it overlaps).
+const PIPELINE_MIN_INTERVALS: usize = 8;
 
 /// The KKT solve's pivot deferral ([`RiccatiKkt::deferral`]): by default,
 /// and with stiff rows, whose unit rows met through the dynamics give
@@ -782,6 +791,30 @@ pub struct IpmSolver {
     filter: Option<FreeFilter>,
     times: IpmTimings,
     counts: IpmCounts,
+    /// Where [`IpmSolver::hessians_pipelined`] hands the finished stages'
+    /// matrices from one thread to the other.
+    handoff: Handoff,
+}
+
+/// One slot per stage: null until the producer of
+/// [`IpmSolver::hessians_pipelined`] has finished that stage's matrices,
+/// then a pointer to them (into [`IpmSolver`]'s `qm`), which the producer
+/// no longer touches.
+#[derive(Debug, Default)]
+struct Handoff(Vec<AtomicPtr<StageMatrices>>);
+
+impl Clone for Handoff {
+    /// Fresh (null) slots: a clone's pointers would point into another
+    /// solver's matrices.
+    fn clone(&self) -> Self {
+        Self::new(self.0.len())
+    }
+}
+
+impl Handoff {
+    fn new(len: usize) -> Self {
+        Self((0..len).map(|_| AtomicPtr::new(ptr::null_mut())).collect())
+    }
 }
 
 impl IpmSolver {
@@ -881,6 +914,7 @@ impl IpmSolver {
             filter: None,
             times: IpmTimings::default(),
             counts: IpmCounts::default(),
+            handoff: Handoff::new(n + 1),
             dims,
             st,
             qm,
@@ -1029,6 +1063,128 @@ impl IpmSolver {
         ok && self.st.iter().all(|s| all_finite(s.hess.as_slice()))
     }
 
+    /// [`IpmSolver::hessians`] overlapped with the first factorisation of
+    /// [`IpmSolver::newton`] (the condensed form, δ_w = 0), on two threads:
+    /// the recursion runs from stage N down while the Hessians of the
+    /// earlier stages are still being evaluated. One thread evaluates
+    /// stages N, N − 1, …, m and hands each over once its matrices are
+    /// assembled; the other evaluates stages 0..m while it waits for the
+    /// next stage to factorise, then factorises stages m − 1, …, 0 (m ≈
+    /// (N + 1)/3: a Hessian costs about twice a stage's factorisation).
+    /// The same values bit for bit as [`IpmSolver::hessians`] then
+    /// [`IpmSolver::assemble`] and [`RiccatiKkt::factor`]: each stage is
+    /// computed by the same code, only on another thread.
+    ///
+    /// Only on a worker of a pool of at least two threads, with
+    /// [`IpmOptions::parallel_stages`] and a problem that offers
+    /// [`StagewiseProblem::hessian_workers`]; `None` otherwise (then nothing
+    /// was evaluated). If the other half is not taken by another thread
+    /// (a busy pool), it runs after the first on this one: nothing waits for
+    /// work that has not started. Returns whether the Hessians are finite and
+    /// the factorisation's outcome (`None` after a failed Hessian).
+    #[cfg(feature = "parallel")]
+    fn hessians_pipelined(
+        &mut self,
+        problem: &mut impl StagewiseProblem,
+    ) -> Option<(bool, Option<Result<(), KktFailure>>)> {
+        let n = self.dims.len() - 1;
+        if !self.options.parallel_stages
+            || rayon::current_thread_index().is_none()
+            || rayon::current_num_threads() < 2
+            || n < PIPELINE_MIN_INTERVALS
+        {
+            return None;
+        }
+        let [mut top, mut bottom] = problem.hessian_workers()?;
+        self.counts.hessians += 1;
+        for k in 0..n {
+            let (head, tail) = self.st.split_at_mut(k + 1);
+            head[k].lam_next.copy_from(&tail[0].lam);
+        }
+        let m = (n + 1) / 3;
+        let slots = &self.handoff.0;
+        for slot in slots {
+            slot.store(ptr::null_mut(), Ordering::Relaxed);
+        }
+        let failed = AtomicBool::new(false);
+        let (st_lo, st_hi) = self.st.split_at_mut(m);
+        let (qm_lo, qm_hi) = self.qm.split_at_mut(m);
+        let kkt = &mut self.kkt;
+        let (top_ok, (bottom_ok, factored)) = rayon::join(
+            || {
+                // Stages N, …, m, each handed over when done.
+                for (i, (s, q)) in st_hi.iter_mut().zip(qm_hi.iter_mut()).enumerate().rev() {
+                    let k = m + i;
+                    if !stage_hessian(&mut top, s, k) {
+                        failed.store(true, Ordering::Release);
+                        return false;
+                    }
+                    assemble_stage(s, q, k, f64::INFINITY);
+                    slots[k].store(q, Ordering::Release);
+                }
+                true
+            },
+            || {
+                let mut own = 0;
+                let mut ok = true;
+                let mut result = Ok(());
+                kkt.factor_start(0.0);
+                let mut k = n;
+                while k >= m {
+                    let p = slots[k].load(Ordering::Acquire);
+                    if !p.is_null() {
+                        if result.is_ok() {
+                            // SAFETY: a non-null slot points to stage k's
+                            // matrices in `qm_hi`, which the producer has
+                            // finished (the Release store above) and no longer
+                            // touches, and which outlive this join.
+                            result = kkt.factor_stage(k, unsafe { &*p });
+                        }
+                        k -= 1;
+                    } else if failed.load(Ordering::Acquire) {
+                        return (false, None);
+                    } else if ok && own < m {
+                        ok = stage_hessian(&mut bottom, &mut st_lo[own], own);
+                        if ok {
+                            assemble_stage(&mut st_lo[own], &mut qm_lo[own], own, f64::INFINITY);
+                        }
+                        own += 1;
+                    } else {
+                        std::hint::spin_loop();
+                    }
+                }
+                while ok && own < m {
+                    ok = stage_hessian(&mut bottom, &mut st_lo[own], own);
+                    if ok {
+                        assemble_stage(&mut st_lo[own], &mut qm_lo[own], own, f64::INFINITY);
+                    }
+                    own += 1;
+                }
+                if !ok {
+                    return (false, None);
+                }
+                for (k, q) in qm_lo.iter().enumerate().rev() {
+                    if result.is_ok() {
+                        result = kkt.factor_stage(k, q);
+                    }
+                }
+                (true, Some(result.and_then(|()| kkt.factor_finish())))
+            },
+        );
+        let ok = top_ok && bottom_ok;
+        let factored = factored.filter(|_| ok);
+        self.counts.factorisations += usize::from(factored.is_some());
+        Some((ok, factored))
+    }
+
+    #[cfg(not(feature = "parallel"))]
+    fn hessians_pipelined(
+        &mut self,
+        _problem: &mut impl StagewiseProblem,
+    ) -> Option<(bool, Option<Result<(), KktFailure>>)> {
+        None
+    }
+
     /// (unscaled dual infeasibility, constraint violation, complementarity,
     /// complementarity − μ, s_d, s_c).
     fn errors(&mut self, mu: f64) -> [f64; 6] {
@@ -1152,61 +1308,7 @@ impl IpmSolver {
     /// side is [`IpmSolver::rhs`]'s: the matrices do not depend on μ.
     fn assemble(&mut self, stiff: f64) {
         for (k, (s, q)) in self.st.iter_mut().zip(&mut self.qm).enumerate() {
-            let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
-            // Column-major storage: entry (r, c) of an m-row matrix at c·m + r.
-            let rows = q.eq.nrows();
-            let hess = q.hess.as_mut_slice();
-            hess.copy_from_slice(s.hess.as_slice());
-            let scale = (0..nz).fold(1.0f64, |m, i| m.max(hess[i * (nz + 1)].abs()));
-            let limit = stiff * scale;
-            let (eq, jc, jg) = (q.eq.as_mut_slice(), s.jc.as_slice(), s.jg.as_slice());
-            for c in 0..nz {
-                eq[c * rows..c * rows + ne].copy_from_slice(&jc[c * ne..(c + 1) * ne]);
-            }
-            let reg = q.eq_reg.as_mut_slice();
-            reg[..ne].fill(0.0);
-            reg[ne..].fill(f64::INFINITY);
-            let sig_z = s.sig_z.as_mut_slice();
-            sig_z.fill(0.0);
-            let first = if k == 0 { s.d.nx } else { 0 };
-            for i in first..nz {
-                let sig = sigma(s.z[i], (s.lo[i], s.hi[i]), (s.zl[i], s.zu[i]));
-                sig_z[i] = sig;
-                if sig > limit {
-                    // ν = Σ dz_i + β: dz_i + β/Σ = ν/Σ.
-                    reg[ne + ng + i] = 1.0 / sig;
-                } else {
-                    hess[i * (nz + 1)] += sig;
-                }
-            }
-            let row = s.tmp.as_mut_slice();
-            for i in 0..ng {
-                let sig = sigma(s.s[i], (s.glo[i], s.ghi[i]), (s.sl[i], s.su[i]));
-                s.sig_s[i] = sig;
-                for (c, g) in row.iter_mut().enumerate() {
-                    *g = jg[c * ng + i];
-                }
-                let norm2 = row.iter().fold(0.0, |n, g| n + g * g);
-                if sig * norm2 > limit {
-                    // y⁺ = Σ_s(G dz + g − s) + ζ: G dz + g − s + ζ/Σ_s = y⁺/Σ_s.
-                    for (c, &g) in row.iter().enumerate() {
-                        eq[c * rows + ne + i] = g;
-                    }
-                    reg[ne + i] = 1.0 / sig;
-                } else {
-                    // H += Σ_s G_iᵀG_i over the row's nonzeros (no temporary
-                    // matrix).
-                    for (a, &ga) in row.iter().enumerate() {
-                        if ga == 0.0 {
-                            continue;
-                        }
-                        let sga = sig * ga;
-                        for (b, &gb) in row.iter().enumerate() {
-                            hess[b * nz + a] += sga * gb;
-                        }
-                    }
-                }
-            }
+            assemble_stage(s, q, k, stiff);
         }
     }
 
@@ -1280,11 +1382,20 @@ impl IpmSolver {
     }
 
     /// Factorise with inertia correction; `Err(status)` if impossible.
-    fn factor(&mut self, delta_last: &mut f64) -> Result<f64, IpmStatus> {
+    /// `first`: the outcome of the δ_w = 0 factorisation if it was done
+    /// already ([`IpmSolver::hessians_pipelined`], counted there).
+    fn factor(
+        &mut self,
+        delta_last: &mut f64,
+        mut first: Option<Result<(), KktFailure>>,
+    ) -> Result<f64, IpmStatus> {
         let mut delta = 0.0;
         loop {
-            self.counts.factorisations += 1;
-            match self.kkt.factor(&self.qm, delta) {
+            let outcome = first.take().unwrap_or_else(|| {
+                self.counts.factorisations += 1;
+                self.kkt.factor(&self.qm, delta)
+            });
+            match outcome {
                 Ok(()) => {
                     if delta > 0.0 {
                         *delta_last = delta;
@@ -1323,11 +1434,14 @@ impl IpmSolver {
     /// docs): round-off in a P swollen by huge Σ is the usual cause near
     /// the solution. Later right-hand sides ([`IpmSolver::rhs`]) are solved
     /// on whichever factorisation this keeps. A `predictor` solve stops its
-    /// refinement at [`PREDICTOR_BACKWARD_ERROR`].
+    /// refinement at [`PREDICTOR_BACKWARD_ERROR`]. With `prefactored` the
+    /// condensed system is assembled already and its δ_w = 0
+    /// factorisation ended so ([`IpmSolver::hessians_pipelined`]).
     fn newton(
         &mut self,
         centre: Centre,
         predictor: bool,
+        prefactored: Option<Result<(), KktFailure>>,
         delta_last: &mut f64,
     ) -> (Result<f64, IpmStatus>, f64) {
         let (backward, residual) = if predictor {
@@ -1335,26 +1449,30 @@ impl IpmSolver {
         } else {
             (0.0, 0.0)
         };
-        let attempt = |this: &mut Self, stiff: f64, delta: &mut f64| {
-            this.assemble(stiff);
-            this.rhs(centre);
-            let factored = this.factor(delta);
-            let kres = if factored.is_ok() {
-                this.counts.solves += 1;
-                this.kkt
-                    .solve_within(&this.qm, &this.qv, &mut this.sol, backward, residual)
-            } else {
-                0.0
+        let attempt =
+            |this: &mut Self, stiff: f64, delta: &mut f64, done: Option<Result<(), KktFailure>>| {
+                // Assembled (and factorised at δ_w = 0) with the Hessians if `done`.
+                if done.is_none() {
+                    this.assemble(stiff);
+                }
+                this.rhs(centre);
+                let factored = this.factor(delta, done);
+                let kres = if factored.is_ok() {
+                    this.counts.solves += 1;
+                    this.kkt
+                        .solve_within(&this.qm, &this.qv, &mut this.sol, backward, residual)
+                } else {
+                    0.0
+                };
+                (factored, kres)
             };
-            (factored, kres)
-        };
         let mut delta_try = *delta_last;
-        let (mut factored, mut kres) = attempt(self, f64::INFINITY, &mut delta_try);
+        let (mut factored, mut kres) = attempt(self, f64::INFINITY, &mut delta_try, prefactored);
         if factored.is_err() || factored.is_ok_and(|d| d > 0.0) || kres > INEXACT_RESIDUAL {
             let first = (factored, kres);
             let mut delta_stiff = *delta_last;
             self.kkt.deferral = STIFF_DEFERRAL;
-            (factored, kres) = attempt(self, STIFF_SIGMA, &mut delta_stiff);
+            (factored, kres) = attempt(self, STIFF_SIGMA, &mut delta_stiff, None);
             self.kkt.deferral = DEFERRAL;
             let worse = match (first.0, factored) {
                 (Ok(_), Err(_)) => true,
@@ -1364,7 +1482,7 @@ impl IpmSolver {
             if worse {
                 // Back to the condensed step.
                 delta_try = *delta_last;
-                (factored, kres) = attempt(self, f64::INFINITY, &mut delta_try);
+                (factored, kres) = attempt(self, f64::INFINITY, &mut delta_try, None);
             } else {
                 delta_try = delta_stiff;
             }
@@ -1593,13 +1711,6 @@ impl IpmSolver {
             {
                 return (IpmStatus::MaxWallTime, iter, mu);
             }
-            // The Hessian only now: a converged or stopped iterate needs none.
-            let t = Instant::now();
-            let ok = self.hessians(problem);
-            self.times.evaluation += t.elapsed().as_secs_f64();
-            if !ok {
-                return (IpmStatus::EvaluationFailed, iter, mu);
-            }
             // Barrier update.
             if adaptive {
                 let (avg, min) = self.complementarity_spread();
@@ -1638,12 +1749,25 @@ impl IpmSolver {
                     mu = (0.2 * mu).min(mu.powf(1.5)).max(floor);
                 }
             }
+            // The Hessian only now: a converged or stopped iterate needs none.
+            // With the first factorisation overlapped where it can
+            // (`hessians_pipelined`); the barrier update before it reads
+            // no Hessian.
+            let t = Instant::now();
+            let (ok, prefactored) = match self.hessians_pipelined(problem) {
+                Some(done) => done,
+                None => (self.hessians(problem), None),
+            };
+            self.times.evaluation += t.elapsed().as_secs_f64();
+            if !ok {
+                return (IpmStatus::EvaluationFailed, iter, mu);
+            }
             // With the corrector, the first solve is the affine-scaling step.
             let predict = o.corrector != IpmCorrector::None
                 && (adaptive && free || !o.skip_corr_in_monotone_mode);
             let t = Instant::now();
             let first = Centre::Mu(if predict { 0.0 } else { mu });
-            let (factored, mut kres) = self.newton(first, predict, &mut delta_last);
+            let (factored, mut kres) = self.newton(first, predict, prefactored, &mut delta_last);
             self.times.kkt += t.elapsed().as_secs_f64();
             let delta = match factored {
                 Ok(delta) => delta,
@@ -2102,4 +2226,76 @@ fn push(v: f64, lo: f64, hi: f64, k1: f64, k2: f64) -> f64 {
         (false, true) => v.min(hi - k1 * hi.abs().max(1.0)),
         (false, false) => v,
     }
+}
+
+/// Stage k's QP matrices of [`IpmSolver::assemble`] from its Hessian,
+/// Jacobians and barrier terms.
+fn assemble_stage(s: &mut Stage, q: &mut StageMatrices, k: usize, stiff: f64) {
+    let (ne, ng, nz) = (s.d.ne, s.d.ng, s.d.nz());
+    // Column-major storage: entry (r, c) of an m-row matrix at c·m + r.
+    let rows = q.eq.nrows();
+    let hess = q.hess.as_mut_slice();
+    hess.copy_from_slice(s.hess.as_slice());
+    let scale = (0..nz).fold(1.0f64, |m, i| m.max(hess[i * (nz + 1)].abs()));
+    let limit = stiff * scale;
+    let (eq, jc, jg) = (q.eq.as_mut_slice(), s.jc.as_slice(), s.jg.as_slice());
+    for c in 0..nz {
+        eq[c * rows..c * rows + ne].copy_from_slice(&jc[c * ne..(c + 1) * ne]);
+    }
+    let reg = q.eq_reg.as_mut_slice();
+    reg[..ne].fill(0.0);
+    reg[ne..].fill(f64::INFINITY);
+    let sig_z = s.sig_z.as_mut_slice();
+    sig_z.fill(0.0);
+    let first = if k == 0 { s.d.nx } else { 0 };
+    for i in first..nz {
+        let sig = sigma(s.z[i], (s.lo[i], s.hi[i]), (s.zl[i], s.zu[i]));
+        sig_z[i] = sig;
+        if sig > limit {
+            // ν = Σ dz_i + β: dz_i + β/Σ = ν/Σ.
+            reg[ne + ng + i] = 1.0 / sig;
+        } else {
+            hess[i * (nz + 1)] += sig;
+        }
+    }
+    let row = s.tmp.as_mut_slice();
+    for i in 0..ng {
+        let sig = sigma(s.s[i], (s.glo[i], s.ghi[i]), (s.sl[i], s.su[i]));
+        s.sig_s[i] = sig;
+        for (c, g) in row.iter_mut().enumerate() {
+            *g = jg[c * ng + i];
+        }
+        let norm2 = row.iter().fold(0.0, |n, g| n + g * g);
+        if sig * norm2 > limit {
+            // y⁺ = Σ_s(G dz + g − s) + ζ: G dz + g − s + ζ/Σ_s = y⁺/Σ_s.
+            for (c, &g) in row.iter().enumerate() {
+                eq[c * rows + ne + i] = g;
+            }
+            reg[ne + i] = 1.0 / sig;
+        } else {
+            // H += Σ_s G_iᵀG_i over the row's nonzeros (no temporary
+            // matrix).
+            for (a, &ga) in row.iter().enumerate() {
+                if ga == 0.0 {
+                    continue;
+                }
+                let sga = sig * ga;
+                for (b, &gb) in row.iter().enumerate() {
+                    hess[b * nz + a] += sga * gb;
+                }
+            }
+        }
+    }
+}
+
+/// Stage k's Hessian into `s.hess` by `worker`, as [`IpmSolver::hessians`]
+/// takes it (multipliers, objective factor 1); whether it is finite.
+fn stage_hessian(worker: &mut impl StageHessian, s: &mut Stage, k: usize) -> bool {
+    let m = StageMultipliers {
+        objective: 1.0,
+        dynamics: s.lam_next.as_slice(),
+        ineq: s.y.as_slice(),
+        eq: s.mu.as_slice(),
+    };
+    worker.hessian(k, s.z.as_slice(), m, &mut s.hess) && all_finite(s.hess.as_slice())
 }
