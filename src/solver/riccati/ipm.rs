@@ -83,7 +83,7 @@
 
 use std::fmt;
 use std::ptr;
-use std::sync::atomic::{AtomicBool, AtomicPtr, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
@@ -796,9 +796,45 @@ pub struct IpmSolver {
     handoff: Handoff,
 }
 
-/// One slot per stage: null until the producer of
+/// The stages' buffers shared by the two threads of
+/// [`IpmSolver::hessians_pipelined`]: each index is claimed by one thread
+/// (an atomic counter hands it out once), which alone touches that entry
+/// until it hands it over.
+struct Claimed<'a, T> {
+    base: *mut T,
+    len: usize,
+    _borrow: std::marker::PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: entries are sent between threads one at a time (see `get`), as
+// with `&mut [T]` split into pieces, which needs `T: Send`.
+unsafe impl<T: Send> Sync for Claimed<'_, T> {}
+
+impl<'a, T> Claimed<'a, T> {
+    fn new(items: &'a mut [T]) -> Self {
+        Self {
+            base: items.as_mut_ptr(),
+            len: items.len(),
+            _borrow: std::marker::PhantomData,
+        }
+    }
+
+    /// Entry k.
+    ///
+    /// # Safety
+    /// The caller alone has claimed k, and no other reference to entry k
+    /// exists while the returned one is used.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn get(&self, k: usize) -> &'a mut T {
+        assert!(k < self.len, "stage {k} of {}", self.len);
+        // SAFETY: in bounds (checked), exclusive by the caller's claim.
+        unsafe { &mut *self.base.add(k) }
+    }
+}
+
+/// One slot per stage: null until a thread of
 /// [`IpmSolver::hessians_pipelined`] has finished that stage's matrices,
-/// then a pointer to them (into [`IpmSolver`]'s `qm`), which the producer
+/// then a pointer to them (into [`IpmSolver`]'s `qm`), which that thread
 /// no longer touches.
 #[derive(Debug, Default)]
 struct Handoff(Vec<AtomicPtr<StageMatrices>>);
@@ -1066,22 +1102,25 @@ impl IpmSolver {
     /// [`IpmSolver::hessians`] overlapped with the first factorisation of
     /// [`IpmSolver::newton`] (the condensed form, δ_w = 0), on two threads:
     /// the recursion runs from stage N down while the Hessians of the
-    /// earlier stages are still being evaluated. One thread evaluates
-    /// stages N, N − 1, …, m and hands each over once its matrices are
-    /// assembled; the other evaluates stages 0..m while it waits for the
-    /// next stage to factorise, then factorises stages m − 1, …, 0 (m ≈
-    /// (N + 1)/3: a Hessian costs about twice a stage's factorisation).
-    /// The same values bit for bit as [`IpmSolver::hessians`] then
-    /// [`IpmSolver::assemble`] and [`RiccatiKkt::factor`]: each stage is
-    /// computed by the same code, only on another thread.
+    /// earlier stages are still being evaluated. Both threads take stages
+    /// from N down (one counter hands each out once) and hand each over
+    /// when its matrices are assembled; the second thread factorises the
+    /// stages as they arrive and takes a stage of its own only while the
+    /// next one to factorise is not there yet. So the Hessians' front and
+    /// the recursion go down together, and little factorisation is left
+    /// once the last Hessian is done. The same values bit for bit as
+    /// [`IpmSolver::hessians`] then [`IpmSolver::assemble`] and
+    /// [`RiccatiKkt::factor`]: each stage is computed by the same code,
+    /// only on another thread.
     ///
     /// Only on a worker of a pool of at least two threads, with
     /// [`IpmOptions::parallel_stages`] and a problem that offers
     /// [`StagewiseProblem::hessian_workers`]; `None` otherwise (then nothing
-    /// was evaluated). If the other half is not taken by another thread
-    /// (a busy pool), it runs after the first on this one: nothing waits for
-    /// work that has not started. Returns whether the Hessians are finite and
-    /// the factorisation's outcome (`None` after a failed Hessian).
+    /// was evaluated). If the second half is not taken by another thread
+    /// (a busy pool), it runs after the first on this one, which has then
+    /// taken every stage: a thread waits only for a stage that the other is
+    /// evaluating. Returns whether the Hessians are finite and the
+    /// factorisation's outcome (`None` after a failed Hessian).
     #[cfg(feature = "parallel")]
     fn hessians_pipelined(
         &mut self,
@@ -1095,83 +1134,81 @@ impl IpmSolver {
         {
             return None;
         }
-        let [mut top, mut bottom] = problem.hessian_workers()?;
+        let [mut first, mut second] = problem.hessian_workers()?;
         self.counts.hessians += 1;
         for k in 0..n {
             let (head, tail) = self.st.split_at_mut(k + 1);
             head[k].lam_next.copy_from(&tail[0].lam);
         }
-        let m = (n + 1) / 3;
         let slots = &self.handoff.0;
         for slot in slots {
             slot.store(ptr::null_mut(), Ordering::Relaxed);
         }
+        // Stages n, n − 1, …, 0 in turn, each to one thread.
+        let unclaimed = AtomicUsize::new(n + 1);
+        let claim = || {
+            unclaimed
+                .fetch_update(Ordering::AcqRel, Ordering::Acquire, |c| c.checked_sub(1))
+                .ok()
+                .map(|c| c - 1)
+        };
         let failed = AtomicBool::new(false);
-        let (st_lo, st_hi) = self.st.split_at_mut(m);
-        let (qm_lo, qm_hi) = self.qm.split_at_mut(m);
+        let (st, qm) = (Claimed::new(&mut self.st), Claimed::new(&mut self.qm));
+        // Stage k's Hessian and matrices, handed over; false if not finite.
+        let evaluate = |worker: &mut dyn StageHessian, k: usize| {
+            // SAFETY: `claim` returned k to this thread alone, and no one
+            // reads stage k before its slot is set below.
+            let (s, q) = unsafe { (st.get(k), qm.get(k)) };
+            if !stage_hessian(worker, s, k) {
+                failed.store(true, Ordering::Release);
+                return false;
+            }
+            assemble_stage(s, q, k, f64::INFINITY);
+            slots[k].store(q, Ordering::Release);
+            true
+        };
         let kkt = &mut self.kkt;
-        let (top_ok, (bottom_ok, factored)) = rayon::join(
+        let (first_ok, (second_ok, factored)) = rayon::join(
             || {
-                // Stages N, …, m, each handed over when done.
-                for (i, (s, q)) in st_hi.iter_mut().zip(qm_hi.iter_mut()).enumerate().rev() {
-                    let k = m + i;
-                    if !stage_hessian(&mut top, s, k) {
-                        failed.store(true, Ordering::Release);
+                while let Some(k) = claim() {
+                    if failed.load(Ordering::Acquire) || !evaluate(&mut first, k) {
                         return false;
                     }
-                    assemble_stage(s, q, k, f64::INFINITY);
-                    slots[k].store(q, Ordering::Release);
                 }
                 true
             },
             || {
-                let mut own = 0;
-                let mut ok = true;
                 let mut result = Ok(());
                 kkt.factor_start(0.0);
                 let mut k = n;
-                while k >= m {
+                loop {
                     let p = slots[k].load(Ordering::Acquire);
                     if !p.is_null() {
                         if result.is_ok() {
-                            // SAFETY: a non-null slot points to stage k's
-                            // matrices in `qm_hi`, which the producer has
-                            // finished (the Release store above) and no longer
-                            // touches, and which outlive this join.
+                            // SAFETY: a set slot points to stage k's finished
+                            // matrices, which their thread no longer touches
+                            // and which outlive this join.
                             result = kkt.factor_stage(k, unsafe { &*p });
+                        }
+                        if k == 0 {
+                            break;
                         }
                         k -= 1;
                     } else if failed.load(Ordering::Acquire) {
                         return (false, None);
-                    } else if ok && own < m {
-                        ok = stage_hessian(&mut bottom, &mut st_lo[own], own);
-                        if ok {
-                            assemble_stage(&mut st_lo[own], &mut qm_lo[own], own, f64::INFINITY);
+                    } else if let Some(j) = claim() {
+                        if !evaluate(&mut second, j) {
+                            return (false, None);
                         }
-                        own += 1;
                     } else {
+                        // Stage k is being evaluated by the other thread.
                         std::hint::spin_loop();
-                    }
-                }
-                while ok && own < m {
-                    ok = stage_hessian(&mut bottom, &mut st_lo[own], own);
-                    if ok {
-                        assemble_stage(&mut st_lo[own], &mut qm_lo[own], own, f64::INFINITY);
-                    }
-                    own += 1;
-                }
-                if !ok {
-                    return (false, None);
-                }
-                for (k, q) in qm_lo.iter().enumerate().rev() {
-                    if result.is_ok() {
-                        result = kkt.factor_stage(k, q);
                     }
                 }
                 (true, Some(result.and_then(|()| kkt.factor_finish())))
             },
         );
-        let ok = top_ok && bottom_ok;
+        let ok = first_ok && second_ok && !failed.load(Ordering::Acquire);
         let factored = factored.filter(|_| ok);
         self.counts.factorisations += usize::from(factored.is_some());
         Some((ok, factored))
@@ -2290,7 +2327,7 @@ fn assemble_stage(s: &mut Stage, q: &mut StageMatrices, k: usize, stiff: f64) {
 
 /// Stage k's Hessian into `s.hess` by `worker`, as [`IpmSolver::hessians`]
 /// takes it (multipliers, objective factor 1); whether it is finite.
-fn stage_hessian(worker: &mut impl StageHessian, s: &mut Stage, k: usize) -> bool {
+fn stage_hessian(worker: &mut dyn StageHessian, s: &mut Stage, k: usize) -> bool {
     let m = StageMultipliers {
         objective: 1.0,
         dynamics: s.lam_next.as_slice(),
