@@ -11,9 +11,10 @@
 //! splits across rayon's pool (feature `parallel`, with
 //! [`IpmOptions::parallel_stages`]). The Hessians also overlap the first
 //! factorisation of each iteration: with two evaluators
-//! ([`StagewiseProblem::hessian_workers`]) one thread evaluates the late
-//! stages and hands each over as the recursion, from stage N down, reaches
-//! it, while the other factorises them and evaluates the early stages
+//! ([`StagewiseProblem::hessian_workers`]) both threads evaluate stages
+//! from N down and hand each over, and one of them runs the recursion (from
+//! stage N down, [`RiccatiKkt::factor_stage`]) on the stages as they
+//! arrive, evaluating one more whenever the next is not there yet
 //! (`IpmSolver::hessians_pipelined`; the same values bit for bit).
 //!
 //! # Problem ([`StagewiseProblem`])
