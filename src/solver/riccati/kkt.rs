@@ -616,27 +616,20 @@ impl RiccatiKkt {
     /// when equality rows reach x_0; [`KktFailure::Shape`] on a wrong shape.
     pub fn factor(&mut self, m: &[StageMatrices], delta_w: f64) -> Result<(), KktFailure> {
         self.check_shapes(m)?;
-        self.delta = delta_w;
-        let (stages, f, deferral) = (&mut self.stages, &mut self.scratch, self.deferral);
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::available() {
-            // SAFETY: AVX2 and FMA were detected at run time just above.
-            unsafe { factor_avx2(stages, f, m, delta_w, deferral) }?;
-        } else {
-            factor_stages(stages, f, m, delta_w, deferral)?;
+        self.factor_start(delta_w);
+        for (k, mk) in m.iter().enumerate().rev() {
+            self.factor_stage(k, mk)?;
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        factor_stages(stages, f, m, delta_w, deferral)?;
-        self.check_first_stage()
+        self.factor_finish()
     }
 
     /// Start [`RiccatiKkt::factor`] stage by stage, for a caller that has
     /// the stage matrices one at a time in the recursion's order (k = N
     /// first, e.g. while another thread evaluates the earlier stages): then
     /// [`RiccatiKkt::factor_stage`] for k = N, N − 1, …, 0 and
-    /// [`RiccatiKkt::factor_finish`]. The same arithmetic as
-    /// [`RiccatiKkt::factor`], so the same factorisation bit for bit; the
-    /// solves take the same matrices as a slice.
+    /// [`RiccatiKkt::factor_finish`], which is what [`RiccatiKkt::factor`]
+    /// runs, so the same factorisation bit for bit; the solves take the
+    /// same matrices as a slice.
     pub fn factor_start(&mut self, delta_w: f64) {
         self.delta = delta_w;
         self.next_stage = Some(self.stages.len() - 1);
@@ -796,37 +789,6 @@ impl RiccatiKkt {
     pub fn delta_w(&self) -> f64 {
         self.delta
     }
-}
-
-/// The backward matrix recursion over every stage.
-#[inline(always)]
-fn factor_stages(
-    stages: &mut [StageWork],
-    f: &mut FactorScratch,
-    m: &[StageMatrices],
-    delta_w: f64,
-    deferral: f64,
-) -> Result<(), KktFailure> {
-    for k in (0..stages.len()).rev() {
-        let (head, tail) = stages.split_at_mut(k + 1);
-        if !factor_stage(&mut head[k], f, tail.first(), &m[k], delta_w, deferral) {
-            return Err(KktFailure::WrongInertia { stage: k });
-        }
-    }
-    Ok(())
-}
-
-/// [`factor_stages`] compiled for AVX2 and FMA (the same arithmetic, so the same results).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn factor_avx2(
-    stages: &mut [StageWork],
-    f: &mut FactorScratch,
-    m: &[StageMatrices],
-    delta_w: f64,
-    deferral: f64,
-) -> Result<(), KktFailure> {
-    factor_stages(stages, f, m, delta_w, deferral)
 }
 
 /// [`factor_stage`] compiled for AVX2 and FMA (the same arithmetic, so the
