@@ -90,11 +90,12 @@ impl IpmSolver {
     /// the recursion go down together, and little factorisation is left
     /// once the last Hessian is done. The same values bit for bit as
     /// [`IpmSolver::hessians`] then [`IpmSolver::assemble`] and
-    /// [`RiccatiKkt::factor`]: each stage is computed by the same code,
-    /// only on another thread.
+    /// [`RiccatiKkt::factor`](crate::solver::riccati::RiccatiKkt::factor):
+    /// each stage is computed by the same code, only on another thread.
     ///
     /// Only on a worker of a pool of at least two threads, with
-    /// [`IpmOptions::parallel_stages`] and a problem that offers
+    /// [`IpmOptions::parallel_stages`](super::IpmOptions::parallel_stages)
+    /// and a problem that offers
     /// [`StagewiseProblem::hessian_workers`]; `None` otherwise (then nothing
     /// was evaluated). If the second half is not taken by another thread
     /// (a busy pool), it runs after the first on this one, which has then
