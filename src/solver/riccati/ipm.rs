@@ -602,6 +602,19 @@ const KKT_RED: f64 = 0.9999;
 const SIGMA_MIN: f64 = 1e-3;
 
 impl Stage {
+    /// z_k, the multipliers that weight its Lagrangian terms (objective
+    /// factor 1, λ_{k+1} from [`IpmSolver::prepare_hessians`]) and the buffer
+    /// for its Hessian.
+    fn hessian_inputs(&mut self) -> (&[f64], StageMultipliers<'_>, &mut DMatrix<f64>) {
+        let m = StageMultipliers {
+            objective: 1.0,
+            dynamics: self.lam_next.as_slice(),
+            ineq: self.y.as_slice(),
+            eq: self.mu.as_slice(),
+        };
+        (self.z.as_slice(), m, &mut self.hess)
+    }
+
     /// Exchange the point and its values with the trial point's.
     fn swap_trial(&mut self) {
         std::mem::swap(&mut self.z, &mut self.zt);
@@ -759,14 +772,7 @@ impl DerivativesBatch for Slots<'_> {
 
 impl HessianBatch for Slots<'_> {
     fn hessian(&mut self, i: usize) -> (&[f64], StageMultipliers<'_>, &mut DMatrix<f64>) {
-        let s = &mut self.st[i];
-        let m = StageMultipliers {
-            objective: 1.0,
-            dynamics: s.lam_next.as_slice(),
-            ineq: s.y.as_slice(),
-            eq: s.mu.as_slice(),
-        };
-        (s.z.as_slice(), m, &mut s.hess)
+        self.st[i].hessian_inputs()
     }
 }
 
@@ -1022,15 +1028,21 @@ impl IpmSolver {
         ok && finite
     }
 
-    /// The Lagrangian's Hessian at the current point and multipliers (the
-    /// first derivatives there are already known).
-    fn hessians(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+    /// Count a Hessian evaluation and give each stage k < N its λ_{k+1}
+    /// (the multipliers of F_k, held by stage k + 1).
+    fn prepare_hessians(&mut self) {
         self.counts.hessians += 1;
         let n = self.dims.len() - 1;
         for k in 0..n {
             let (head, tail) = self.st.split_at_mut(k + 1);
             head[k].lam_next.copy_from(&tail[0].lam);
         }
+    }
+
+    /// The Lagrangian's Hessian at the current point and multipliers (the
+    /// first derivatives there are already known).
+    fn hessians(&mut self, problem: &mut impl StagewiseProblem) -> bool {
+        self.prepare_hessians();
         let slots = Slots::new(&mut self.st, &mut self.qm, false);
         let ok = if self.options.parallel_stages {
             problem.hessian_all(slots)

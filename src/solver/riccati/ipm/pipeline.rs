@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 
 use super::{IpmSolver, Stage, all_finite, assemble_stage};
 use crate::solver::riccati::kkt::{KktFailure, StageMatrices};
-use crate::solver::riccati::problem::{StageHessian, StageMultipliers, StagewiseProblem};
+use crate::solver::riccati::problem::{StageHessian, StagewiseProblem};
 
 /// Fewest intervals N for which [`IpmSolver::hessians_pipelined`] splits
 /// the work (below it the hand-over costs more than it overlaps).
@@ -115,11 +115,7 @@ impl IpmSolver {
             return None;
         }
         let [mut first, mut second] = problem.hessian_workers()?;
-        self.counts.hessians += 1;
-        for k in 0..n {
-            let (head, tail) = self.st.split_at_mut(k + 1);
-            head[k].lam_next.copy_from(&tail[0].lam);
-        }
+        self.prepare_hessians();
         let slots = &self.handoff.0;
         for slot in slots {
             slot.store(ptr::null_mut(), Ordering::Relaxed);
@@ -198,11 +194,6 @@ impl IpmSolver {
 /// Stage k's Hessian into `s.hess` by `worker`, as [`IpmSolver::hessians`]
 /// takes it (multipliers, objective factor 1); whether it is finite.
 fn stage_hessian(worker: &mut dyn StageHessian, s: &mut Stage, k: usize) -> bool {
-    let m = StageMultipliers {
-        objective: 1.0,
-        dynamics: s.lam_next.as_slice(),
-        ineq: s.y.as_slice(),
-        eq: s.mu.as_slice(),
-    };
-    worker.hessian(k, s.z.as_slice(), m, &mut s.hess) && all_finite(s.hess.as_slice())
+    let (z, m, hess) = s.hessian_inputs();
+    worker.hessian(k, z, m, hess) && all_finite(s.hess.as_slice())
 }
