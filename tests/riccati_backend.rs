@@ -588,7 +588,11 @@ fn riccati_plans_on_two_threads_overlap_and_match_sequential_bit_for_bit() {
     assert!(a0 < b1 && b0 < a1, "the two plans did not overlap in time");
     assert!(
         *b1 < *a1,
-        "T1 (shorter) did not finish while T3 was being solved"
+        "T1 (shorter) did not finish while T3 was being solved: T3 took {:?}, T1 {:?}, \
+         ending {:?} after T3",
+        a1.duration_since(*a0),
+        b1.duration_since(*b0),
+        b1.duration_since(*a1)
     );
 }
 

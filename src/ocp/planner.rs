@@ -946,18 +946,41 @@ pub(super) fn budget_left(budget: f64, spent: f64) -> f64 {
     (budget - spent).max(f64::MIN_POSITIVE)
 }
 
-/// The Riccati `solve` on a worker of rayon's pool if `parallel` (feature
-/// `parallel`; on a worker already, as in a parallel sweep, it runs in
-/// place), so that its stage passes can split with `rayon::join`
-/// ([`OcpSettings::parallel_stages`]); else on this thread. Not for Ipopt:
-/// a worker waiting in a `join` runs other jobs of the pool, and one that
-/// holds Ipopt's lock must not start another Ipopt solve
+/// The Riccati `solve` on a worker of a rayon pool if `parallel` (feature
+/// `parallel`), so that its stage passes can split with `rayon::join`
+/// ([`OcpSettings::parallel_stages`]); else on this thread. On a worker
+/// already (a parallel sweep) it runs in place. From outside any pool it
+/// runs on this thread's own pool ([`on_caller_pool`]), not on the global one:
+/// a worker that waits in a `join` takes jobs injected into its pool, and in
+/// a pool shared by several calling threads those are other threads' whole
+/// plans, so a short plan could wait inside a long one to the end. Not for
+/// Ipopt: one that holds Ipopt's lock must not start another Ipopt solve
 /// ([`crate::solver::SolverError::NestedSolve`]).
 fn on_pool<R: Send>(parallel: bool, solve: impl FnOnce() -> R + Send) -> R {
     #[cfg(feature = "parallel")]
     if parallel {
-        return rayon::scope(|_| solve());
+        if rayon::current_thread_index().is_some() {
+            return rayon::scope(|_| solve());
+        }
+        return on_caller_pool(solve);
     }
     let _ = parallel;
     solve()
+}
+
+/// `solve` on the calling thread's own pool, of as many workers as the
+/// global pool, built on the thread's first plan and dropped with the
+/// thread; on the calling thread if its workers cannot be started.
+#[cfg(feature = "parallel")]
+fn on_caller_pool<R: Send>(solve: impl FnOnce() -> R + Send) -> R {
+    thread_local! {
+        static POOL: Option<rayon::ThreadPool> = rayon::ThreadPoolBuilder::new()
+            .num_threads(rayon::current_num_threads())
+            .build()
+            .ok();
+    }
+    POOL.with(|pool| match pool {
+        Some(pool) => pool.install(solve),
+        None => solve(),
+    })
 }

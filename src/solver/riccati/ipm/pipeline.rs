@@ -5,7 +5,7 @@
 //! what its factorisation needs first. So two threads evaluate the stages'
 //! Hessians from N down (one counter hands each stage out once), assemble
 //! each stage's QP matrices and hand them over through one slot per stage;
-//! the second thread factorises the stages in order as they arrive and
+//! the solve's own thread factorises the stages in order as they arrive and
 //! evaluates one more only while the next is not there yet. Every stage is
 //! computed by the same code as without the overlap, so the values are the
 //! same bit for bit.
@@ -84,11 +84,14 @@ impl IpmSolver {
     /// the recursion runs from stage N down while the Hessians of the
     /// earlier stages are still being evaluated. Both threads take stages
     /// from N down (one counter hands each out once) and hand each over
-    /// when its matrices are assembled; the second thread factorises the
-    /// stages as they arrive and takes a stage of its own only while the
-    /// next one to factorise is not there yet. So the Hessians' front and
-    /// the recursion go down together, and little factorisation is left
-    /// once the last Hessian is done. The same values bit for bit as
+    /// when its matrices are assembled. The solve's own thread factorises
+    /// the stages as they arrive and takes a stage of its own only while the
+    /// next one to factorise is not there yet; the other half, which a free
+    /// worker of the pool may take, only evaluates stages. So the Hessians'
+    /// front and the recursion go down together, little factorisation is
+    /// left once the last Hessian is done, and a worker busy with another
+    /// plan that takes the helper half lends it at most the remaining
+    /// Hessians. The same values bit for bit as
     /// [`IpmSolver::hessians`] then [`IpmSolver::assemble`] and
     /// [`RiccatiKkt::factor`](crate::solver::riccati::RiccatiKkt::factor):
     /// each stage is computed by the same code, only on another thread.
@@ -97,11 +100,11 @@ impl IpmSolver {
     /// [`IpmOptions::parallel_stages`](super::IpmOptions::parallel_stages)
     /// and a problem that offers
     /// [`StagewiseProblem::hessian_workers`]; `None` otherwise (then nothing
-    /// was evaluated). If the second half is not taken by another thread
-    /// (a busy pool), it runs after the first on this one, which has then
-    /// taken every stage: a thread waits only for a stage that the other is
-    /// evaluating. Returns whether the Hessians are finite and the
-    /// factorisation's outcome (`None` after a failed Hessian).
+    /// was evaluated). If no other worker takes the helper half, this
+    /// thread evaluates every stage itself (the helper then finds none left):
+    /// it waits only for a stage that the helper is evaluating. Returns
+    /// whether the Hessians are finite and the factorisation's outcome
+    /// (`None` after a failed Hessian).
     pub(super) fn hessians_pipelined(
         &mut self,
         problem: &mut impl StagewiseProblem,
@@ -144,15 +147,10 @@ impl IpmSolver {
             true
         };
         let kkt = &mut self.kkt;
-        let (first_ok, (second_ok, factored)) = rayon::join(
-            || {
-                while let Some(k) = claim() {
-                    if failed.load(Ordering::Acquire) || !evaluate(&mut first, k) {
-                        return false;
-                    }
-                }
-                true
-            },
+        // The recursion stays on this thread (the solve's own); the half
+        // that another worker may take only evaluates stages, so a worker
+        // busy with another plan that takes it lends no more than that.
+        let ((own_ok, factored), helper_ok) = rayon::join(
             || {
                 let mut result = Ok(());
                 kkt.factor_start(0.0);
@@ -173,18 +171,26 @@ impl IpmSolver {
                     } else if failed.load(Ordering::Acquire) {
                         return (false, None);
                     } else if let Some(j) = claim() {
-                        if !evaluate(&mut second, j) {
+                        if !evaluate(&mut first, j) {
                             return (false, None);
                         }
                     } else {
-                        // Stage k is being evaluated by the other thread.
+                        // Stage k is being evaluated by the helper.
                         std::hint::spin_loop();
                     }
                 }
                 (true, Some(result.and_then(|()| kkt.factor_finish())))
             },
+            || {
+                while let Some(k) = claim() {
+                    if failed.load(Ordering::Acquire) || !evaluate(&mut second, k) {
+                        return false;
+                    }
+                }
+                true
+            },
         );
-        let ok = first_ok && second_ok && !failed.load(Ordering::Acquire);
+        let ok = own_ok && helper_ok && !failed.load(Ordering::Acquire);
         let factored = factored.filter(|_| ok);
         self.counts.factorisations += usize::from(factored.is_some());
         Some((ok, factored))
