@@ -664,9 +664,10 @@ pub struct OcpSettings {
     /// [`RiccatiSettings::default`]; unused with Ipopt).
     pub riccati: RiccatiSettings,
     /// Evaluate the Riccati backend's stages in parallel (default `true`;
-    /// with feature `parallel`): its solve runs on a worker of rayon's pool
-    /// and splits the value, derivative and Hessian passes into chunks with
-    /// `rayon::join`, which an idle worker takes over and a busy pool (a
+    /// with feature `parallel`): its solve runs on a worker of a rayon pool
+    /// (from outside any pool, the calling thread's own) and splits the
+    /// value, derivative and Hessian passes into chunks with `rayon::join`,
+    /// which an idle worker takes over and a busy pool (a
     /// parallel sweep) leaves to the solve's own worker; the Hessians also
     /// overlap the first factorisation of each iteration (see
     /// [`crate::solver::riccati`]). The same plan bit
